@@ -1,0 +1,46 @@
+"""Build an HDF5 grasp dataset from Cornell (with TVGD force labels when present) or Jacquard files.
+
+    python data_tools/build_grasp_dataset.py source=cornell root=PATH out=FILE.h5
+    python data_tools/build_grasp_dataset.py source=jacquard root=PATH out=FILE.h5 output_size=300
+    python data_tools/build_grasp_dataset.py --help
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from tvgd.cli import clear_errors
+from tvgd.datasets import BuildSettings, build_grasp_dataset
+from tvgd.io import FSRModel
+
+log = logging.getLogger(__name__)
+
+
+def settings_from_config(cfg: DictConfig) -> BuildSettings:
+    return BuildSettings(source=cfg.source.name, output_size=int(cfg.output_size),
+                         crop_size=cfg.source.crop_size, width_scale=float(cfg.width_scale),
+                         augment_copies=int(cfg.augment.copies),
+                         rotations_deg=tuple(float(r) for r in cfg.augment.rotations_deg),
+                         zoom_range=tuple(float(z) for z in cfg.augment.zoom_range),
+                         seed=int(cfg.seed), fsr=FSRModel(**cfg.fsr))
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="build_grasp_dataset")
+@clear_errors
+def main(cfg: DictConfig) -> None:
+    out = build_grasp_dataset(cfg.root, cfg.out, settings_from_config(cfg), object_map=cfg.object_map,
+                              workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
+    print(f"dataset: {Path(out).resolve()}")
+    if cfg.preview:
+        from tvgd.datasets import save_dataset_preview
+        png = save_dataset_preview(out, Path(HydraConfig.get().runtime.output_dir) / "preview.png", cfg.preview)
+        print(f"preview: {png.resolve()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""Convert Cornell point clouds (pcdXXXX.txt) to depth images (pcdXXXXd.tiff) beside them.
+
+Depth = Euclidean distance of each point / 1000 (millimetres -> metres); pixels without a point
+are inpainted. Existing TIFFs are kept unless overwrite=true, so an interrupted run resumes.
+
+    python data_tools/cornell_pcd_to_depth.py root=PATH [overwrite=true] [workers=N]
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import re
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+from tqdm.auto import tqdm
+
+from tvgd.cli import clear_errors
+from tvgd.io import DataFormatError, pcd_to_depth, write_depth
+
+
+def convert(args) -> Path:
+    pcd, height, width = args
+    out = pcd.with_name(pcd.stem + "d.tiff")
+    write_depth(out, pcd_to_depth(pcd, (height, width)))  # atomic: never a half-written TIFF
+    return out
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="cornell_pcd_to_depth")
+@clear_errors
+def main(cfg: DictConfig) -> None:
+    root = Path(cfg.root)
+    if not root.is_dir():
+        raise DataFormatError(root, "folder not found")
+    clouds = sorted(p for p in root.rglob("pcd*.txt") if re.fullmatch(r"pcd\d+\.txt", p.name))
+    todo = [p for p in clouds if cfg.overwrite or not p.with_name(p.stem + "d.tiff").exists()]
+    print(f"{len(clouds)} point clouds, {len(todo)} to convert")
+    tasks = [(p, cfg.height, cfg.width) for p in todo]
+    workers = cfg.workers or multiprocessing.cpu_count()
+    if workers > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for _ in tqdm(pool.map(convert, tasks), total=len(tasks), unit="cloud"):
+                pass
+    else:
+        for t in tqdm(tasks, unit="cloud"):
+            convert(t)
+
+
+if __name__ == "__main__":
+    main()

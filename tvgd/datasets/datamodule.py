@@ -1,0 +1,82 @@
+"""LightningDataModule over a grasp HDF5 file."""
+
+from __future__ import annotations
+
+import logging
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from .hdf5 import GraspH5Dataset, open_grasp_file
+from .splits import Split, split_images
+
+log = logging.getLogger(__name__)
+
+
+class GraspDataModule(L.LightningDataModule):
+    """Train / val / test loaders over one dataset file.
+
+    The split is made on source images (``split="image"`` or ``"object"``, optionally k-fold);
+    training uses every stored copy of its images (``use_stored_copies``) and, with
+    ``online_augment``, fresh random rotations and zooms; validation and test use only the
+    un-augmented copy and are never augmented.
+    """
+
+    def __init__(self, path: str, batch_size: int = 8, split: str = "image", test_fraction: float = 0.1,
+                 val_fraction: float = 0.1, folds: int | None = None, fold: int = 0, seed: int = 0,
+                 online_augment: bool = False, use_stored_copies: bool = True,
+                 rotations_deg=(0.0, 90.0, 180.0, 270.0), zoom_range=(0.5, 1.0),
+                 num_workers: int = 0, pin_memory: bool | None = None, persistent_workers: bool = True):
+        super().__init__()
+        self.save_hyperparameters()
+        self.split_info: Split | None = None
+        self.datasets: dict[str, GraspH5Dataset] = {}
+
+    def _rows(self):
+        with open_grasp_file(self.hparams.path) as f:
+            image_index = f["image_index"][:]
+            copy = f["copy"][:]
+            object_id = f["object_id"][:]
+        n_images = int(image_index.max()) + 1 if len(image_index) else 0
+        per_image_object = np.full(n_images, -1)
+        per_image_object[image_index] = object_id
+        return image_index, copy, per_image_object
+
+    def setup(self, stage: str | None = None):
+        if self.datasets:
+            return
+        hp = self.hparams
+        image_index, copy, objects = self._rows()
+        self.split_info = split_images(objects, hp.split, hp.test_fraction, hp.val_fraction, hp.folds, hp.fold, hp.seed)
+        log.info("%s: %d train / %d val / %d test images", self.split_info.note,
+                 len(self.split_info.train), len(self.split_info.val), len(self.split_info.test))
+
+        def rows(images, all_copies):
+            keep = np.isin(image_index, images) & ((copy == 0) | all_copies)
+            return np.nonzero(keep)[0]
+
+        aug = dict(rotations_deg=hp.rotations_deg, zoom_range=hp.zoom_range)
+        self.datasets = {
+            "train": GraspH5Dataset(hp.path, rows(self.split_info.train, hp.use_stored_copies),
+                                    augment=hp.online_augment, **aug),
+            "val": GraspH5Dataset(hp.path, rows(self.split_info.val, False)),
+            "test": GraspH5Dataset(hp.path, rows(self.split_info.test, False)),
+        }
+
+    def _loader(self, name: str, shuffle: bool) -> DataLoader:
+        hp = self.hparams
+        pin = torch.cuda.is_available() if hp.pin_memory is None else hp.pin_memory
+        return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle,
+                          num_workers=hp.num_workers, pin_memory=pin,
+                          persistent_workers=hp.persistent_workers and hp.num_workers > 0)
+
+    def train_dataloader(self):
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self):
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self):
+        return self._loader("test", shuffle=False)

@@ -1,0 +1,112 @@
+"""Torch access to a grasp HDF5 file built by ``tvgd.datasets.build``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..grasp import GraspRectangles, render_grasp_maps
+from ..io import DataFormatError, FSRModel
+from .build import FORMAT, FORMAT_VERSION
+from .transforms import crop_matrix, normalise_depth, normalise_rgb, warp_rgbd
+
+MAP_KEYS = ("q", "cos2", "sin2", "width")
+
+
+def open_grasp_file(path) -> h5py.File:
+    """Open a dataset file and check that it is one (and of a version this code reads)."""
+    path = Path(path)
+    if not path.is_file():
+        hint = " (an interrupted build left .partial: run the build again to resume)" \
+            if path.with_name(path.name + ".partial").exists() else ""
+        raise DataFormatError(path, f"grasp dataset file not found{hint}")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise DataFormatError(path, f"not a readable HDF5 file ({e})") from None
+    if f.attrs.get("format") != FORMAT:
+        f.close()
+        raise DataFormatError(path, "not a tvgd grasp dataset (build one with data_tools/build_grasp_dataset.py)")
+    if int(f.attrs.get("version", -1)) != FORMAT_VERSION:
+        f.close()
+        raise DataFormatError(path, f"dataset format version {f.attrs.get('version')} != {FORMAT_VERSION}; rebuild it")
+    return f
+
+
+class GraspH5Dataset(Dataset):
+    """Samples of a grasp HDF5 file as dicts of tensors.
+
+    Keys: ``rgb`` (3, S, S) and ``depth`` (1, S, S) normalised inputs, targets ``q``, ``cos2``,
+    ``sin2``, ``width`` (1, S, S), ``force`` (2, S, S), ``force_mask`` (1, S, S), and ``index`` (the
+    row in the file, for ``rectangles(index)`` at evaluation).
+
+    With ``augment=True`` every item is rotated by one of ``rotations_deg`` and zoomed by a factor
+    in ``zoom_range`` about its centre, and its maps are re-rendered from the rectangles. The
+    random draws use torch's generator, so ``seed_everything`` makes them repeatable.
+    """
+
+    def __init__(self, path, rows=None, augment: bool = False,
+                 rotations_deg=(0.0, 90.0, 180.0, 270.0), zoom_range=(0.5, 1.0)):
+        self.path = Path(path)
+        with open_grasp_file(self.path) as f:
+            n = len(f["rgb"])
+            self.settings = json.loads(f.attrs["settings"])
+            self.offsets = f["rect_offsets"][:]
+            self.image_index = f["image_index"][:]
+            self.copy = f["copy"][:]
+            self.object_id = f["object_id"][:]
+        self.rows = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
+        self.augment = augment
+        self.rotations_deg = tuple(rotations_deg)
+        self.zoom_range = tuple(zoom_range)
+        self.output_size = int(self.settings["output_size"])
+        self.width_scale = float(self.settings["width_scale"])
+        self.fsr = FSRModel(**self.settings["fsr"])
+        self._file = None  # opened lazily in each worker process (h5py handles do not survive fork)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_file"] = None
+        return state
+
+    @property
+    def file(self) -> h5py.File:
+        if self._file is None:
+            self._file = h5py.File(self.path, "r")
+        return self._file
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def rectangles(self, row: int) -> GraspRectangles:
+        """Positive rectangles of file row ``row`` in sample pixels, with voltages."""
+        a, b = int(self.offsets[row]), int(self.offsets[row + 1])
+        return GraspRectangles(self.file["rects"][a:b], self.file["rect_volts"][a:b])
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        row = int(self.rows[i])
+        f = self.file
+        rgb, depth = f["rgb"][row], f["depth"][row]
+        if self.augment:
+            s = self.output_size
+            draw = torch.rand(2)
+            rot = self.rotations_deg[int(draw[0] * len(self.rotations_deg)) % len(self.rotations_deg)]
+            zoom = self.zoom_range[0] + float(draw[1]) * (self.zoom_range[1] - self.zoom_range[0])
+            m = crop_matrix((s / 2.0, s / 2.0), s, s, rot, zoom)
+            rgb, depth = warp_rgbd(rgb, depth, m, s)
+            rects = self.rectangles(row).transformed(m)
+            maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.forces))
+        else:
+            maps = {k: f[k][row] for k in (*MAP_KEYS, "force", "force_mask")}
+        item = {"rgb": torch.from_numpy(normalise_rgb(rgb)),
+                "depth": torch.from_numpy(normalise_depth(depth)),
+                "index": torch.tensor(row)}
+        for k in (*MAP_KEYS, "force_mask"):
+            item[k] = torch.from_numpy(np.asarray(maps[k], dtype=np.float32))[None]
+        item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float32))
+        return item

@@ -1,0 +1,40 @@
+"""Parsing of the small whitespace-separated label files used by Cornell and TVGD."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataFormatError
+
+
+def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[int, list[float]]]:
+    """Non-blank lines of ``path`` as (line number, floats); every line must have ``columns`` values.
+
+    ``NaN`` parses (Cornell files contain it); anything else unparsable is an error naming the line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(path, "label file not found")
+    rows = []
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        parts = line.replace(",", " ").split() if sep is None else [p for p in line.strip().split(sep) if p.strip()]
+        if len(parts) != columns:
+            raise DataFormatError(path, f"expected {columns} numbers, got {len(parts)}: {line.strip()!r}", lineno)
+        try:
+            rows.append((lineno, [float(p) for p in parts]))
+        except ValueError:
+            raise DataFormatError(path, f"not a number in {line.strip()!r}", lineno) from None
+    return rows
+
+
+def group_rows(path, rows, size: int, what: str):
+    """Split rows into groups of ``size``; yield (first line number, array, has_nan)."""
+    if len(rows) % size:
+        raise DataFormatError(path, f"{len(rows)} lines is not a multiple of {size} ({what})")
+    for i in range(0, len(rows), size):
+        block = np.array([r[1] for r in rows[i:i + size]], dtype=np.float64)
+        yield rows[i][0], block, bool(np.isnan(block).any())

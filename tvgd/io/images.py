@@ -1,0 +1,78 @@
+"""RGB and depth images: PNG / TIFF through OpenCV, checked on the way in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .atomic import atomic_path
+from .errors import DataFormatError
+
+
+def read_rgb(path) -> np.ndarray:
+    """An RGB image as ``(H, W, 3) uint8`` (OpenCV reads BGR; converted here)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(path, "RGB image not found")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataFormatError(path, "cannot be decoded as an image")
+    if img.dtype != np.uint8:
+        raise DataFormatError(path, f"expected an 8-bit RGB image, got dtype {img.dtype}")
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
+    elif img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+    elif img.shape[2] == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    else:
+        raise DataFormatError(path, f"expected 3 colour channels, got {img.shape[2]}")
+    return img
+
+
+def read_depth(path, allow_invalid: bool = False) -> np.ndarray:
+    """A depth image as ``(H, W) float32`` metres from a float TIFF (LZW-compressed ones too).
+
+    Non-finite pixels are an error unless ``allow_invalid``: datasets ship inpainted depth.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(path, "depth image not found")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataFormatError(path, "cannot be decoded as a TIFF image")
+    if img.ndim != 2:
+        raise DataFormatError(path, f"expected a single-channel depth image, got shape {img.shape}")
+    if img.dtype not in (np.float32, np.float64):
+        raise DataFormatError(path, f"expected float depth in metres, got dtype {img.dtype}")
+    img = img.astype(np.float32)
+    if not allow_invalid and not np.isfinite(img).all():
+        raise DataFormatError(path, f"{int((~np.isfinite(img)).sum())} non-finite depth pixels; "
+                                    "inpaint them first (data_tools/cornell_pcd_to_depth.py does)")
+    return img
+
+
+def check_same_size(rgb: np.ndarray, depth: np.ndarray, rgb_path, depth_path) -> None:
+    if rgb.shape[:2] != depth.shape[:2]:
+        raise DataFormatError(depth_path, f"depth is {depth.shape[1]}x{depth.shape[0]} but the RGB "
+                                          f"image {Path(rgb_path).name} is {rgb.shape[1]}x{rgb.shape[0]}")
+
+
+def write_rgb(path, rgb: np.ndarray) -> None:
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"write_rgb needs (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+            raise OSError(f"{path}: OpenCV could not write the image")
+
+
+def write_depth(path, depth: np.ndarray) -> None:
+    depth = np.asarray(depth, dtype=np.float32)
+    if depth.ndim != 2:
+        raise ValueError(f"write_depth needs (H, W), got {depth.shape}")
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), depth):
+            raise OSError(f"{path}: OpenCV could not write the TIFF")
