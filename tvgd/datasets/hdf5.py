@@ -97,7 +97,7 @@ class GraspH5Dataset(Dataset):
             draw = torch.rand(2)
             rot = self.rotations_deg[int(draw[0] * len(self.rotations_deg)) % len(self.rotations_deg)]
             zoom = self.zoom_range[0] + float(draw[1]) * (self.zoom_range[1] - self.zoom_range[0])
-            m = crop_matrix((s / 2.0, s / 2.0), s, s, rot, zoom)
+            m = crop_matrix(((s - 1) / 2.0, (s - 1) / 2.0), s, s, rot, zoom)
             rgb, depth = warp_rgbd(rgb, depth, m, s)
             rects = self.rectangles(row).transformed(m)
             maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.forces))

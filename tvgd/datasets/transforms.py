@@ -19,7 +19,7 @@ def crop_matrix(center, crop_size: float, output_size: int, rotation_deg: float 
     s = output_size / (crop_size * zoom)
     t = np.radians(rotation_deg)
     c, si = np.cos(t) * s, np.sin(t) * s
-    half = output_size / 2.0
+    half = (output_size - 1) / 2.0   # pixel centres sit at integer coordinates (as in OpenCV)
     # p' = s R (p - c) + half, R rotating counter-clockwise in a y-down frame
     return np.array([[c, si, half - c * cx - si * cy],
                      [-si, c, half + si * cx - c * cy]], dtype=np.float64)

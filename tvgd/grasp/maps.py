@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from skimage.draw import polygon
 
 from .rectangles import Grasp, GraspRectangles
-
-# fixed-point bits for cv2.fillPoly: sub-pixel accurate polygon edges
-_SHIFT = 4
 
 
 def render_grasp_maps(rectangles: GraspRectangles, shape: tuple[int, int], width_scale: float,
@@ -24,30 +22,41 @@ def render_grasp_maps(rectangles: GraspRectangles, shape: tuple[int, int], width
     left out of ``force_mask``.
     """
     h, w = shape
-    index = np.zeros((h, w), dtype=np.int32)
-    compact = rectangles.scaled_opening(1.0 / 3.0)
-    for i, corners in enumerate(compact.corners):
-        pts = np.round(corners * (1 << _SHIFT)).astype(np.int32)
-        cv2.fillPoly(index, [pts], i + 1, lineType=cv2.LINE_8, shift=_SHIFT)
     n = len(rectangles)
-    angles = rectangles.angles
-    # per-rectangle values with a leading 0 entry for "no rectangle"
-    cos2 = np.concatenate([[0.0], np.cos(2 * angles)]).astype(np.float32)
-    sin2 = np.concatenate([[0.0], np.sin(2 * angles)]).astype(np.float32)
-    width = np.concatenate([[0.0], np.clip(rectangles.openings / width_scale, 0, 1)]).astype(np.float32)
     if force_target is None:
         force_target = np.full((n, 2), np.nan)
     force_target = np.asarray(force_target, dtype=np.float64).reshape(n, 2)
     labelled = np.isfinite(force_target).all(axis=1)
-    force = np.concatenate([[[0.0, 0.0]], np.where(labelled[:, None], force_target, 0.0)]).astype(np.float32)
-    return {
-        "q": (index > 0).astype(np.float32),
-        "cos2": cos2[index],
-        "sin2": sin2[index],
-        "width": width[index],
-        "force": np.moveaxis(force[index], -1, 0),
-        "force_mask": np.concatenate([[False], labelled])[index].astype(np.float32),
+    maps = {k: np.zeros((h, w), np.float32) for k in ("q", "cos2", "sin2", "width", "force_mask")}
+    maps["force"] = np.zeros((2, h, w), np.float32)
+
+    index = np.zeros((h, w), dtype=np.int32)
+    lo, hi = np.array([h, w]), np.array([0, 0])
+    for i, corners in enumerate(rectangles.scaled_opening(1.0 / 3.0).corners):
+        # pixels whose centre lies inside (cv2.fillPoly would also take every pixel an edge touches)
+        rr, cc = polygon(corners[:, 1], corners[:, 0], shape)
+        if len(rr):
+            index[rr, cc] = i + 1
+            lo = np.minimum(lo, [rr.min(), cc.min()])
+            hi = np.maximum(hi, [rr.max() + 1, cc.max() + 1])
+    if n == 0 or (hi <= lo).any():
+        return maps
+    # per-rectangle values, entry 0 = background; gathered only inside the drawn bounding box
+    angles = rectangles.angles
+    tables = {
+        "q": np.r_[0.0, np.ones(n)],
+        "cos2": np.r_[0.0, np.cos(2 * angles)],
+        "sin2": np.r_[0.0, np.sin(2 * angles)],
+        "width": np.r_[0.0, np.clip(rectangles.openings / width_scale, 0, 1)],
+        "force_mask": np.r_[0.0, labelled],
     }
+    box = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+    idx = index[box]
+    for k, table in tables.items():
+        maps[k][box] = table.astype(np.float32).take(idx)
+    for c in range(2):
+        maps["force"][c][box] = np.r_[0.0, np.where(labelled, force_target[:, c], 0.0)].astype(np.float32).take(idx)
+    return maps
 
 
 def smooth_maps(q, cos2, sin2, width, force=None, sigma_q: float = 2.0, sigma_angle: float = 2.0,

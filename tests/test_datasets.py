@@ -1,0 +1,214 @@
+import h5py
+import numpy as np
+import pytest
+import torch
+
+import tvgd.datasets.build as build_module
+from tvgd.datasets import (BuildSettings, GraspDataModule, GraspH5Dataset, build_grasp_dataset, open_grasp_file,
+                           save_dataset_preview, split_images)
+from tvgd.grasp import GraspRectangles, angle_difference
+from tvgd.io import DataFormatError, find_cornell_samples, load_cornell_sample
+
+SMALL = BuildSettings(output_size=96, crop_size=320, width_scale=100.0, augment_copies=1)
+
+
+def build(root, out, settings=SMALL, **kw):
+    return build_grasp_dataset(root, out, settings, progress=False, workers=1, **kw)
+
+
+def file_content(path):
+    with h5py.File(path) as f:
+        return {k: f[k][:] for k in f}, dict(f.attrs)
+
+
+def test_build_and_reload(cornell_root, tmp_path):
+    out = build(cornell_root, tmp_path / "d.h5")
+    with open_grasp_file(out) as f:
+        assert len(f["rgb"]) == 12                             # 6 images x (original + 1 copy)
+        assert f["rgb"].shape[1:] == (96, 96, 3) and f["force"].shape[1:] == (2, 96, 96)
+        assert f["copy"][:].tolist() == [0, 1] * 6
+        assert f["image_index"][:].tolist() == [i // 2 for i in range(12)]
+        assert f["object_id"][:].tolist() == [i // 4 for i in range(12)]  # from object_ids.txt
+        assert "object_ids.txt" in f.attrs["object_ids_from"]
+        names = [n.decode() for n in f["name"][:]]
+        assert names[0] == "01/pcd0100" and names[-1] == "01/pcd0105"
+    # stored rectangles are the source rectangles under the stored affine map
+    ds = GraspH5Dataset(out)
+    src = load_cornell_sample(find_cornell_samples(cornell_root)[1])["positives"]
+    for row in (2, 3):
+        m = ds.file["affine"][row]
+        np.testing.assert_allclose(ds.rectangles(row).corners, src.transformed(m).corners, atol=1e-3)
+        np.testing.assert_allclose(ds.rectangles(row).forces, src.forces, atol=1e-5)
+    # an un-augmented sample is a pure crop at scale 96/320 with no rotation
+    m0 = ds.file["affine"][2]
+    np.testing.assert_allclose(m0[:, :2], np.eye(2) * 96 / 320, atol=1e-6)
+    item = ds[2]
+    assert item["rgb"].shape == (3, 96, 96) and item["depth"].shape == (1, 96, 96)
+    assert item["q"].sum() > 0 and item["force_mask"].sum() == item["q"].sum()
+    # force target on grasp pixels equals (U - 2.5) / 2.5 of some rectangle
+    targets = (src.forces - 2.5) / 2.5
+    vals = item["force"][0][item["q"][0] > 0].numpy()
+    assert np.isclose(vals[:, None], targets[None, :, 0], atol=2e-3).any(axis=1).all()
+    assert abs(float(item["depth"].mean())) < 1e-3              # depth is mean-centred
+
+
+def test_augmented_copy_rotates_maps_with_the_image(cornell_root, tmp_path):
+    settings = BuildSettings(output_size=96, crop_size=320, width_scale=100.0, augment_copies=3,
+                             rotations_deg=(90.0,), zoom_range=(0.5, 0.5))
+    out = build(cornell_root, tmp_path / "d.h5", settings)
+    ds = GraspH5Dataset(out)
+    orig, aug = ds.rectangles(0), ds.rectangles(1)
+    np.testing.assert_allclose(angle_difference(aug.angles, orig.angles + np.pi / 2), 0, atol=1e-4)
+    np.testing.assert_allclose(aug.openings, orig.openings * 2, rtol=1e-4)   # zoom 0.5 doubles sizes
+    angle = 0.5 * np.arctan2(ds.file["sin2"][1].astype(float), ds.file["cos2"][1].astype(float))
+    on = ds.file["q"][1] > 0
+    assert np.median(np.degrees(angle_difference(angle[on], aug.angles[0]))) < 15
+
+
+def test_same_seed_same_file_and_workers_do_not_matter(cornell_root, tmp_path):
+    a = file_content(build(cornell_root, tmp_path / "a.h5"))
+    b = file_content(build_grasp_dataset(cornell_root, tmp_path / "b.h5", SMALL, progress=False, workers=2))
+    for k in a[0]:
+        np.testing.assert_array_equal(a[0][k], b[0][k], err_msg=k)
+    c = file_content(build(cornell_root, tmp_path / "c.h5", BuildSettings(**{**SMALL.__dict__, "seed": 5})))
+    assert not np.array_equal(a[0]["affine"], c[0]["affine"])
+
+
+def test_interrupted_build_leaves_no_output_and_resumes(cornell_root, tmp_path, monkeypatch):
+    clean = file_content(build(cornell_root, tmp_path / "clean.h5"))
+    real_find = build_module._find
+    calls = {"n": 0}
+
+    def failing_find(source, root):
+        samples, loader = real_find(source, root)
+
+        def loader_that_dies(sample):
+            calls["n"] += 1
+            if calls["n"] == 4:
+                raise KeyboardInterrupt  # the user pressed Ctrl-C during image 4
+            return loader(sample)
+        return samples, loader_that_dies
+
+    out = tmp_path / "d.h5"
+    monkeypatch.setattr(build_module, "_find", failing_find)
+    with pytest.raises(KeyboardInterrupt):
+        build(cornell_root, out)
+    assert not out.exists()
+    with h5py.File(tmp_path / "d.h5.partial") as f:
+        assert f.attrs["images_done"] == 3
+    monkeypatch.setattr(build_module, "_find", real_find)
+    with pytest.raises(DataFormatError, match="interrupted build left .partial"):
+        GraspH5Dataset(out)
+    build(cornell_root, out)
+    resumed = file_content(out)
+    assert not (tmp_path / "d.h5.partial").exists()
+    for k in clean[0]:
+        np.testing.assert_array_equal(clean[0][k], resumed[0][k], err_msg=k)
+
+
+def test_corrupt_partial_is_discarded(cornell_root, tmp_path):
+    (tmp_path / "d.h5.partial").write_bytes(b"\x89HDF\r\n garbage")
+    out = build(cornell_root, tmp_path / "d.h5")
+    assert len(GraspH5Dataset(out)) == 12
+
+
+def test_bad_dataset_files(tmp_path):
+    (tmp_path / "x.h5").write_bytes(b"nope")
+    with pytest.raises(DataFormatError, match="x.h5: not a readable HDF5"):
+        open_grasp_file(tmp_path / "x.h5")
+    with h5py.File(tmp_path / "y.h5", "w") as f:
+        f["a"] = 1
+    with pytest.raises(DataFormatError, match="not a tvgd grasp dataset"):
+        open_grasp_file(tmp_path / "y.h5")
+
+
+@pytest.mark.parametrize("mode", ["image", "object"])
+def test_splits_are_disjoint_and_complete(mode):
+    objects = np.repeat(np.arange(20), 5)
+    s = split_images(objects, mode, test_fraction=0.2, val_fraction=0.1, seed=3)
+    parts = [set(s.train), set(s.val), set(s.test)]
+    assert sum(map(len, parts)) == 100 and set().union(*parts) == set(range(100))
+    assert not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+    assert 15 <= len(s.test) <= 25
+    if mode == "object":
+        sides = [set(objects[list(p)]) for p in parts]
+        assert not (sides[0] & sides[1] or sides[0] & sides[2] or sides[1] & sides[2])
+    again = split_images(objects, mode, test_fraction=0.2, val_fraction=0.1, seed=3)
+    assert np.array_equal(again.test, s.test)
+    other = split_images(objects, mode, test_fraction=0.2, val_fraction=0.1, seed=4)
+    assert not np.array_equal(other.test, s.test)
+
+
+def test_object_split_without_ids_uses_contiguous_blocks():
+    s = split_images(np.full(50, -1), "object", test_fraction=0.2, val_fraction=0.1)
+    assert s.test.tolist() == list(range(40, 50)) and s.val.tolist() == list(range(35, 40))
+    assert "contiguous blocks" in s.note
+
+
+@pytest.mark.parametrize("objects", [np.arange(30), np.repeat(np.arange(10), 3), np.full(30, -1)])
+def test_kfold_covers_every_image_once(objects):
+    mode = "image" if (objects == np.arange(30)).all() else "object"
+    tests = [split_images(objects, mode, folds=5, fold=k, seed=0).test for k in range(5)]
+    assert sorted(np.concatenate(tests).tolist()) == list(range(30))
+    if mode == "object" and (objects >= 0).all():
+        for t in tests:
+            s = split_images(objects, mode, folds=5, fold=0, seed=0)
+            assert not set(objects[s.test]) & set(objects[s.train])
+    with pytest.raises(ValueError, match="fold must be in 0..4"):
+        split_images(objects, mode, folds=5, fold=5)
+
+
+def test_datamodule_never_augments_val_and_test(cornell_root, tmp_path):
+    out = build(cornell_root, tmp_path / "d.h5", BuildSettings(**{**SMALL.__dict__, "augment_copies": 2}))
+    dm = GraspDataModule(str(out), batch_size=2, split="object", test_fraction=0.34, val_fraction=0.0,
+                         online_augment=True)
+    dm.setup()
+    train, test = dm.datasets["train"], dm.datasets["test"]
+    assert train.augment and not test.augment
+    assert set(test.copy[test.rows]) == {0} and set(train.copy[train.rows]) == {0, 1, 2}
+    assert not set(train.object_id[train.rows]) & set(test.object_id[test.rows])
+    batch = next(iter(dm.train_dataloader()))
+    assert batch["rgb"].shape == (2, 3, 96, 96) and batch["force"].shape == (2, 2, 96, 96)
+    # the test loader returns exactly what is stored
+    item = test[0]
+    row = int(item["index"])
+    np.testing.assert_allclose(item["q"][0].numpy(), test.file["q"][row])
+
+
+def test_online_augmentation_re_renders_maps(cornell_root, tmp_path):
+    out = build(cornell_root, tmp_path / "d.h5")
+    ds = GraspH5Dataset(out, rows=[0], augment=True, rotations_deg=(90.0,), zoom_range=(1.0, 1.0))
+    torch.manual_seed(0)
+    item = ds[0]
+    plain = GraspH5Dataset(out, rows=[0])[0]
+    # a quarter turn counter-clockwise of the stored sample: np.rot90 of the maps
+    np.testing.assert_allclose(item["q"][0].numpy(), np.rot90(plain["q"][0].numpy()), atol=0)
+    np.testing.assert_allclose(item["cos2"][0].numpy(), -np.rot90(plain["cos2"][0].numpy()), atol=2e-3)
+    np.testing.assert_allclose(item["rgb"].numpy(), np.rot90(plain["rgb"].numpy(), axes=(1, 2)), atol=1e-5)
+
+
+def test_online_augmentation_is_repeatable_with_seed(cornell_root, tmp_path):
+    out = build(cornell_root, tmp_path / "d.h5")
+    ds = GraspH5Dataset(out, augment=True)
+    torch.manual_seed(7)
+    a = [ds[i]["q"] for i in range(4)]
+    torch.manual_seed(7)
+    b = [ds[i]["q"] for i in range(4)]
+    assert all(torch.equal(x, y) for x, y in zip(a, b))
+
+
+def test_preview_png(cornell_root, tmp_path):
+    out = build(cornell_root, tmp_path / "d.h5")
+    png = save_dataset_preview(out, tmp_path / "p.png", n=3)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_real_cornell_build(shared_data, tmp_path):
+    out = build_grasp_dataset(shared_data / "cornell", tmp_path / "c.h5",
+                              BuildSettings(output_size=224, augment_copies=0), progress=False, workers=1)
+    ds = GraspH5Dataset(out)
+    assert len(ds) == 20
+    for row in range(20):
+        r = ds.rectangles(row)
+        assert ((r.centers > 0) & (r.centers < 224)).all()   # crop is centred on the grasps
+        assert ds.file["q"][row].sum() > 0

@@ -1,0 +1,186 @@
+import warnings
+
+import numpy as np
+import pytest
+
+from tvgd.grasp import GraspRectangles, angle_difference
+from tvgd.io import (DataFormatError, FSRModel, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
+                     load_jacquard_sample, pcd_to_depth, read_cornell_rectangles, read_depth, read_force_labels,
+                     read_jacquard_grasps, read_rgb, write_cornell_sample, write_depth, write_jacquard_grasps,
+                     write_rgb)
+from tvgd.datasets import synthetic_box_scene
+
+RECT_A = "10 20\n50 20\n50 40\n10 40\n"
+RECT_B = "100 120\n150 120\n150 140\n100 140\n"
+RECT_NAN = "NaN NaN\n1 2\n3 4\n5 6\n"
+
+
+def test_nan_group_is_skipped_counted_and_does_not_shift_others(tmp_path):
+    p = tmp_path / "pcd0100cpos.txt"
+    p.write_text(RECT_A + RECT_NAN + RECT_B)
+    with pytest.warns(UserWarning, match="skipped 1 rectangle"):
+        rects, skipped = read_cornell_rectangles(p)
+    assert skipped == 1 and len(rects) == 2
+    np.testing.assert_allclose(rects.corners[1, 0], [100, 120])
+    np.testing.assert_allclose(rects.corners[1, 3], [100, 140])
+
+
+@pytest.mark.parametrize("text, match", [
+    ("10 20\n50 x\n50 40\n10 40\n", r"pcd0100cpos.txt:2: not a number"),
+    ("10 20 30\n", r"pcd0100cpos.txt:1: expected 2 numbers"),
+    ("10 20\n50 20\n50 40\n", r"3 lines is not a multiple of 4"),
+    ("\n\n", r"empty rectangle file"),
+])
+def test_bad_rectangle_files_name_the_file_and_line(tmp_path, text, match):
+    p = tmp_path / "pcd0100cpos.txt"
+    p.write_text(text)
+    with pytest.raises(DataFormatError, match=match):
+        read_cornell_rectangles(p)
+
+
+def test_cornell_sample_round_trip_with_forces(tmp_path, rng):
+    rgb, depth, pos, neg, _ = synthetic_box_scene(rng)
+    write_cornell_sample(tmp_path, "pcd0100", rgb, depth, pos, neg)
+    assert (tmp_path / "tactile" / "pcd0100cpos_force.txt").is_file()
+    [sample] = find_cornell_samples(tmp_path)
+    assert sample.name == "pcd0100" and sample.number == 100
+    data = load_cornell_sample(sample, with_negatives=True)
+    np.testing.assert_array_equal(data["rgb"], rgb)
+    np.testing.assert_allclose(data["depth"], depth)
+    np.testing.assert_allclose(data["positives"].corners, pos.corners, atol=1e-3)
+    np.testing.assert_allclose(data["positives"].forces, pos.forces, atol=1e-4)
+    np.testing.assert_allclose(data["negatives"].corners, neg.corners, atol=1e-3)
+    assert not list(tmp_path.glob(".*"))  # atomic writes leave no temporary files
+
+
+def test_missing_rgb_and_depth_are_named(tmp_path):
+    (tmp_path / "pcd0100cpos.txt").write_text(RECT_A)
+    with pytest.raises(DataFormatError, match=r"no RGB image beside it \(expected pcd0100r.png\)"):
+        find_cornell_samples(tmp_path)
+    write_rgb(tmp_path / "pcd0100r.png", np.zeros((48, 64, 3), np.uint8))
+    with pytest.raises(DataFormatError, match=r"no depth image .*pcd0100d.tiff.*cornell_pcd_to_depth"):
+        find_cornell_samples(tmp_path)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DataFormatError, match="no pcdXXXXcpos.txt"):
+        find_cornell_samples(tmp_path / "empty")
+
+
+def test_image_size_mismatch_and_bad_depth(tmp_path):
+    (tmp_path / "pcd0100cpos.txt").write_text(RECT_A)
+    write_rgb(tmp_path / "pcd0100r.png", np.zeros((48, 64, 3), np.uint8))
+    write_depth(tmp_path / "pcd0100d.tiff", np.ones((40, 64), np.float32))
+    [s] = find_cornell_samples(tmp_path)
+    with pytest.raises(DataFormatError, match=r"pcd0100d.tiff: depth is 64x40 but the RGB image pcd0100r.png is 64x48"):
+        load_cornell_sample(s)
+    d = np.ones((48, 64), np.float32)
+    d[3, 4] = np.nan
+    write_depth(tmp_path / "pcd0100d.tiff", d)
+    with pytest.raises(DataFormatError, match="1 non-finite depth pixels"):
+        read_depth(tmp_path / "pcd0100d.tiff")
+    (tmp_path / "broken.png").write_bytes(b"not a png")
+    with pytest.raises(DataFormatError, match="broken.png: cannot be decoded"):
+        read_rgb(tmp_path / "broken.png")
+
+
+def test_force_labels_parse_attach_and_errors(tmp_path):
+    (tmp_path / "tactile").mkdir()
+    f = tmp_path / "tactile" / "pcd0100cpos_force.txt"
+    f.write_text(RECT_A + "3.2 3.4\n" + RECT_NAN + "1 1\n")
+    with pytest.warns(UserWarning, match="skipped 1 force-labelled"):
+        corners, volts, skipped = read_force_labels(f)
+    assert skipped == 1 and volts.tolist() == [[3.2, 3.4]]
+    f.write_text(RECT_A + "3.2 9.0\n")
+    with pytest.raises(DataFormatError, match=r"pcd0100cpos_force.txt:5: fingertip voltages 3.2 9 outside"):
+        read_force_labels(f)
+    f.write_text(RECT_A)
+    with pytest.raises(DataFormatError, match="not a multiple of 5"):
+        read_force_labels(f)
+    # a labelled grasp that is not among the positives: the files do not belong together
+    f.write_text(RECT_B + "3.0 3.0\n")
+    (tmp_path / "pcd0100cpos.txt").write_text(RECT_A)
+    write_rgb(tmp_path / "pcd0100r.png", np.zeros((48, 64, 3), np.uint8))
+    write_depth(tmp_path / "pcd0100d.tiff", np.ones((48, 64), np.float32))
+    [s] = find_cornell_samples(tmp_path)
+    with pytest.raises(DataFormatError, match="matches no rectangle of the cpos file"):
+        load_cornell_sample(s)
+
+
+def test_fsr_model_conversions():
+    fsr = FSRModel()
+    assert fsr.volts_to_newtons(5.084) == pytest.approx(0.0)
+    assert fsr.newtons_to_volts(10.0) == pytest.approx(5.084 - 1.26)
+    assert fsr.volts_to_target(2.5) == pytest.approx(0.0)
+    assert fsr.volts_to_target(5.0) == pytest.approx(1.0)
+    assert fsr.target_to_newtons(fsr.volts_to_target(fsr.newtons_to_volts(7.5))) == pytest.approx(7.5)
+    custom = FSRModel(k=-0.2, b=4.0)
+    assert custom.volts_to_newtons(3.0) == pytest.approx(5.0)
+
+
+def test_jacquard_round_trip_and_angle_sign(tmp_path):
+    p = tmp_path / "0_abc_grasps.txt"
+    p.write_text("100;50;30;40;10\n")
+    r = read_jacquard_grasps(p)
+    assert np.degrees(r.angles[0]) == pytest.approx(-30)   # Jacquard theta is clockwise on the image
+    np.testing.assert_allclose(r.centers[0], [100, 50])
+    assert r.openings[0] == pytest.approx(40) and r.jaws[0] == pytest.approx(10)
+    write_jacquard_grasps(tmp_path / "1_abc_grasps.txt", r)
+    r2 = read_jacquard_grasps(tmp_path / "1_abc_grasps.txt")
+    np.testing.assert_allclose(r2.corners, r.corners, atol=1e-3)
+    p.write_text("100;50;30;40\n")
+    with pytest.raises(DataFormatError, match=r"0_abc_grasps.txt:1: expected 5 numbers"):
+        read_jacquard_grasps(p)
+    p.write_text("100;50;30;-4;10\n")
+    with pytest.raises(DataFormatError, match="non-positive opening"):
+        read_jacquard_grasps(p)
+
+
+def test_pcd_to_depth_distance_and_inpainting(tmp_path):
+    h, w = 12, 16
+    rows = []
+    for idx in range(h * w):
+        if idx in (5 * w + 7, 6 * w + 7):       # two missing pixels
+            continue
+        rows.append(f"0 0 {600 + idx % w} 0 {idx}")
+    header = ("# .PCD v.7 - Point Cloud Data file format\nVERSION .7\nFIELDS x y z rgb index\nSIZE 4 4 4 4 4\n"
+              f"TYPE F F F F U\nCOUNT 1 1 1 1 1\nWIDTH {len(rows)}\nHEIGHT 1\nPOINTS {len(rows)}\nDATA ascii\n")
+    p = tmp_path / "pcd0100.txt"
+    p.write_text(header + "\n".join(rows) + "\n")
+    d = pcd_to_depth(p, (h, w))
+    assert d.dtype == np.float32 and np.isfinite(d).all()
+    assert d[0, 3] == pytest.approx(0.603)
+    assert 0.605 < d[5, 7] < 0.609   # filled from its neighbours (0.606 .. 0.608)
+    p.write_text(header.replace("FIELDS x y z rgb index", "FIELDS x y z rgb idx") + "\n".join(rows))
+    with pytest.raises(DataFormatError, match="no 'index' field"):
+        pcd_to_depth(p, (h, w))
+
+
+def test_real_cornell_samples(shared_data):
+    samples = find_cornell_samples(shared_data / "cornell")
+    assert len(samples) == 20 and samples[0].name == "01/pcd0100"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for s in samples:
+            d = load_cornell_sample(s, with_negatives=True)
+            assert d["rgb"].shape == (480, 640, 3) and d["depth"].shape == (480, 640)
+            assert len(d["positives"]) > 0
+            c = d["positives"].centers
+            assert ((c >= 0) & (c < [640, 480])).all()
+            assert 0.0 < float(np.median(d["depth"])) < 3.0
+            assert 5 < float(np.median(d["positives"].openings)) < 200
+
+
+def test_real_jacquard_sample(shared_data):
+    samples = find_jacquard_samples(shared_data / "jacquard")
+    assert len(samples) >= 3
+    d = load_jacquard_sample(samples[0])
+    assert d["rgb"].shape == (1024, 1024, 3) and d["depth"].dtype == np.float32
+    rects = d["positives"]
+    assert len(rects) == 50
+    # the first line of the file: 532.79;517.95;-67.83;184.5;25.71
+    np.testing.assert_allclose(rects.centers[0], [532.79, 517.95], atol=0.01)
+    assert np.degrees(angle_difference(rects.angles[0], np.radians(67.8274))) < 1e-6
+    # grasp centres fall on the object (the mask)
+    import cv2
+    mask = cv2.imread(str(samples[0].rgb).replace("_RGB.png", "_mask.png"), cv2.IMREAD_GRAYSCALE)
+    on_object = [mask[int(y), int(x)] > 0 for x, y in rects.centers]
+    assert np.mean(on_object) > 0.9
