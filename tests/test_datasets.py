@@ -49,7 +49,7 @@ def test_build_and_reload(cornell_root, tmp_path):
     targets = (src.forces - 2.5) / 2.5
     vals = item["force"][0][item["q"][0] > 0].numpy()
     assert np.isclose(vals[:, None], targets[None, :, 0], atol=2e-3).any(axis=1).all()
-    assert abs(float(item["depth"].mean())) < 1e-3              # depth is mean-centred
+    np.testing.assert_array_equal(item["depth"][0].numpy(), ds.file["depth"][2])   # raw metres, as stored
 
 
 def test_augmented_copy_rotates_maps_with_the_image(cornell_root, tmp_path):
@@ -212,3 +212,19 @@ def test_real_cornell_build(shared_data, tmp_path):
         r = ds.rectangles(row)
         assert ((r.centers > 0) & (r.centers < 224)).all()   # crop is centred on the grasps
         assert ds.file["q"][row].sum() > 0
+
+
+def test_batch_normalisation_matches_the_planner_functions(cornell_root, tmp_path):
+    from tvgd.datasets import normalise_batch
+    from tvgd.datasets.transforms import normalise_depth, normalise_rgb
+
+    out = build(cornell_root, tmp_path / "d.h5")
+    ds = GraspH5Dataset(out)
+    item = ds[3]
+    assert item["rgb"].dtype == torch.uint8 and item["q"].dtype == torch.float16
+    batch = normalise_batch({k: v[None] for k, v in item.items()})
+    row = int(item["index"])
+    np.testing.assert_allclose(batch["rgb"][0].numpy(), normalise_rgb(ds.file["rgb"][row]), atol=1e-5)
+    np.testing.assert_allclose(batch["depth"][0].numpy(), normalise_depth(ds.file["depth"][row]), atol=1e-5)
+    assert batch["q"].dtype == torch.float32
+    assert normalise_batch(batch) is batch    # idempotent

@@ -9,7 +9,7 @@ from importlib import import_module
 from .build import BuildSettings, build_grasp_dataset, read_object_map
 from .synthetic import synthetic_box_scene, write_synthetic_cornell
 
-_LAZY = {"GraspDataModule": ".datamodule", "GraspH5Dataset": ".hdf5", "open_grasp_file": ".hdf5",
+_LAZY = {"GraspDataModule": ".datamodule", "GraspH5Dataset": ".hdf5", "open_grasp_file": ".hdf5", "normalise_batch": ".hdf5",
          "save_dataset_preview": ".preview", "Split": ".splits", "split_images": ".splits"}
 
 __all__ = ["BuildSettings", "build_grasp_dataset", "read_object_map",

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from .hdf5 import GraspH5Dataset, open_grasp_file
+from .hdf5 import GraspH5Dataset, normalise_batch, open_grasp_file
 from .splits import Split, split_images
 
 log = logging.getLogger(__name__)
@@ -71,6 +71,10 @@ class GraspDataModule(L.LightningDataModule):
         return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle,
                           num_workers=hp.num_workers, pin_memory=pin,
                           persistent_workers=hp.persistent_workers and hp.num_workers > 0)
+
+    def on_after_batch_transfer(self, batch, dataloader_idx: int):
+        # normalise on the device the batch was moved to (the GPU when training on one)
+        return normalise_batch(batch)
 
     def train_dataloader(self):
         return self._loader("train", shuffle=True)

@@ -13,7 +13,7 @@ from torch.utils.data import Dataset
 from ..grasp import GraspRectangles, render_grasp_maps
 from ..io import DataFormatError, FSRModel
 from .build import FORMAT, FORMAT_VERSION
-from .transforms import crop_matrix, normalise_depth, normalise_rgb, warp_rgbd
+from .transforms import crop_matrix, warp_rgbd
 
 MAP_KEYS = ("q", "cos2", "sin2", "width")
 
@@ -41,9 +41,11 @@ def open_grasp_file(path) -> h5py.File:
 class GraspH5Dataset(Dataset):
     """Samples of a grasp HDF5 file as dicts of tensors.
 
-    Keys: ``rgb`` (3, S, S) and ``depth`` (1, S, S) normalised inputs, targets ``q``, ``cos2``,
-    ``sin2``, ``width`` (1, S, S), ``force`` (2, S, S), ``force_mask`` (1, S, S), and ``index`` (the
-    row in the file, for ``rectangles(index)`` at evaluation).
+    Keys: ``rgb`` (3, S, S) uint8 and ``depth`` (1, S, S) float32 metres as stored, targets
+    ``q``, ``cos2``, ``sin2``, ``width`` (1, S, S), ``force`` (2, S, S), ``force_mask`` (1, S, S) as
+    float16, and ``index`` (the row in the file, for ``rectangles(index)`` at evaluation).
+    Items stay compact (a third of float32) so that worker processes and the host-to-GPU copy
+    move less; ``normalise_batch`` turns a batch into network inputs on its device.
 
     With ``augment=True`` every item is rotated by one of ``rotations_deg`` and zoomed by a factor
     in ``zoom_range`` about its centre, and its maps are re-rendered from the rectangles. The
@@ -100,13 +102,33 @@ class GraspH5Dataset(Dataset):
             m = crop_matrix(((s - 1) / 2.0, (s - 1) / 2.0), s, s, rot, zoom)
             rgb, depth = warp_rgbd(rgb, depth, m, s)
             rects = self.rectangles(row).transformed(m)
-            maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.forces))
+            maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.forces),
+                                     dtype=np.float16)
         else:
             maps = {k: f[k][row] for k in (*MAP_KEYS, "force", "force_mask")}
-        item = {"rgb": torch.from_numpy(normalise_rgb(rgb)),
-                "depth": torch.from_numpy(normalise_depth(depth)),
+        item = {"rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))),
+                "depth": torch.from_numpy(np.asarray(depth, dtype=np.float32))[None],
                 "index": torch.tensor(row)}
         for k in (*MAP_KEYS, "force_mask"):
-            item[k] = torch.from_numpy(np.asarray(maps[k], dtype=np.float32))[None]
-        item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float32))
+            item[k] = torch.from_numpy(np.asarray(maps[k], dtype=np.float16))[None]
+        item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float16))
         return item
+
+
+def normalise_batch(batch: dict) -> dict:
+    """Network inputs from a batch of ``GraspH5Dataset`` items, on whatever device it is.
+
+    RGB -> [0, 1] minus its per-image mean; depth minus its per-image mean, clipped to [-1, 1]
+    (the same as ``normalise_rgb`` / ``normalise_depth`` used by the planner); targets -> float32.
+    Already-normalised batches (float RGB) pass through unchanged.
+    """
+    if not batch["rgb"].dtype == torch.uint8:
+        return batch
+    out = dict(batch)
+    rgb = batch["rgb"].float().div_(255.0)
+    out["rgb"] = rgb.sub_(rgb.mean(dim=(1, 2, 3), keepdim=True))
+    depth = batch["depth"].float()
+    out["depth"] = depth.sub(depth.mean(dim=(1, 2, 3), keepdim=True)).clamp_(-1.0, 1.0)
+    for k in (*MAP_KEYS, "force", "force_mask"):
+        out[k] = batch[k].float()
+    return out

@@ -10,13 +10,13 @@ from .rectangles import Grasp, GraspRectangles
 
 
 def render_grasp_maps(rectangles: GraspRectangles, shape: tuple[int, int], width_scale: float,
-                      force_target=None) -> dict[str, np.ndarray]:
+                      force_target=None, dtype=np.float32) -> dict[str, np.ndarray]:
     """Render the training targets of a set of positive rectangles.
 
     Each rectangle is drawn on the centre third of its opening axis (where a gripper centred
     there still grasps). Later rectangles overwrite earlier ones where they overlap.
 
-    Returns float32 maps ``q``, ``cos2``, ``sin2``, ``width`` (opening / ``width_scale``, clipped
+    Returns maps (of ``dtype``) ``q``, ``cos2``, ``sin2``, ``width`` (opening / ``width_scale``, clipped
     to [0, 1]) of shape ``(H, W)`` and ``force`` of shape ``(2, H, W)``. ``force_target`` is an
     optional ``(N, 2)`` array already in network units; NaN rows (no label) draw 0 and are
     left out of ``force_mask``.
@@ -27,8 +27,8 @@ def render_grasp_maps(rectangles: GraspRectangles, shape: tuple[int, int], width
         force_target = np.full((n, 2), np.nan)
     force_target = np.asarray(force_target, dtype=np.float64).reshape(n, 2)
     labelled = np.isfinite(force_target).all(axis=1)
-    maps = {k: np.zeros((h, w), np.float32) for k in ("q", "cos2", "sin2", "width", "force_mask")}
-    maps["force"] = np.zeros((2, h, w), np.float32)
+    maps = {k: np.zeros((h, w), dtype) for k in ("q", "cos2", "sin2", "width", "force_mask")}
+    maps["force"] = np.zeros((2, h, w), dtype)
 
     index = np.zeros((h, w), dtype=np.int32)
     lo, hi = np.array([h, w]), np.array([0, 0])
@@ -53,9 +53,9 @@ def render_grasp_maps(rectangles: GraspRectangles, shape: tuple[int, int], width
     box = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
     idx = index[box]
     for k, table in tables.items():
-        maps[k][box] = table.astype(np.float32).take(idx)
+        maps[k][box] = table.astype(dtype).take(idx)
     for c in range(2):
-        maps["force"][c][box] = np.r_[0.0, np.where(labelled, force_target[:, c], 0.0)].astype(np.float32).take(idx)
+        maps["force"][c][box] = np.r_[0.0, np.where(labelled, force_target[:, c], 0.0)].astype(dtype).take(idx)
     return maps
 
 
