@@ -1,0 +1,38 @@
+"""Output conventions shared by the grasp networks."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+HEADS = ("q", "cos2", "sin2", "width")
+
+
+class GraspNet(nn.Module):
+    """Base class: ``forward(rgb, depth)`` returns a dict of (B, 1, H, W) maps ``q``, ``cos2``,
+    ``sin2``, ``width`` and, when ``force_channels > 0``, ``force`` (B, force_channels, H, W).
+
+    ``inputs`` says which images the network reads ("depth", "rgb" or "rgbd"); the others are
+    ignored, so every network is called the same way.
+    """
+
+    inputs: str = "rgbd"
+    force_channels: int = 0
+
+    def select_input(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        if self.inputs == "depth":
+            return depth
+        if self.inputs == "rgb":
+            return rgb
+        return torch.cat([depth, rgb], dim=1)
+
+    @staticmethod
+    def in_channels_for(inputs: str) -> int:
+        try:
+            return {"depth": 1, "rgb": 3, "rgbd": 4}[inputs]
+        except KeyError:
+            raise ValueError(f"inputs must be 'depth', 'rgb' or 'rgbd', got {inputs!r}") from None
+
+    @property
+    def n_params(self) -> int:
+        return sum(p.numel() for p in self.parameters())
