@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from .hdf5 import GraspH5Dataset, normalise_batch, open_grasp_file
+from .hdf5 import GraspH5Dataset, collate_grasps, normalise_batch, open_grasp_file
 from .splits import Split, split_images
 
 log = logging.getLogger(__name__)
@@ -61,14 +61,14 @@ class GraspDataModule(L.LightningDataModule):
         self.datasets = {
             "train": GraspH5Dataset(hp.path, rows(self.split_info.train, hp.use_stored_copies),
                                     augment=hp.online_augment, **aug),
-            "val": GraspH5Dataset(hp.path, rows(self.split_info.val, False)),
-            "test": GraspH5Dataset(hp.path, rows(self.split_info.test, False)),
+            "val": GraspH5Dataset(hp.path, rows(self.split_info.val, False), with_rectangles=True),
+            "test": GraspH5Dataset(hp.path, rows(self.split_info.test, False), with_rectangles=True),
         }
 
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
         hp = self.hparams
         pin = torch.cuda.is_available() if hp.pin_memory is None else hp.pin_memory
-        return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle,
+        return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle, collate_fn=collate_grasps,
                           num_workers=hp.num_workers, pin_memory=pin,
                           persistent_workers=hp.persistent_workers and hp.num_workers > 0)
 

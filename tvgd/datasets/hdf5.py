@@ -8,7 +8,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import Dataset, default_collate
 
 from ..grasp import GraspRectangles, render_grasp_maps
 from ..io import DataFormatError, FSRModel
@@ -53,7 +53,7 @@ class GraspH5Dataset(Dataset):
     """
 
     def __init__(self, path, rows=None, augment: bool = False,
-                 rotations_deg=(0.0, 90.0, 180.0, 270.0), zoom_range=(0.5, 1.0)):
+                 rotations_deg=(0.0, 90.0, 180.0, 270.0), zoom_range=(0.5, 1.0), with_rectangles: bool = False):
         self.path = Path(path)
         with open_grasp_file(self.path) as f:
             n = len(f["rgb"])
@@ -64,6 +64,7 @@ class GraspH5Dataset(Dataset):
             self.object_id = f["object_id"][:]
         self.rows = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
         self.augment = augment
+        self.with_rectangles = with_rectangles  # add "rects" / "volts" arrays (for evaluation)
         self.rotations_deg = tuple(rotations_deg)
         self.zoom_range = tuple(zoom_range)
         self.output_size = int(self.settings["output_size"])
@@ -112,7 +113,18 @@ class GraspH5Dataset(Dataset):
         for k in (*MAP_KEYS, "force_mask"):
             item[k] = torch.from_numpy(np.asarray(maps[k], dtype=np.float16))[None]
         item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float16))
+        if self.with_rectangles:
+            r = rects if self.augment else self.rectangles(row)
+            item["rects"], item["volts"] = r.corners, r.forces
         return item
+
+
+def collate_grasps(items: list[dict]) -> dict:
+    """Stack tensors; keep the per-sample rectangle arrays (ragged) as lists."""
+    ragged = {k: [it.pop(k) for it in items] for k in ("rects", "volts") if k in items[0]}
+    batch = default_collate(items)
+    batch.update(ragged)
+    return batch
 
 
 def normalise_batch(batch: dict) -> dict:

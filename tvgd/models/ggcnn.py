@@ -6,7 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .heads import HEADS, GraspNet
+from .heads import HEADS, GraspNet, match_head_input
 
 
 class GGCNN(GraspNet):
@@ -32,5 +32,6 @@ class GGCNN(GraspNet):
                 nn.init.xavier_uniform_(m.weight, gain=1)
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
-        x = self.features(self.select_input(rgb, depth))
+        inp = self.select_input(rgb, depth)
+        x = match_head_input(self.features(inp), inp.shape[-2:])
         return {name: head(x) for name, head in self.heads.items()}

@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .heads import HEADS, GraspNet
+from .heads import HEADS, GraspNet, match_head_input
 
 
 class ResidualBlock(nn.Module):
@@ -54,6 +54,6 @@ class GRConvNet(GraspNet):
                 nn.init.xavier_uniform_(m.weight, gain=1)
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
-        x = self.decoder(self.residual(self.encoder(self.select_input(rgb, depth))))
-        x = self.dropout(x)
+        inp = self.select_input(rgb, depth)
+        x = self.dropout(match_head_input(self.decoder(self.residual(self.encoder(inp))), inp.shape[-2:]))
         return {name: head(x) for name, head in self.heads.items()}

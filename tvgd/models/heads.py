@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 HEADS = ("q", "cos2", "sin2", "width")
@@ -36,3 +37,13 @@ class GraspNet(nn.Module):
     @property
     def n_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+def match_head_input(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Features for the 2x2 heads must be one pixel larger than the input. The published layer
+    arithmetic gives that exactly at the papers' sizes (GG-CNN 300, GR-ConvNet 224); at other
+    sizes the features are resized bilinearly."""
+    target = (size[0] + 1, size[1] + 1)
+    if x.shape[-2:] == target:
+        return x
+    return F.interpolate(x, size=target, mode="bilinear", align_corners=False)

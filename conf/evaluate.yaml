@@ -1,0 +1,18 @@
+# python evaluate.py ckpt_path=CKPT            (metrics on the checkpoint's test split)
+# python evaluate.py +experiment=plan ckpt_path=CKPT image=RGB.png depth=D.tiff
+task_name: evaluate
+mode: test          # test | plan
+ckpt_path: ???
+data_path: null     # default: the dataset recorded in the checkpoint
+split: null         # image | object; default: the checkpoint's
+n_figures: 8
+precision: "32"     # "32" | "bf16" (CPU autocast)
+image: null
+depth: null
+n_grasps: 3
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,12 @@
+# GG-CNN; published defaults: depth input, Adam lr 1e-3, batch 8
+_target_: tvgd.lit.GraspDetectionModule
+net:
+  _target_: tvgd.models.GGCNN
+  inputs: depth
+  force_channels: 0
+lr: 1.0e-3
+weight_decay: 0.0
+force_tolerance_n: 2.0
+smooth_l1_beta: 1.0
+log_images: 4
+channels_last: false

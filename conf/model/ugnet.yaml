@@ -1,0 +1,11 @@
+# UG-Net with its force block (TVGD); defaults of the paper: Adam, lr 1e-4, batch 8, 30 epochs
+_target_: tvgd.lit.GraspDetectionModule
+net:
+  _target_: tvgd.models.UGNet
+  force_channels: 1
+lr: 1.0e-4
+weight_decay: 0.0
+force_tolerance_n: 2.0
+smooth_l1_beta: 1.0
+log_images: 4
+channels_last: false

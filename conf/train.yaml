@@ -1,0 +1,30 @@
+# python train.py +experiment=ugnet_force        (python train.py --help lists every option)
+defaults:
+  - data: grasp
+  - model: ugnet
+  - trainer: default
+  - callbacks: default
+  - logger: tensorboard
+  - _self_
+
+task_name: train
+seed: 0
+input_size: 336          # network input; the default dataset is built at this size
+split: image             # image | object
+folds: null              # k for k-fold; the test set is then fold `fold`
+fold: 0
+ckpt_path: null          # resume training from this checkpoint
+test: true               # evaluate the best checkpoint on the test split after training
+
+paths:
+  output_dir: ${hydra:runtime.output_dir}
+  cache_dir: ${oc.env:TVGD_CACHE,data/cache}   # where the default dataset is built once
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

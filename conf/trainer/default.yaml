@@ -1,0 +1,24 @@
+# The common Trainer arguments, declared so they override without '+'.
+_target_: lightning.Trainer
+default_root_dir: ${paths.output_dir}
+accelerator: auto        # cpu | gpu | auto
+devices: auto            # e.g. 1, 4, [0, 1]
+num_nodes: 1
+strategy: auto           # ddp for several GPUs / nodes
+precision: 32-true       # bf16-mixed, 16-mixed
+max_epochs: 30
+max_steps: -1
+min_epochs: null
+limit_train_batches: null
+limit_val_batches: null
+limit_test_batches: null
+val_check_interval: null
+check_val_every_n_epoch: 1
+num_sanity_val_steps: 2
+log_every_n_steps: 10
+accumulate_grad_batches: 1
+gradient_clip_val: null
+deterministic: false
+benchmark: null
+fast_dev_run: false
+enable_progress_bar: true

@@ -1,0 +1,147 @@
+"""Training, checkpoints, evaluation and the planner on tiny generated data."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from tvgd import GraspPlanner
+from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
+from tvgd.evaluating import evaluate_checkpoint
+from tvgd.lit import GraspDetectionModule
+from tvgd.models import GGCNN
+from tvgd.training import train
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+EXPERIMENTS = ["ugnet_force", "ugnet_rgbd", "ggcnn", "ggcnn_force", "grconvnet", "grconvnet_force"]
+
+
+@pytest.fixture(scope="module")
+def tiny_h5(tmp_path_factory):
+    root = write_synthetic_cornell(tmp_path_factory.mktemp("src") / "cornell", n_images=10, seed=3)
+    out = tmp_path_factory.mktemp("h5") / "tiny.h5"
+    return build_grasp_dataset(root, out, BuildSettings(output_size=64, crop_size=320, width_scale=40.0),
+                               progress=False, workers=1)
+
+
+def config(tmp_path, *overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("train", overrides=[f"paths.output_dir={tmp_path}", "trainer.accelerator=cpu",
+                                           "trainer.devices=1", "trainer.enable_progress_bar=false",
+                                           "~callbacks.progress_bar", *overrides])
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_fast_dev_run_of_every_experiment(experiment, tiny_h5, tmp_path):
+    cfg = config(tmp_path, f"+experiment={experiment}", f"data.path={tiny_h5}", "trainer.fast_dev_run=true",
+                 "data.batch_size=2")
+    result = train(cfg)
+    assert result["data"] == str(tiny_h5)
+
+
+def test_train_checkpoint_evaluate_round_trip(tiny_h5, tmp_path):
+    cfg = config(tmp_path, "+experiment=ggcnn_force", f"data.path={tiny_h5}", "trainer.max_epochs=2",
+                 "data.batch_size=4", "data.val_fraction=0.2", "data.test_fraction=0.2")
+    result = train(cfg)
+    ckpt = Path(result["best_checkpoint"])
+    assert ckpt.is_file() and ckpt.parent == tmp_path / "checkpoints"
+    # loads without running code, holds tensors + plain config
+    raw = torch.load(ckpt, map_location="cpu", weights_only=True)
+    assert raw["hyper_parameters"]["net_config"]["_target_"] == "tvgd.models.GGCNN"
+    assert raw["hyper_parameters"]["width_scale"] == 40.0          # taken from the dataset
+    m = json.loads((tmp_path / "test" / "metrics.json").read_text())
+    for key in ("iou_accuracy", "force_accuracy", "joint_accuracy", "planning_time_ms", "forward_time_ms",
+                "params", "n_images", "split"):
+        assert key in m
+    assert 0.0 <= m["iou_accuracy"] <= 1.0 and m["n_images"] == 2 and m["params"] == GGCNN(force_channels=1).n_params
+    assert m["planning_time_ms"] > 0 and m["forward_time_ms"] > 0
+    assert (tmp_path / "test" / "table.md").read_text().startswith("| Method |")
+    assert (tmp_path / "test" / "predictions.png").is_file()
+    assert list((tmp_path / "tensorboard").glob("events.out.tfevents.*"))
+    # resume from the last checkpoint for one more epoch
+    cfg2 = config(tmp_path / "resumed", "+experiment=ggcnn_force", f"data.path={tiny_h5}", "trainer.max_epochs=3",
+                  "data.batch_size=4", f"ckpt_path={result['last_checkpoint']}", "test=false")
+    train(cfg2)
+    first = torch.load(result["last_checkpoint"], weights_only=True)
+    resumed = torch.load(tmp_path / "resumed" / "checkpoints" / "last.ckpt", weights_only=True)
+    assert resumed["global_step"] == first["global_step"] * 3 // 2   # 2 epochs, then one more
+
+
+def test_a_network_overfits_one_batch(tiny_h5):
+    from tvgd.datasets import GraspDataModule
+    torch.manual_seed(0)
+    dm = GraspDataModule(str(tiny_h5), batch_size=4, online_augment=False)
+    dm.setup()
+    batch = dm.on_after_batch_transfer(next(iter(dm.train_dataloader())), 0)
+    module = GraspDetectionModule(GGCNN(inputs="rgbd", force_channels=1), lr=3e-3, width_scale=40.0)
+    opt = module.configure_optimizers()
+    losses = []
+    for _ in range(150):
+        opt.zero_grad()
+        loss = module.losses(module(batch["rgb"], batch["depth"]), batch)["total"]
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert losses[-1] < 0.25 * losses[0], (losses[0], losses[-1])
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tiny_h5, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = config(out, "+experiment=ggcnn_force", f"data.path={tiny_h5}", "trainer.max_epochs=1", "test=false",
+                 "model.net.inputs=rgbd")
+    return train(cfg)["last_checkpoint"]
+
+
+def test_planner_on_raw_size_inputs(checkpoint, rng):
+    planner = GraspPlanner.from_checkpoint(checkpoint, n_grasps=3)
+    assert planner.output_size == 64 and planner.crop_size == 320
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.7, (480, 640)).astype(np.float32)
+    maps, m = planner.predict_maps(rgb, depth)
+    assert maps["q"].shape == (64, 64) and maps["force"].shape == (1, 64, 64)
+    # the crop is centred on the image: its centre maps to the sample centre
+    np.testing.assert_allclose(m @ [319.5, 239.5, 1], [31.5, 31.5], atol=1e-6)
+    # a grasp found in the sample comes back in image pixels, scaled by crop / output size
+    maps["q"][:] = 0
+    maps["q"][20, 40] = 1
+    from tvgd.grasp import detect_grasps
+    g = detect_grasps(maps["q"], maps["cos2"], maps["sin2"], maps["width"], maps["force"],
+                      width_scale=planner.width_scale, smooth=False)[0]
+    inverse = np.linalg.inv(np.vstack([m, [0, 0, 1]]))[:2]
+    np.testing.assert_allclose(inverse @ [g.center[0], g.center[1], 1], [319.5 + (40 - 31.5) * 5, 239.5 + (20 - 31.5) * 5])
+    for grasp in planner.plan(rgb, depth):
+        assert 0 <= grasp.center[0] < 640 and 0 <= grasp.center[1] < 480
+        assert grasp.force is not None and len(grasp.force) == 2
+
+
+def test_planner_rejects_bad_input(checkpoint):
+    planner = GraspPlanner.from_checkpoint(checkpoint)
+    rgb = np.zeros((100, 120, 3), np.uint8)
+    with pytest.raises(ValueError, match="rgb is 120x100 but depth is 120x90"):
+        planner.plan(rgb, np.ones((90, 120), np.float32))
+    d = np.ones((100, 120), np.float32)
+    d[5, 5] = np.nan
+    with pytest.raises(ValueError, match="1 NaN / inf pixels"):
+        planner.plan(rgb, d)
+    with pytest.raises(ValueError, match="uint8"):
+        planner.plan(rgb.astype(np.float32), np.ones((100, 120), np.float32))
+    with pytest.raises(ValueError, match="float array in metres"):
+        planner.plan(rgb, np.ones((100, 120), np.uint16))
+    with pytest.raises(FileNotFoundError, match="checkpoint not found"):
+        GraspPlanner.from_checkpoint("nope.ckpt")
+
+
+def test_robot_frame_conversion():
+    from tvgd.grasp import Grasp
+    k = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    t = np.eye(4)
+    t[:3, 3] = [0.1, 0.2, 0.0]
+    depth = np.full((480, 640), 0.5, np.float32)
+    g = Grasp((370.0, 240.0), 0.0, 100.0, 50.0, force=(4.0, 6.0))
+    x, y, z, phi, w, f = GraspPlanner.to_robot([g], depth, k, t)[0]
+    assert (x, y, z) == pytest.approx((0.1 + 50 / 500 * 0.5, 0.2, 0.5))
+    assert phi == pytest.approx(0.0) and w == pytest.approx(100 / 500 * 0.5) and f == pytest.approx(5.0)

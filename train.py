@@ -1,0 +1,30 @@
+"""Train a grasp (+ force) detection network.
+
+    python train.py +experiment=ugnet_force
+    python train.py +experiment=ggcnn data.path=data/cornell300.h5 split=object folds=5 fold=0
+    python train.py +experiment=grconvnet_force trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp
+    python train.py --help
+"""
+
+import hydra
+from omegaconf import DictConfig
+
+from tvgd.cli import clear_errors
+from tvgd.training import train
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="train")
+@clear_errors
+def main(cfg: DictConfig) -> None:
+    result = train(cfg)
+    print(f"run directory: {result['output_dir']}")
+    for key in ("best_checkpoint", "last_checkpoint"):
+        if result.get(key):
+            print(f"{key.replace('_', ' ')}: {result[key]}")
+    print(f"tensorboard: tensorboard --logdir {result['output_dir']}/tensorboard")
+    if "metrics" in result:
+        print(result["metrics"]["table"])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,5 @@
+"""LightningModules."""
+
+from .grasp_module import GraspDetectionModule
+
+__all__ = ["GraspDetectionModule"]

@@ -1,0 +1,71 @@
+"""``python train.py``: build data, network, LightningModule and Trainer from the Hydra config."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import lightning as L
+from omegaconf import DictConfig, OmegaConf
+
+from .datasets import default_grasp_dataset, open_grasp_file
+
+log = logging.getLogger(__name__)
+
+
+def dataset_path(cfg: DictConfig) -> str:
+    if cfg.data.path:
+        return str(cfg.data.path)
+    path = default_grasp_dataset(int(cfg.input_size), cfg.paths.cache_dir)
+    log.info("no data.path given: using the default dataset %s", path)
+    return str(path)
+
+
+def dataset_settings(path) -> dict:
+    with open_grasp_file(path) as f:
+        return json.loads(f.attrs["settings"])
+
+
+def build_module(cfg: DictConfig, settings: dict):
+    """The LightningModule with its network; pre/post-processing constants come from the dataset,
+    so the width is de-normalised with the same scale it was normalised with."""
+    net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
+    net = hydra.utils.instantiate(net_config)
+    kwargs = OmegaConf.to_container(cfg.model, resolve=True)
+    kwargs.pop("net")
+    module_cls = hydra.utils.get_class(kwargs.pop("_target_"))
+    return module_cls(net=net, net_config=net_config, width_scale=settings["width_scale"], fsr=settings["fsr"],
+                      data_settings={k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
+                      **kwargs)
+
+
+def instantiate_all(group: DictConfig | None) -> list:
+    return [hydra.utils.instantiate(c) for c in (group or {}).values() if c is not None and "_target_" in c]
+
+
+def train(cfg: DictConfig) -> dict:
+    """Fit, then (``cfg.test``) evaluate the best checkpoint; returns paths and test metrics."""
+    L.seed_everything(cfg.seed, workers=True)
+    path = dataset_path(cfg)
+    settings = dataset_settings(path)
+    if int(settings["output_size"]) != int(cfg.input_size):
+        log.warning("dataset %s is %d px but input_size is %d: the network runs at the dataset's size",
+                    path, settings["output_size"], cfg.input_size)
+    datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
+    module = build_module(cfg, settings)
+    trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
+                                                 logger=instantiate_all(cfg.get("logger")) or False)
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    result = {"output_dir": cfg.paths.output_dir, "data": path}
+    ckpts = [c for c in trainer.checkpoint_callbacks if c.monitor is not None]
+    last = [c for c in trainer.checkpoint_callbacks if c.monitor is None]
+    if ckpts and not cfg.trainer.get("fast_dev_run"):
+        result["last_checkpoint"] = last[0].last_model_path or last[0].best_model_path if last else ""
+        result["best_checkpoint"] = ckpts[0].best_model_path or result["last_checkpoint"]
+        log.info("best checkpoint: %s", result["best_checkpoint"])
+        if cfg.get("test") and result["best_checkpoint"]:
+            from .evaluating import evaluate_checkpoint
+            result["metrics"] = evaluate_checkpoint(result["best_checkpoint"], Path(cfg.paths.output_dir) / "test")
+    return result
