@@ -30,8 +30,7 @@ def tiny_h5(tmp_path_factory):
 def config(tmp_path, *overrides):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return compose("train", overrides=[f"paths.output_dir={tmp_path}", "trainer.accelerator=cpu",
-                                           "trainer.devices=1", "trainer.enable_progress_bar=false",
-                                           "~callbacks.progress_bar", *overrides])
+                                           "trainer.devices=1", "trainer.enable_progress_bar=false", *overrides])
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
@@ -145,3 +144,19 @@ def test_robot_frame_conversion():
     x, y, z, phi, w, f = GraspPlanner.to_robot([g], depth, k, t)[0]
     assert (x, y, z) == pytest.approx((0.1 + 50 / 500 * 0.5, 0.2, 0.5))
     assert phi == pytest.approx(0.0) and w == pytest.approx(100 / 500 * 0.5) and f == pytest.approx(5.0)
+
+
+def test_compare_writes_one_combined_table(tiny_h5, tmp_path, monkeypatch):
+    import sys
+    monkeypatch.setattr(sys, "argv", ["compare.py"])
+    from hydra import initialize_config_dir
+    from tvgd.compare import compare
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("compare", overrides=[f"data.path={tiny_h5}", "experiments=[ggcnn,ggcnn_force]",
+                                            "train_overrides=['trainer.max_epochs=1','trainer.accelerator=cpu',"
+                                            "'trainer.enable_progress_bar=false']"])
+        rows = compare(cfg, tmp_path)
+    table = (tmp_path / "comparison.md").read_text().splitlines()
+    assert len(rows) == 2 and len(table) == 4
+    assert table[2].startswith("| GGCNN |") and table[3].startswith("| GGCNN+F |")
+    assert json.loads((tmp_path / "comparison.json").read_text())[1]["experiment"] == "ggcnn_force"

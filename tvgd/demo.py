@@ -1,40 +1,62 @@
-"""``make demo``: run the main pipeline on the embedded default data and say where the results are.
+"""``make demo``: the main job on the embedded default data, end to end, on a CPU.
 
-Data: the real Cornell samples in ``../shared/data/cornell`` (beside the repository) when they
-are there, or ``TVGD_DEMO_DATA`` when set; otherwise a small generated Cornell-format fixture.
+1. Reads the real Cornell samples in ``../shared/data/cornell`` (or ``TVGD_DEMO_DATA``) when
+   present, builds a dataset from them and draws a preview of samples, rectangles and target maps.
+2. Trains a small UG-Net with its force block for a few minutes (``TVGD_DEMO_MINUTES``, default
+   3) on the default dataset at 64 x 64 with lr 1e-3. Until the MuJoCo bench provides simulated data, that is
+   generated box scenes with force labels. Then it evaluates the best checkpoint on the test split.
+3. Prints the metrics table and where the checkpoint, TensorBoard logs and PNGs are.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import subprocess
 import sys
 from pathlib import Path
 
-from .datasets import BuildSettings, build_grasp_dataset, save_dataset_preview, write_synthetic_cornell
+from .datasets import BuildSettings, build_grasp_dataset, save_dataset_preview
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def demo_source(out_dir: Path) -> tuple[Path, str]:
+def real_cornell() -> tuple[Path | None, str]:
     env = os.environ.get("TVGD_DEMO_DATA")
     if env:
         return Path(env), f"Cornell-format data from TVGD_DEMO_DATA={env}"
     shared = REPO.parent / "shared" / "data" / "cornell"
     if shared.is_dir():
         return shared, f"the real Cornell samples in {shared}"
-    fixture = write_synthetic_cornell(out_dir / "fixture", n_images=12, seed=0)
-    return fixture, f"generated fixture data (12 synthetic box images) in {fixture}"
+    return None, "no real Cornell samples found (../shared/data/cornell)"
 
 
 def main(out_dir: str | Path = REPO / "outputs" / "demo") -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     out_dir = Path(out_dir)
-    root, what = demo_source(out_dir)
-    print(f"[demo] building a grasp dataset from {what}")
-    h5 = build_grasp_dataset(root, out_dir / "dataset.h5", BuildSettings(output_size=336, augment_copies=1))
-    png = save_dataset_preview(h5, out_dir / "preview.png", n=4)
-    print(f"[demo] dataset : {h5}\n[demo] preview : {png}")
+    root, what = real_cornell()
+    if root is not None:
+        print(f"[demo] 1/2 reading {what}")
+        h5 = build_grasp_dataset(root, out_dir / "cornell_samples.h5", BuildSettings(output_size=336, augment_copies=1))
+        png = save_dataset_preview(h5, out_dir / "cornell_preview.png", n=4)
+        print(f"[demo]     dataset {h5}\n[demo]     preview {png}")
+    else:
+        print(f"[demo] 1/2 skipped: {what}")
+    minutes = float(os.environ.get("TVGD_DEMO_MINUTES", "3"))
+    run_dir = out_dir / "train"
+    print(f"[demo] 2/2 training UG-Net + force block for {minutes:g} min on the default dataset "
+          "(generated box scenes with force labels, 64x64), then evaluating it")
+    seconds = int(minutes * 60)
+    # 64 px and lr 1e-3 (the paper: 336 px, lr 1e-4) so that a few CPU minutes show learning
+    cmd = [sys.executable, str(REPO / "train.py"), "+experiment=ugnet_force", "input_size=64", "model.lr=1e-3",
+           f"trainer.max_time=00:00:{seconds // 60:02d}:{seconds % 60:02d}", "trainer.max_epochs=1000",
+           "trainer.log_every_n_steps=5", "trainer.enable_progress_bar=false", f"hydra.run.dir={run_dir}"]
+    result = subprocess.run(cmd, cwd=REPO)
+    if result.returncode != 0:
+        print("[demo] training failed; see the messages above", file=sys.stderr)
+        return result.returncode
+    print(f"[demo] everything is in {run_dir}: checkpoints/, tensorboard/ (tensorboard --logdir {run_dir}), "
+          f"test/metrics.json, test/table.md, test/predictions.png")
     return 0
 
 

@@ -38,11 +38,14 @@ def network_from_checkpoint(ckpt: dict) -> torch.nn.Module:
 class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
-                 device: str | None = None, precision: str = "32"):
+                 device: str | None = None, precision: str = "32", channels_last: bool = True):
+        # defaults measured in benchmarks/README.md: channels_last fp32 is the fastest correct
+        # setting on CPUs without AMX (bf16 autocast there is many times slower)
         if precision not in ("32", "bf16"):
             raise ValueError(f"precision must be '32' or 'bf16', got {precision!r}")
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        self.net = net.eval().to(self.device)
+        self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        self.net = net.eval().to(self.device, memory_format=self.memory_format)
         self.output_size, self.crop_size = int(output_size), float(crop_size or output_size)
         self.width_scale, self.fsr, self.n_grasps, self.precision = float(width_scale), fsr, n_grasps, precision
 
@@ -84,8 +87,8 @@ class GraspPlanner:
                            depth.shape, self.crop_size)
         m = crop_matrix(c, self.crop_size, self.output_size)
         rgb_c, depth_c = warp_rgbd(rgb, depth.astype(np.float32), m, self.output_size)
-        x_rgb = torch.from_numpy(normalise_rgb(rgb_c))[None].to(self.device)
-        x_depth = torch.from_numpy(normalise_depth(depth_c))[None].to(self.device)
+        x_rgb = torch.from_numpy(normalise_rgb(rgb_c))[None].to(self.device, memory_format=self.memory_format)
+        x_depth = torch.from_numpy(normalise_depth(depth_c))[None].to(self.device, memory_format=self.memory_format)
         with self._autocast():
             out = self.net(x_rgb, x_depth)
         maps = {k: v[0].float().cpu().numpy() for k, v in out.items()}

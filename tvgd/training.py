@@ -55,7 +55,10 @@ def train(cfg: DictConfig) -> dict:
                     path, settings["output_size"], cfg.input_size)
     datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
     module = build_module(cfg, settings)
-    trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
+    callbacks = instantiate_all(cfg.get("callbacks"))
+    if not cfg.trainer.get("enable_progress_bar", True):   # Lightning refuses a bar callback then
+        callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.ProgressBar)]
+    trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks,
                                                  logger=instantiate_all(cfg.get("logger")) or False)
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     result = {"output_dir": cfg.paths.output_dir, "data": path}

@@ -8,6 +8,7 @@ strategy: auto           # ddp for several GPUs / nodes
 precision: 32-true       # bf16-mixed, 16-mixed
 max_epochs: 30
 max_steps: -1
+max_time: null          # e.g. 00:00:05:00 (DD:HH:MM:SS)
 min_epochs: null
 limit_train_batches: null
 limit_val_batches: null

@@ -1,0 +1,189 @@
+"""Network speed and memory: Lightning vs a plain PyTorch loop, inference settings
+(fp32, channels_last, bf16 autocast, torch.compile), planning vs forward time, training memory.
+
+    python benchmarks/networks.py                      # all sections, paper sizes
+    python benchmarks/networks.py --sections train --models ggcnn grconvnet --batch 8
+    python benchmarks/networks.py --sections memory    # UG-Net 336, batch 8, fp32 training step
+
+Each comparison runs side by side in one process, so the ratios are meaningful on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import resource
+import subprocess
+import sys
+import time
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from _machine import machine
+from tvgd.lit import GraspDetectionModule
+from tvgd.models import GGCNN, GRConvNet, UGNet
+from tvgd.planner import GraspPlanner
+
+MODELS = {"ugnet_force": (lambda: UGNet(force_channels=1), 336),
+          "ggcnn_force": (lambda: GGCNN(inputs="depth", force_channels=1), 300),
+          "grconvnet_force": (lambda: GRConvNet(force_channels=1), 224)}
+
+
+def fake_batch(b, s, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    batch = {"rgb": torch.randn(b, 3, s, s, generator=g), "depth": torch.randn(b, 1, s, s, generator=g)}
+    for k in ("q", "cos2", "sin2", "width", "force_mask"):
+        batch[k] = torch.rand(b, 1, s, s, generator=g)
+    batch["force"] = torch.rand(b, 2, s, s, generator=g)
+    return batch
+
+
+class Repeat(Dataset):
+    def __init__(self, batch, n):
+        self.batch, self.n = batch, n
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        return self.batch
+
+
+class StepTimer(L.Callback):
+    def __init__(self):
+        self.times = []
+
+    def on_train_batch_start(self, *a):
+        self.t0 = time.perf_counter()
+
+    def on_train_batch_end(self, *a):
+        self.times.append(time.perf_counter() - self.t0)
+
+
+def train_steps(name, batch_size, steps):
+    make, s = MODELS[name]
+    batch = fake_batch(batch_size, s)
+    torch.manual_seed(0)
+    module = GraspDetectionModule(make(), log_images=0)
+    opt = module.configure_optimizers()
+    plain = []
+    for _ in range(steps + 1):
+        t0 = time.perf_counter()
+        opt.zero_grad(set_to_none=True)
+        loss = module.losses(module(batch["rgb"], batch["depth"]), batch)["total"]
+        loss.backward()
+        opt.step()
+        plain.append(time.perf_counter() - t0)
+    torch.manual_seed(0)
+    module = GraspDetectionModule(make(), log_images=0)
+    timer = StepTimer()
+    loader = DataLoader(Repeat(batch, steps + 1), batch_size=None)
+    trainer = L.Trainer(accelerator="cpu", devices=1, max_steps=steps + 1, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
+                        limit_val_batches=0, callbacks=[timer])
+    trainer.fit(module, loader)
+    p, lt = np.median(plain[1:]), np.median(timer.times[1:])
+    return p * 1000, lt * 1000
+
+
+def inference_ms(net, s, bf16=False, channels_last=False, compiled=False, repeat=5):
+    fmt = torch.channels_last if channels_last else torch.contiguous_format
+    net = net.eval().to(memory_format=fmt)
+    fn = torch.compile(net) if compiled else net
+    rgb = torch.randn(1, 3, s, s).contiguous(memory_format=fmt)
+    depth = torch.randn(1, 1, s, s).contiguous(memory_format=fmt)
+    ctx = torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+    with torch.inference_mode(), ctx:
+        ref = fn(rgb, depth)
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            fn(rgb, depth)
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times)) * 1000, ref
+
+
+def section_train(args):
+    print(f"\n### Training step, batch {args.batch}: Lightning vs plain PyTorch loop (median of {args.steps} steps)\n")
+    print("| model | input | plain loop (ms) | Lightning (ms) | overhead |\n|---|---|---|---|---|")
+    for name in args.models:
+        p, lt = train_steps(name, args.batch, args.steps)
+        print(f"| {name} | {MODELS[name][1]} | {p:.0f} | {lt:.0f} | {100 * (lt / p - 1):+.1f}% |", flush=True)
+
+
+def section_inference(args):
+    print("\n### Batch-1 inference settings (median of 5; max |diff| vs fp32 on the Q map)\n")
+    print("| model | fp32 (ms) | channels_last | bf16 autocast | bf16 + channels_last | torch.compile |\n"
+          "|---|---|---|---|---|---|")
+    for name in args.models:
+        make, s = MODELS[name]
+        torch.manual_seed(0)
+        net = make()
+        base, ref = inference_ms(net, s)
+        cells = []
+        for kw in ({"channels_last": True}, {"bf16": True}, {"bf16": True, "channels_last": True}, {"compiled": True}):
+            try:
+                t, out = inference_ms(net, s, **kw)
+                diff = float((out["q"].float() - ref["q"]).abs().max())
+                cells.append(f"{t:.1f} ({base / t:.2f}x, diff {diff:.1e})")
+            except Exception as e:  # torch.compile needs a C++ toolchain; report, do not hide
+                cells.append(f"failed: {type(e).__name__}")
+        print(f"| {name} | {base:.1f} | " + " | ".join(cells) + " |", flush=True)
+
+
+def section_planning(args):
+    print("\n### Planning time (480x640 RGB-D in, grasps + force out) vs forward time, batch 1\n")
+    print("| model | forward (ms) | planning (ms) | ratio |\n|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    for name in args.models:
+        make, s = MODELS[name]
+        planner = GraspPlanner(make(), output_size=s, device="cpu")   # default settings
+        fwd, _ = inference_ms(planner.net, s, channels_last=True)
+        planner.plan(rgb, depth)
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            planner.plan(rgb, depth)
+            times.append(time.perf_counter() - t0)
+        plan = float(np.median(times)) * 1000
+        print(f"| {name} | {fwd:.1f} | {plan:.1f} | {plan / fwd:.3f} |", flush=True)
+
+
+def section_memory(args):
+    print("\n### Peak memory of one UG-Net training step, 336x336, fp32, CPU (fresh process each)\n")
+    print("| batch | peak RSS (GB) |\n|---|---|")
+    for b in args.memory_batches:
+        code = MEMORY_STEP % b + "import resource; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        rss = int(out.stdout.strip().splitlines()[-1]) / 1024 ** 2 if out.returncode == 0 else float("nan")
+        print(f"| {b} | {rss:.2f} |", flush=True)
+
+
+MEMORY_STEP = ("from tvgd.models import UGNet; from tvgd.lit import GraspDetectionModule; "
+               "import sys; sys.path.insert(0, 'benchmarks'); from networks import fake_batch; "
+               "m = GraspDetectionModule(UGNet(force_channels=1)); b = fake_batch(%d, 336); "
+               "m.losses(m(b['rgb'], b['depth']), b)['total'].backward(); ")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sections", nargs="+", default=["inference", "planning", "train", "memory"])
+    ap.add_argument("--models", nargs="+", default=list(MODELS))
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--memory-batches", type=int, nargs="+", default=[1, 8])
+    args = ap.parse_args()
+    print(f"machine: {machine()}; torch {torch.__version__}, CPU capability "
+          f"{torch.backends.cpu.get_cpu_capability()}, {torch.get_num_threads()} threads")
+    for s in args.sections:
+        {"train": section_train, "inference": section_inference, "planning": section_planning,
+         "memory": section_memory}[s](args)
+
+
+if __name__ == "__main__":
+    main()
