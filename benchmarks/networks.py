@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import copy
 import resource
 import subprocess
 import sys
@@ -91,10 +92,11 @@ def train_steps(name, batch_size, steps):
 
 def inference_ms(net, s, bf16=False, channels_last=False, compiled=False, repeat=5):
     fmt = torch.channels_last if channels_last else torch.contiguous_format
-    net = net.eval().to(memory_format=fmt)
+    net = copy.deepcopy(net).eval().to(memory_format=fmt)   # settings must not leak between runs
     fn = torch.compile(net) if compiled else net
-    rgb = torch.randn(1, 3, s, s).contiguous(memory_format=fmt)
-    depth = torch.randn(1, 1, s, s).contiguous(memory_format=fmt)
+    g = torch.Generator().manual_seed(0)   # the same inputs for every setting
+    rgb = torch.randn(1, 3, s, s, generator=g).contiguous(memory_format=fmt)
+    depth = torch.randn(1, 1, s, s, generator=g).contiguous(memory_format=fmt)
     ctx = torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
     with torch.inference_mode(), ctx:
         ref = fn(rgb, depth)
@@ -115,18 +117,21 @@ def section_train(args):
 
 
 def section_inference(args):
-    print("\n### Batch-1 inference settings (median of 5; max |diff| vs fp32 on the Q map)\n")
+    print("\n### Batch-1 inference settings (median after a warm-up; max |diff| vs fp32 on the Q map, same inputs)\n")
     print("| model | fp32 (ms) | channels_last | bf16 autocast | bf16 + channels_last | torch.compile |\n"
           "|---|---|---|---|---|---|")
     for name in args.models:
         make, s = MODELS[name]
         torch.manual_seed(0)
         net = make()
-        base, ref = inference_ms(net, s)
+        base, ref = inference_ms(net, s, repeat=args.repeat)
         cells = []
         for kw in ({"channels_last": True}, {"bf16": True}, {"bf16": True, "channels_last": True}, {"compiled": True}):
+            if kw.get("compiled") and name not in args.compile:
+                cells.append("not measured (--compile)")
+                continue
             try:
-                t, out = inference_ms(net, s, **kw)
+                t, out = inference_ms(net, s, repeat=args.repeat, **kw)
                 diff = float((out["q"].float() - ref["q"]).abs().max())
                 cells.append(f"{t:.1f} ({base / t:.2f}x, diff {diff:.1e})")
             except Exception as e:  # torch.compile needs a C++ toolchain; report, do not hide
@@ -156,18 +161,23 @@ def section_planning(args):
 
 def section_memory(args):
     print("\n### Peak memory of one UG-Net training step, 336x336, fp32, CPU (fresh process each)\n")
-    print("| batch | peak RSS (GB) |\n|---|---|")
+    print("| batch | activation checkpointing | peak RSS (GB) | step time (s) |\n|---|---|---|---|")
     for b in args.memory_batches:
-        code = MEMORY_STEP % b + "import resource; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-        rss = int(out.stdout.strip().splitlines()[-1]) / 1024 ** 2 if out.returncode == 0 else float("nan")
-        print(f"| {b} | {rss:.2f} |", flush=True)
+        for ckpt in (False, True):
+            code = MEMORY_STEP % (ckpt, b) + "import resource; print(time.perf_counter() - t0); " \
+                "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+            if out.returncode:
+                print(f"| {b} | {ckpt} | failed: {out.stderr.strip().splitlines()[-1]} | |", flush=True)
+                continue
+            secs, rss = out.stdout.strip().splitlines()[-2:]
+            print(f"| {b} | {'on' if ckpt else 'off'} | {int(rss) / 1024 ** 2:.2f} | {float(secs):.1f} |", flush=True)
 
 
-MEMORY_STEP = ("from tvgd.models import UGNet; from tvgd.lit import GraspDetectionModule; "
-               "import sys; sys.path.insert(0, 'benchmarks'); from networks import fake_batch; "
-               "m = GraspDetectionModule(UGNet(force_channels=1)); b = fake_batch(%d, 336); "
-               "m.losses(m(b['rgb'], b['depth']), b)['total'].backward(); ")
+MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit import GraspDetectionModule; "
+               "sys.path.insert(0, 'benchmarks'); from networks import fake_batch; "
+               "m = GraspDetectionModule(UGNet(force_channels=1, checkpointing=%s)); b = fake_batch(%d, 336); "
+               "t0 = time.perf_counter(); m.losses(m(b['rgb'], b['depth']), b)['total'].backward(); ")
 
 
 def main():
@@ -176,7 +186,10 @@ def main():
     ap.add_argument("--models", nargs="+", default=list(MODELS))
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5, help="timed inference calls per setting")
     ap.add_argument("--memory-batches", type=int, nargs="+", default=[1, 8])
+    # compiling UG-Net with inductor on a 2-core CPU took over 10 minutes: opt in per model
+    ap.add_argument("--compile", nargs="*", default=["ggcnn_force", "grconvnet_force"])
     args = ap.parse_args()
     print(f"machine: {machine()}; torch {torch.__version__}, CPU capability "
           f"{torch.backends.cpu.get_cpu_capability()}, {torch.get_num_threads()} threads")

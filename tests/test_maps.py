@@ -71,3 +71,19 @@ def test_angle_smoothing_does_not_average_across_the_wrap():
     g = detect_grasps(q, cos2, sin2, np.full_like(q, 0.2), width_scale=150)[0]
     assert abs(np.degrees(g.angle)) > 80
 
+
+
+def test_peak_values_equal_the_fully_blurred_maps(rng):
+    from tvgd.grasp import smooth_maps
+    q = rng.random((80, 90)).astype(np.float32)
+    cos2, sin2, width = (rng.uniform(-1, 1, (80, 90)).astype(np.float32) for _ in range(3))
+    force = rng.uniform(-1, 1, (2, 80, 90)).astype(np.float32)
+    grasps = detect_grasps(q, cos2, sin2, width, force, width_scale=100.0, n_grasps=5, min_distance=10, threshold=0.0)
+    q_s, angle, width_s, force_s = smooth_maps(q, cos2, sin2, width, force)
+    assert len(grasps) == 5
+    for g in grasps:
+        c, r = int(g.center[0]), int(g.center[1])
+        assert g.quality == pytest.approx(float(q_s[r, c]), abs=1e-6)
+        assert g.angle == pytest.approx(float(angle[r, c]), abs=1e-4)
+        assert g.opening == pytest.approx(float(width_s[r, c]) * 100, abs=1e-3)
+        assert g.force == pytest.approx((float(force_s[0, r, c]), float(force_s[1, r, c])), abs=1e-5)

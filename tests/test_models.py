@@ -33,3 +33,24 @@ def test_networks_read_their_inputs_only():
     assert out["force"].shape == (1, 2, 64, 64)
     with pytest.raises(ValueError, match="inputs must be"):
         GRConvNet(inputs="thermal")
+
+
+def test_ugnet_checkpointing_matches_plain_training_step():
+    torch.manual_seed(0)
+    plain = UGNet(force_channels=1)
+    ckpt = UGNet(force_channels=1, checkpointing=True)
+    ckpt.load_state_dict(plain.state_dict())
+    rgb, depth = torch.randn(2, 3, 48, 48), torch.randn(2, 1, 48, 48)
+    outs = []
+    for net in (plain, ckpt):
+        net.train()
+        out = net(rgb, depth)
+        sum(v.square().mean() for v in out.values()).backward()
+        outs.append(out)
+    for k in outs[0]:
+        torch.testing.assert_close(outs[0][k], outs[1][k])
+    g0 = plain.rgb_branch.inc[0].weight.grad
+    torch.testing.assert_close(ckpt.rgb_branch.inc[0].weight.grad, g0, rtol=1e-4, atol=1e-6)
+    # BatchNorm ran twice under checkpointing; its adjusted momentum gives the same running stats
+    torch.testing.assert_close(ckpt.rgb_branch.inc[1].running_mean, plain.rgb_branch.inc[1].running_mean,
+                               rtol=1e-4, atol=1e-6)

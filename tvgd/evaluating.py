@@ -75,9 +75,11 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     for i in range(len(test)):
         item = test[i]
         batch = normalise_batch({k: (v[None] if torch.is_tensor(v) else [v]) for k, v in item.items()})
+        fmt = planner.memory_format   # the same layout the planner feeds the network
+        rgb_in, depth_in = (batch[k].contiguous(memory_format=fmt) for k in ("rgb", "depth"))
         with torch.inference_mode(), planner._autocast():
             t0 = time.perf_counter()
-            pred = net(batch["rgb"], batch["depth"])
+            pred = net(rgb_in, depth_in)
             fwd_times.append((time.perf_counter() - t0) * 1000)
         maps = maps_to_numpy(pred, 0)
         gt = GraspRectangles(item["rects"], item["volts"])

@@ -3,6 +3,7 @@ _target_: tvgd.lit.GraspDetectionModule
 net:
   _target_: tvgd.models.UGNet
   force_channels: 1
+  checkpointing: true    # recompute activations in backward: 3.6 GB instead of 11 GB at 336 px, batch 8, +10% time
 lr: 1.0e-4
 weight_decay: 0.0
 force_tolerance_n: 2.0

@@ -77,6 +77,18 @@ def smooth_maps(q, cos2, sin2, width, force=None, sigma_q: float = 2.0, sigma_an
     return q, angle, width, force
 
 
+def _blurred_at(img: np.ndarray, r: int, c: int, sigma: float) -> float | None:
+    """``cv2.GaussianBlur(img, (0, 0), sigma)[r, c]`` from the window around (r, c) alone, or None
+    when the window leaves the image (the border rule would then matter)."""
+    if sigma <= 0:
+        return float(img[r, c])
+    k = cv2.getGaussianKernel(int(round(sigma * 8 + 1)) | 1, sigma, cv2.CV_32F)[:, 0]
+    h = len(k) // 2
+    if r < h or c < h or r + h >= img.shape[0] or c + h >= img.shape[1]:
+        return None
+    return float(k @ img[r - h:r + h + 1, c - h:c + h + 1].astype(np.float32) @ k)
+
+
 def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, n_grasps: int = 1,
                   min_distance: int = 20, threshold: float = 0.2, jaw_ratio: float = 0.5,
                   smooth: bool = True) -> list[Grasp]:
@@ -85,22 +97,31 @@ def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, n_gra
     ``width`` is de-normalised with the same ``width_scale`` used to render the training maps.
     ``force`` (C, H, W) is read at the peak and returned as it is (network units); the caller
     converts it. The jaw width is not predicted: it is ``jaw_ratio * opening``.
+
+    Only Q is blurred whole (the peaks come from it); the angle, width and force are the same
+    Gaussian blur evaluated at each peak, which is much cheaper than blurring four more maps.
     """
-    if smooth:
-        q, angle, width, force = smooth_maps(q, cos2, sin2, width, force)
-    else:
-        angle = 0.5 * np.arctan2(sin2, cos2)
-        force = None if force is None else np.asarray(force).reshape(-1, *np.shape(q))
     from skimage.feature import peak_local_max  # imported here: skimage is slow to import
 
-    peaks = peak_local_max(q, min_distance=min_distance, threshold_abs=threshold, num_peaks=n_grasps)
+    force = None if force is None else np.asarray(force).reshape(-1, *np.shape(q))
+    q_s = cv2.GaussianBlur(np.ascontiguousarray(q, dtype=np.float32), (0, 0), 2.0) if smooth else q
+    peaks = peak_local_max(q_s, min_distance=min_distance, threshold_abs=threshold, num_peaks=n_grasps)
+    if smooth and len(peaks) and any(_blurred_at(q, r, c, 2.0) is None for r, c in peaks):
+        _, angle_map, width_map, force_map = smooth_maps(q, cos2, sin2, width, force)   # near a border
+        values = [(angle_map[r, c], width_map[r, c], None if force is None else force_map[:, r, c]) for r, c in peaks]
+    elif smooth:
+        values = [(0.5 * np.arctan2(_blurred_at(sin2, r, c, 2.0), _blurred_at(cos2, r, c, 2.0)),
+                   _blurred_at(width, r, c, 1.0),
+                   None if force is None else np.array([_blurred_at(f, r, c, 1.0) for f in force]))
+                  for r, c in peaks]
+    else:
+        values = [(0.5 * np.arctan2(sin2[r, c], cos2[r, c]), width[r, c], None if force is None else force[:, r, c])
+                  for r, c in peaks]
     grasps = []
-    for r, c in peaks:
-        opening = float(width[r, c]) * width_scale
-        f = None
-        if force is not None:
-            vals = force[:, r, c]
-            f = (float(vals[0]), float(vals[-1]))  # one channel: the same value for both fingers
-        grasps.append(Grasp((float(c), float(r)), float(angle[r, c]), opening, opening * jaw_ratio,
-                            quality=float(q[r, c]), force=f))
+    for (r, c), (angle, w, f) in zip(peaks, values):
+        opening = float(w) * width_scale
+        if f is not None:
+            f = (float(f[0]), float(f[-1]))  # one channel: the same value for both fingers
+        grasps.append(Grasp((float(c), float(r)), float(angle), opening, opening * jaw_ratio,
+                            quality=float(q_s[r, c]), force=f))
     return grasps

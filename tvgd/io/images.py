@@ -11,14 +11,19 @@ from .atomic import atomic_path
 from .errors import DataFormatError
 
 
+def _imread(path: Path, what: str, kind: str) -> np.ndarray:
+    if not path.is_file():
+        raise DataFormatError(path, f"{what} not found")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataFormatError(path, f"cannot be decoded as {kind}")
+    return img
+
+
 def read_rgb(path) -> np.ndarray:
     """An RGB image as ``(H, W, 3) uint8`` (OpenCV reads BGR; converted here)."""
     path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(path, "RGB image not found")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataFormatError(path, "cannot be decoded as an image")
+    img = _imread(path, "RGB image", "an image")
     if img.dtype != np.uint8:
         raise DataFormatError(path, f"expected an 8-bit RGB image, got dtype {img.dtype}")
     if img.ndim == 2:
@@ -38,11 +43,7 @@ def read_depth(path, allow_invalid: bool = False) -> np.ndarray:
     Non-finite pixels are an error unless ``allow_invalid``: datasets ship inpainted depth.
     """
     path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(path, "depth image not found")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataFormatError(path, "cannot be decoded as a TIFF image")
+    img = _imread(path, "depth image", "a TIFF image")
     if img.ndim != 2:
         raise DataFormatError(path, f"expected a single-channel depth image, got shape {img.shape}")
     if img.dtype not in (np.float32, np.float64):
