@@ -160,3 +160,17 @@ def test_compare_writes_one_combined_table(tiny_h5, tmp_path, monkeypatch):
     assert len(rows) == 2 and len(table) == 4
     assert table[2].startswith("| GGCNN |") and table[3].startswith("| GGCNN+F |")
     assert json.loads((tmp_path / "comparison.json").read_text())[1]["experiment"] == "ggcnn_force"
+
+
+def test_safetensors_export_round_trip(checkpoint, tmp_path, rng):
+    from tvgd.planner import export_safetensors
+    weights, config = export_safetensors(checkpoint, tmp_path / "ggcnn_force")
+    assert weights.suffix == ".safetensors" and config.is_file()
+    a = GraspPlanner.from_checkpoint(checkpoint)
+    b = GraspPlanner.from_safetensors(weights)
+    rgb = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.7, (120, 160)).astype(np.float32)
+    ma, _ = a.predict_maps(rgb, depth)
+    mb, _ = b.predict_maps(rgb, depth)
+    np.testing.assert_array_equal(ma["q"], mb["q"])
+    assert b.width_scale == a.width_scale and b.crop_size == a.crop_size

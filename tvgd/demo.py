@@ -41,14 +41,20 @@ def main(out_dir: str | Path = REPO / "outputs" / "demo") -> int:
         png = save_dataset_preview(h5, out_dir / "cornell_preview.png", n=4)
         print(f"[demo]     dataset {h5}\n[demo]     preview {png}")
     else:
-        print(f"[demo] 1/2 skipped: {what}")
+        from .datasets import default_grasp_dataset
+        print(f"[demo] 1/2 {what}: building the generated fixture dataset instead")
+        h5 = default_grasp_dataset(336, REPO / "data" / "cache")
+        png = save_dataset_preview(h5, out_dir / "fixture_preview.png", n=4)
+        print(f"[demo]     dataset {h5} (generated box scenes with force labels)\n[demo]     preview {png}")
     minutes = float(os.environ.get("TVGD_DEMO_MINUTES", "3"))
     run_dir = out_dir / "train"
     print(f"[demo] 2/2 training UG-Net + force block for {minutes:g} min on the default dataset "
           "(generated box scenes with force labels, 64x64), then evaluating it")
     seconds = int(minutes * 60)
-    # 64 px and lr 1e-3 (the paper: 336 px, lr 1e-4) so that a few CPU minutes show learning
+    # 64 px, lr 1e-3, batch 4 (the paper: 336 px, lr 1e-4, batch 8) so that a few CPU minutes
+    # show learning; at 64 px activation checkpointing only costs time
     cmd = [sys.executable, str(REPO / "train.py"), "+experiment=ugnet_force", "input_size=64", "model.lr=1e-3",
+           "data.batch_size=4", "model.net.checkpointing=false",
            f"trainer.max_time=00:00:{seconds // 60:02d}:{seconds % 60:02d}", "trainer.max_epochs=1000",
            "trainer.log_every_n_steps=5", "trainer.enable_progress_bar=false", f"hydra.run.dir={run_dir}"]
     result = subprocess.run(cmd, cwd=REPO)

@@ -35,6 +35,27 @@ def network_from_checkpoint(ckpt: dict) -> torch.nn.Module:
     return net.eval()
 
 
+def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
+    """Weights for sharing: ``OUT.safetensors`` (the network's tensors) and ``OUT.json`` beside it
+    (the network config and pre-/post-processing constants). Neither file can run code."""
+    import json
+
+    from safetensors.torch import save_file
+
+    from .io import atomic_path, write_text_atomic
+
+    ckpt = load_checkpoint(ckpt_path)
+    hp = ckpt["hyper_parameters"]
+    net = network_from_checkpoint(ckpt)
+    out = Path(out_path).with_suffix(".safetensors")
+    with atomic_path(out) as tmp:
+        save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(tmp))
+    meta = {k: hp.get(k) for k in ("net_config", "data_settings", "width_scale", "fsr")}
+    config = out.with_suffix(".json")
+    write_text_atomic(config, json.dumps(meta, indent=2) + "\n")
+    return out, config
+
+
 class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
@@ -57,6 +78,26 @@ class GraspPlanner:
         defaults = dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
                         width_scale=hp.get("width_scale", 150.0), fsr=FSRModel(**(hp.get("fsr") or {})))
         return cls(network_from_checkpoint(ckpt), **{**defaults, **kwargs})
+
+    @classmethod
+    def from_safetensors(cls, path, **kwargs) -> "GraspPlanner":
+        """Load weights exported by ``export_safetensors`` (config read from the .json beside them)."""
+        import json
+
+        from safetensors.torch import load_file
+
+        path = Path(path)
+        config = path.with_suffix(".json")
+        for p in (path, config):
+            if not p.is_file():
+                raise FileNotFoundError(f"{p}: not found (export_safetensors writes both files)")
+        meta = json.loads(config.read_text())
+        net = instantiate(meta["net_config"])
+        net.load_state_dict(load_file(str(path)))
+        data = meta.get("data_settings") or {}
+        defaults = dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
+                        width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})))
+        return cls(net.eval(), **{**defaults, **kwargs})
 
     @staticmethod
     def check_inputs(rgb: np.ndarray, depth: np.ndarray) -> None:
