@@ -174,3 +174,26 @@ def test_safetensors_export_round_trip(checkpoint, tmp_path, rng):
     mb, _ = b.predict_maps(rgb, depth)
     np.testing.assert_array_equal(ma["q"], mb["q"])
     assert b.width_scale == a.width_scale and b.crop_size == a.crop_size
+
+
+def test_evaluate_cli_test_and_plan_modes(checkpoint, tmp_path, rng):
+    import subprocess
+    import sys
+    from tvgd.io import write_depth, write_rgb
+    repo = Path(__file__).resolve().parents[1]
+
+    def run(*args):
+        return subprocess.run([sys.executable, "evaluate.py", *args], cwd=repo, capture_output=True, text=True,
+                              timeout=300)
+    r = run(f"ckpt_path={checkpoint}", f"hydra.run.dir={tmp_path / 'eval'}", "n_figures=2")
+    assert r.returncode == 0, r.stderr
+    assert "| GGCNN+F |" in r.stdout and (tmp_path / "eval" / "metrics.json").is_file()
+    write_rgb(tmp_path / "pcd0100r.png", rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
+    write_depth(tmp_path / "pcd0100d.tiff", rng.uniform(0.5, 0.7, (240, 320)).astype(np.float32))
+    r = run("+experiment=plan", f"ckpt_path={checkpoint}", f"image={tmp_path / 'pcd0100r.png'}",
+            f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan'}")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "plan" / "plan.png").read_bytes()[:4] == b"\x89PNG"
+    r = run("+experiment=plan", f"ckpt_path={checkpoint}", f"image={tmp_path / 'missing.png'}",
+            f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan2'}")
+    assert r.returncode == 2 and "missing.png: RGB image not found" in r.stderr + r.stdout
