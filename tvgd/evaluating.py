@@ -52,6 +52,8 @@ def _median_ms(fn, repeat: int) -> float:
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
                         n_figures: int = 8, precision: str = "32", timing_images: int = 10) -> dict:
+    from .evaluation.figures import figure_sample, prediction_figure   # matplotlib: only when evaluating
+
     ckpt = load_checkpoint(ckpt_path)
     hp = ckpt["hyper_parameters"]
     dm_hp = dict(ckpt.get("datamodule_hyper_parameters") or {})
@@ -68,9 +70,9 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     if len(test) == 0:
         raise ValueError(f"{dm_hp['path']}: the test split is empty")
     net = network_from_checkpoint(ckpt)
-    planner = GraspPlanner(net, output_size=test.output_size, crop_size=test.output_size,
-                           width_scale=hp["width_scale"], fsr=FSRModel(**hp["fsr"]), precision=precision, device="cpu")
     fsr = FSRModel(**hp["fsr"])
+    planner = GraspPlanner(net, output_size=test.output_size, crop_size=test.output_size,
+                           width_scale=hp["width_scale"], fsr=fsr, precision=precision, device="cpu")
     records, figures, fwd_times, plan_times = [], [], [], []
     for i in range(len(test)):
         item = test[i]
@@ -91,15 +93,10 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
             depth = item["depth"][0].numpy()
             plan_times.append(_median_ms(lambda: planner.plan(rgb, depth), 3))
         if len(figures) < n_figures:
-            figures.append({"rgb": item["rgb"].permute(1, 2, 0).numpy(), "depth": item["depth"][0].numpy(),
-                            "pred": {"q": maps["q"], "angle": 0.5 * np.arctan2(maps["sin2"], maps["cos2"]),
-                                     "width": maps["width"], "force": maps["force"][0] if "force" in maps else None},
-                            "gt": {"q": item["q"][0].float().numpy(),
-                                   "angle": np.where(item["q"][0].numpy() > 0, 0.5 * np.arctan2(
-                                       item["sin2"][0].float().numpy(), item["cos2"][0].float().numpy()), np.nan),
-                                   "width": item["width"][0].float().numpy(),
-                                   "force": item["force"][0].float().numpy()},
-                            "gt_rects": item["rects"], "grasp": rec["grasp"]})
+            gt_maps = {k: item[k][0].float().numpy() for k in ("q", "cos2", "sin2", "width")}
+            gt_maps["force"] = item["force"].float().numpy()
+            figures.append(figure_sample(item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy(), maps,
+                                         gt_maps, item["rects"], rec["grasp"]))
     metrics = summarise(records)
     net_cfg = hp["net_config"]
     metrics.update({
@@ -117,7 +114,6 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     write_text_atomic(out_dir / "table.md", table)
     if figures:
-        from .evaluation.figures import prediction_figure
         import matplotlib.pyplot as plt
         fig = prediction_figure(figures)
         with atomic_path(out_dir / "predictions.png") as tmp:

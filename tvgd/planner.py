@@ -56,6 +56,13 @@ def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
     return out, config
 
 
+def _planner_settings(meta: dict) -> dict:
+    """Constructor arguments from a checkpoint's hyper-parameters (or the exported .json)."""
+    data = meta.get("data_settings") or {}
+    return dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
+                width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})))
+
+
 class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
@@ -73,11 +80,7 @@ class GraspPlanner:
     @classmethod
     def from_checkpoint(cls, path, **kwargs) -> "GraspPlanner":
         ckpt = load_checkpoint(path)
-        hp = ckpt["hyper_parameters"]
-        data = hp.get("data_settings") or {}
-        defaults = dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
-                        width_scale=hp.get("width_scale", 150.0), fsr=FSRModel(**(hp.get("fsr") or {})))
-        return cls(network_from_checkpoint(ckpt), **{**defaults, **kwargs})
+        return cls(network_from_checkpoint(ckpt), **{**_planner_settings(ckpt["hyper_parameters"]), **kwargs})
 
     @classmethod
     def from_safetensors(cls, path, **kwargs) -> "GraspPlanner":
@@ -94,10 +97,7 @@ class GraspPlanner:
         meta = json.loads(config.read_text())
         net = instantiate(meta["net_config"])
         net.load_state_dict(load_file(str(path)))
-        data = meta.get("data_settings") or {}
-        defaults = dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
-                        width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})))
-        return cls(net.eval(), **{**defaults, **kwargs})
+        return cls(net.eval(), **{**_planner_settings(meta), **kwargs})
 
     @staticmethod
     def check_inputs(rgb: np.ndarray, depth: np.ndarray) -> None:

@@ -15,6 +15,18 @@ def _draw(ax, corners, colour, lw=1.2):
     ax.plot(corners[:2, 0], corners[:2, 1], color="red", lw=lw)
 
 
+def figure_sample(rgb, depth, pred: dict, gt: dict, gt_rects, grasp) -> dict:
+    """One row of ``prediction_figure`` from numpy maps: ``pred`` and ``gt`` hold (H, W) ``q``,
+    ``cos2``, ``sin2``, ``width`` and an optional (C, H, W) ``force``."""
+    def panels(m, mask_angle):
+        angle = 0.5 * np.arctan2(m["sin2"], m["cos2"])
+        force = m.get("force")
+        return {"q": m["q"], "angle": np.where(m["q"] > 0, angle, np.nan) if mask_angle else angle,
+                "width": m["width"], "force": None if force is None else force[0]}
+    return {"rgb": rgb, "depth": depth, "pred": panels(pred, False), "gt": panels(gt, True),
+            "gt_rects": gt_rects, "grasp": grasp}
+
+
 def prediction_figure(samples: list[dict]):
     """One row per sample dict with ``rgb`` (H, W, 3 uint8 or float), ``depth``, ``pred`` and ``gt``
     map dicts (``q``, ``angle``, ``width``, ``force`` (H, W)), ``gt_rects`` (N, 4, 2) and ``grasp``."""

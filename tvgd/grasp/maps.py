@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 from skimage.draw import polygon
@@ -77,15 +79,24 @@ def smooth_maps(q, cos2, sin2, width, force=None, sigma_q: float = 2.0, sigma_an
     return q, angle, width, force
 
 
-def _blurred_at(img: np.ndarray, r: int, c: int, sigma: float) -> float | None:
-    """``cv2.GaussianBlur(img, (0, 0), sigma)[r, c]`` from the window around (r, c) alone, or None
-    when the window leaves the image (the border rule would then matter)."""
+@functools.lru_cache(maxsize=8)
+def _gaussian_kernel(sigma: float) -> np.ndarray:
+    # the kernel cv2.GaussianBlur(img, (0, 0), sigma) uses for float images
+    return cv2.getGaussianKernel(int(round(sigma * 8 + 1)) | 1, sigma, cv2.CV_32F)[:, 0]
+
+
+def _window_fits(shape, r: int, c: int, sigma: float) -> bool:
+    h = len(_gaussian_kernel(sigma)) // 2
+    return h <= r < shape[0] - h and h <= c < shape[1] - h
+
+
+def _blurred_at(img: np.ndarray, r: int, c: int, sigma: float) -> float:
+    """``cv2.GaussianBlur(img, (0, 0), sigma)[r, c]`` from the window around (r, c) alone; valid
+    where ``_window_fits`` (elsewhere the border rule would matter)."""
     if sigma <= 0:
         return float(img[r, c])
-    k = cv2.getGaussianKernel(int(round(sigma * 8 + 1)) | 1, sigma, cv2.CV_32F)[:, 0]
+    k = _gaussian_kernel(sigma)
     h = len(k) // 2
-    if r < h or c < h or r + h >= img.shape[0] or c + h >= img.shape[1]:
-        return None
     return float(k @ img[r - h:r + h + 1, c - h:c + h + 1].astype(np.float32) @ k)
 
 
@@ -106,7 +117,7 @@ def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, n_gra
     force = None if force is None else np.asarray(force).reshape(-1, *np.shape(q))
     q_s = cv2.GaussianBlur(np.ascontiguousarray(q, dtype=np.float32), (0, 0), 2.0) if smooth else q
     peaks = peak_local_max(q_s, min_distance=min_distance, threshold_abs=threshold, num_peaks=n_grasps)
-    if smooth and len(peaks) and any(_blurred_at(q, r, c, 2.0) is None for r, c in peaks):
+    if smooth and not all(_window_fits(q_s.shape, r, c, 2.0) for r, c in peaks):
         _, angle_map, width_map, force_map = smooth_maps(q, cos2, sin2, width, force)   # near a border
         values = [(angle_map[r, c], width_map[r, c], None if force is None else force_map[:, r, c]) for r, c in peaks]
     elif smooth:

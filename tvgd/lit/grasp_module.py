@@ -97,21 +97,16 @@ class GraspDetectionModule(L.LightningModule):
         logger = self.logger
         if logger is None or not hasattr(logger.experiment, "add_figure") or self.trainer.sanity_checking:
             return
-        from ..evaluation.figures import prediction_figure
+        from ..evaluation.figures import figure_sample, prediction_figure
         import matplotlib.pyplot as plt
 
         samples = []
         for i in range(min(self.hparams.log_images, len(batch["rgb"]))):
-            p = maps_to_numpy(pred, i)
             gt = {k: batch[k][i, 0].float().cpu().numpy() for k in HEADS}
-            samples.append({
-                "rgb": batch["rgb"][i].float().cpu().numpy().transpose(1, 2, 0),
-                "depth": batch["depth"][i, 0].float().cpu().numpy(),
-                "pred": {"q": p["q"], "angle": 0.5 * np.arctan2(p["sin2"], p["cos2"]), "width": p["width"],
-                         "force": p["force"][0] if "force" in p else None},
-                "gt": {"q": gt["q"], "angle": np.where(gt["q"] > 0, 0.5 * np.arctan2(gt["sin2"], gt["cos2"]), np.nan),
-                       "width": gt["width"], "force": batch["force"][i, 0].float().cpu().numpy()},
-                "gt_rects": batch["rects"][i], "grasp": records[i]["grasp"]})
+            gt["force"] = batch["force"][i].float().cpu().numpy()
+            samples.append(figure_sample(batch["rgb"][i].float().cpu().numpy().transpose(1, 2, 0),
+                                         batch["depth"][i, 0].float().cpu().numpy(), maps_to_numpy(pred, i), gt,
+                                         batch["rects"][i], records[i]["grasp"]))
         fig = prediction_figure(samples)
         logger.experiment.add_figure("val/predictions", fig, global_step=self.global_step)
         plt.close(fig)
