@@ -1,0 +1,456 @@
+"""The bench: a table, 1-4 objects, a two-finger gripper with tactile pads, and a top-down camera.
+
+The hand is a MuJoCo mocap body (moved kinematically along any trajectory, x y z and any
+rotation); each finger slides on its own joint, driven by a position actuator whose force limit
+is the grip force of a force-limited close. Each finger carries a pad (a colliding box with low
+friction) and, on the pad's inner face, a non-colliding surface with MuJoCo's ``<tactile>``
+sensor on a ``builtin="plate"`` mesh: one taxel per plate vertex, reporting penetration depth and
+two tangential slip speeds.
+
+Hand frame: origin at the grasp point (between the pad centres), +x the opening axis (the left
+finger on -x, the right finger on +x), +z up towards the palm. A grasp's yaw is the opening axis'
+angle in the world x-y plane, so it equals the grasp angle phi on the top-down image.
+
+A scene is compiled into its own model (1-2 ms); every episode of the scene restarts from the
+settled state of that model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import mujoco  # noqa: F401  (sets MUJOCO_GL before the first import)
+from .objects import SimObject
+
+TABLE_HALF = 0.3          # the table top is z = 0, x, y in [-TABLE_HALF, TABLE_HALF]
+PARK = (0.0, 1.0, 0.5)    # where the hand waits, out of the camera's view
+
+
+@dataclass(frozen=True)
+class GripperConfig:
+    """Geometry and drive of the two-finger gripper (metres, newtons)."""
+
+    pad_grid: tuple = (8, 8)            # taxels (rows along the finger, columns across it)
+    pad_size: tuple = (0.024, 0.02)     # pad length along the finger, width across it
+    pad_friction: float = 0.01          # low: the object's friction decides (MuJoCo takes the larger)
+    finger_length: float = 0.06         # pad centre to palm
+    max_opening: float = 0.12
+    finger_kp: float = 3000.0           # N/m of the finger position servo
+    finger_damping: float = 15.0
+    max_force: float = 40.0             # upper force limit of each finger
+
+    @property
+    def taxel_area(self) -> float:
+        return self.pad_size[0] * self.pad_size[1] / (self.pad_grid[0] * self.pad_grid[1])
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """A top-down RGB-D camera over the table centre (OpenCV-style pinhole, square pixels)."""
+
+    height: float = 0.75                # above the table top
+    fovy: float = 30.0                  # vertical field of view, degrees
+    image_size: tuple = (336, 336)      # (rows, columns)
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        rows, cols = self.image_size
+        f = (rows / 2) / np.tan(np.deg2rad(self.fovy) / 2)
+        # pixel centres sit at integer coordinates, so the principal point is (size - 1) / 2
+        return np.array([[f, 0, (cols - 1) / 2], [0, f, (rows - 1) / 2], [0, 0, 1]])
+
+    @property
+    def camera_to_world(self) -> np.ndarray:
+        """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the world."""
+        t = np.eye(4)
+        t[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        t[2, 3] = self.height
+        return t
+
+    def project(self, points) -> np.ndarray:
+        """World points (N, 3) -> pixel coordinates (N, 2) as (column, row)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        t = self.camera_to_world
+        cam = (p - t[:3, 3]) @ t[:3, :3]
+        uv = cam @ self.intrinsics.T
+        return uv[:, :2] / uv[:, 2:3]
+
+    def metres_to_pixels(self, length: float, z: float) -> float:
+        """Image length of a horizontal segment of ``length`` metres at height ``z``."""
+        return length * self.intrinsics[0, 0] / (self.height - z)
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """An object and where it starts: x, y on the table and an orientation (w x y z)."""
+
+    obj: SimObject
+    xy: tuple
+    quat: tuple = (1.0, 0.0, 0.0, 0.0)
+    drop_height: float = 0.003          # gap between the lowest point and the table at the start
+
+    def start_position(self) -> np.ndarray:
+        rot = quat_to_matrix(self.quat)
+        lowest = np.abs(rot) @ self.obj.half_extents       # z half-extent of the rotated bounding box
+        return np.array([self.xy[0], self.xy[1], lowest[2] + self.drop_height])
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Objects on the table plus the look of the scene (light, table colour)."""
+
+    objects: tuple
+    light_dir: tuple = (0.0, 0.0, -1.0)
+    light_diffuse: float = 0.7
+    table_rgba: tuple = (0.45, 0.42, 0.4, 1.0)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    timestep: float = 0.002
+    settle_time: float = 0.4
+
+
+def quat_to_matrix(quat) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
+    return out.reshape(3, 3)
+
+
+def yaw_quat(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """Quaternion (w x y z) of the rotation yaw about z, then pitch about y, then roll about x."""
+    q = np.zeros(4)
+    mujoco.mju_euler2Quat(q, np.array([roll, pitch, yaw]), "XYZ")
+    return q
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
+
+
+def _plate_frame(g: GripperConfig) -> tuple[int, int]:
+    """MuJoCo re-frames a mesh to its principal axes. Compile the pad's plate alone to find which
+    of its axes is the normal and which runs across the finger (the one with ``cols`` taxels)."""
+    rows, cols = g.pad_grid
+    m = mujoco.MjModel.from_xml_string(
+        f'<mujoco><asset><mesh name="p" builtin="plate" params="{cols} {rows}" '
+        f'scale="{g.pad_size[1] / 2} {g.pad_size[0] / 2} 1"/></asset></mujoco>')
+    v = m.mesh_vert[: m.mesh_vertnum[0]]
+    normal = int(np.argmin(np.ptp(v, axis=0)))
+    in_plane = [a for a in range(3) if a != normal]
+    distinct = [len(np.unique(np.round(v[:, a], 7))) for a in in_plane]
+    across = in_plane[0] if distinct[0] == cols else in_plane[1]
+    return normal, across
+
+
+def _skin_quat(normal: int, across: int, inward: float) -> np.ndarray:
+    """Rotation of the skin frame in the finger frame: the plate normal onto +-x (towards the
+    object), the across-finger axis onto y, the third axis onto z."""
+    cols = np.zeros((3, 3))
+    cols[:, normal] = [inward, 0.0, 0.0]
+    cols[:, across] = [0.0, 1.0, 0.0]
+    third = 3 - normal - across
+    cols[:, third] = np.cross(cols[:, (third + 1) % 3], cols[:, (third + 2) % 3])  # keeps det = +1
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, cols.ravel())
+    return q
+
+
+def _finger_xml(side: str, sign: float, g: GripperConfig, skin_quat: np.ndarray) -> str:
+    """One finger: sign -1 for the left finger (on -x), +1 for the right finger (on +x)."""
+    pad_len, pad_w = g.pad_size
+    pad_t, link_t = 0.004, 0.008
+    link_half_z = (g.finger_length + pad_len / 2) / 2
+    link_z = g.finger_length - link_half_z
+    return f"""
+    <body name="{side}_finger">
+      <joint name="{side}_slide" type="slide" axis="{sign} 0 0" range="0 {g.max_opening / 2}"
+             damping="{g.finger_damping}" armature="0.01"/>
+      <geom name="{side}_link" type="box" pos="{sign * (pad_t + link_t / 2)} 0 {link_z}"
+            size="{link_t / 2} {pad_w / 2 + 0.002} {link_half_z}" mass="0.04" rgba="0.25 0.25 0.28 1"/>
+      <geom name="{side}_pad" type="box" pos="{sign * pad_t / 2} 0 0" size="{pad_t / 2} {pad_w / 2} {pad_len / 2}"
+            mass="0.01" friction="{g.pad_friction} 0.001 0.0001" condim="4" solref="0.01 1" rgba="0.1 0.1 0.1 1"/>
+      <geom name="{side}_skin" type="box" pos="{sign * 0.0001} 0 0" quat="{_fmt(skin_quat)}"
+            size="0.0001 0.0001 0.0001" contype="0" conaffinity="0" mass="0" group="4" rgba="0 0 0 0"/>
+    </body>"""
+
+
+def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
+    o = placed.obj
+    solref = f"{o.softness:.4g} 1"
+    common = (f'mass="{o.mass:.6g}" friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
+              f'solref="{solref}" solimp="0.95 0.99 0.001" rgba="{_fmt(o.rgba)}"')
+    asset = ""
+    if o.shape == "mesh":
+        asset = f'<mesh name="obj{i}_mesh" vertex="{_fmt(o.vertices)}"/>'
+        geom = f'<geom name="obj{i}" type="mesh" mesh="obj{i}_mesh" {common}/>'
+    else:
+        geom = f'<geom name="obj{i}" type="{o.shape}" size="{_fmt(o.size)}" {common}/>'
+    # an explicit inertial element puts the centre of mass where the object says
+    inertia = _inertia_xml(o)
+    body = f"""
+    <body name="obj{i}" pos="{_fmt(placed.start_position())}" quat="{_fmt(placed.quat)}">
+      <freejoint name="obj{i}_free"/>
+      {inertia}
+      {geom}
+    </body>"""
+    return asset, body
+
+
+def _inertia_xml(o: SimObject) -> str:
+    h = o.half_extents
+    # solid-box inertia of the bounding box: close enough for the hold / drop outcome
+    diag = o.mass / 3 * np.array([h[1] ** 2 + h[2] ** 2, h[0] ** 2 + h[2] ** 2, h[0] ** 2 + h[1] ** 2])
+    return f'<inertial pos="{_fmt(o.com_offset)}" mass="{o.mass:.6g}" diaginertia="{_fmt(diag)}"/>'
+
+
+def bench_xml(scene: Scene, config: BenchConfig) -> str:
+    """The MJCF text of one scene."""
+    g, cam = config.gripper, config.camera
+    normal, across = _plate_frame(g)
+    rows, cols = cam.image_size
+    assets, bodies = [], []
+    for i, placed in enumerate(scene.objects):
+        a, b = _object_xml(i, placed)
+        assets.append(a)
+        bodies.append(b)
+    palm_z = g.finger_length + 0.01
+    light_dir = np.asarray(scene.light_dir, dtype=float)
+    light_dir /= np.linalg.norm(light_dir)
+    plate = (f'<mesh name="pad_plate" builtin="plate" params="{g.pad_grid[1]} {g.pad_grid[0]}" '
+             f'scale="{g.pad_size[1] / 2} {g.pad_size[0] / 2} 1"/>')
+    fingers = "".join(_finger_xml(side, sign, g, _skin_quat(normal, across, -sign))
+                      for side, sign in (("left", -1.0), ("right", 1.0)))
+    return f"""
+<mujoco model="tvgd_bench">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{config.timestep}" cone="elliptic" impratio="10" integrator="implicitfast"/>
+  <visual>
+    <quality offsamples="0" shadowsize="0"/>
+    <headlight ambient="0.15 0.15 0.15" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
+    <global offwidth="{max(cols, 64)}" offheight="{max(rows, 64)}"/>
+    <map znear="0.01" zfar="10"/>
+  </visual>
+  <statistic extent="1" center="0 0 0"/>
+  <asset>
+    {plate}
+    {''.join(assets)}
+  </asset>
+  <worldbody>
+    <light name="key" pos="{_fmt(-light_dir * 1.2)}" dir="{_fmt(light_dir)}" directional="true"
+           diffuse="{scene.light_diffuse} {scene.light_diffuse} {scene.light_diffuse}" ambient="0.1 0.1 0.1"/>
+    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01" rgba="{_fmt(scene.table_rgba)}"
+          friction="0.5 0.005 0.0005" condim="6"/>  <!-- rolling friction: round objects come to rest -->
+    <camera name="top" pos="0 0 {cam.height}" fovy="{cam.fovy}"/>
+    {''.join(bodies)}
+    <body name="hand_target" mocap="true" pos="{_fmt(PARK)}"/>
+    <body name="hand" pos="{_fmt(PARK)}" gravcomp="1">
+      <freejoint name="hand_free"/>
+      <geom name="palm" type="box" pos="0 0 {palm_z}" size="{g.max_opening / 2 + 0.015} 0.02 0.01" mass="0.4"
+            rgba="0.3 0.3 0.35 1"/>
+      {fingers}
+    </body>
+  </worldbody>
+  <contact>
+    <exclude body1="left_finger" body2="right_finger"/>
+  </contact>
+  <equality>
+    <!-- the hand follows the mocap target through a stiff weld, so it moves with real velocities
+         (a teleported mocap body has none, and friction would not act on the object) -->
+    <weld body1="hand_target" body2="hand" solref="0.004 1"/>
+  </equality>
+  <actuator>
+    <!-- set-points below 0 (past closed) let a force-limited close saturate at its limit -->
+    <position name="left" joint="left_slide" kp="{g.finger_kp}" ctrlrange="{-g.max_force / g.finger_kp} {g.max_opening / 2}"
+              forcerange="{-g.max_force} {g.max_force}"/>
+    <position name="right" joint="right_slide" kp="{g.finger_kp}" ctrlrange="{-g.max_force / g.finger_kp} {g.max_opening / 2}"
+              forcerange="{-g.max_force} {g.max_force}"/>
+  </actuator>
+  <sensor>
+    <tactile name="left_tactile" geom="left_skin" mesh="pad_plate"/>
+    <tactile name="right_tactile" geom="right_skin" mesh="pad_plate"/>
+  </sensor>
+</mujoco>"""
+
+
+class Bench:
+    """One compiled scene with its gripper, and the read-outs of its sensors.
+
+    ``reset()`` returns to the settled scene with the hand parked and the fingers open, so that
+    every episode of a scene starts from the same state.
+    """
+
+    def __init__(self, scene: Scene, config: BenchConfig | None = None):
+        self.scene = scene
+        self.config = config or BenchConfig()
+        spec = mujoco.MjSpec.from_string(bench_xml(scene, self.config))
+        for mesh in spec.meshes:
+            if mesh.name.startswith("obj"):
+                mesh.needsdf = True          # the tactile sensor reads mesh objects through an SDF
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.n_objects = len(scene.objects)
+        self.object_body = np.array([m.body(f"obj{i}").id for i in range(self.n_objects)], dtype=int)
+        self.object_geom = np.array([m.geom(f"obj{i}").id for i in range(self.n_objects)], dtype=int)
+        self.object_qpos = np.array([m.jnt_qposadr[m.joint(f"obj{i}_free").id] for i in range(self.n_objects)])
+        self.finger_qpos = np.array([m.jnt_qposadr[m.joint(f"{s}_slide").id] for s in ("left", "right")])
+        self.finger_dof = np.array([m.jnt_dofadr[m.joint(f"{s}_slide").id] for s in ("left", "right")])
+        self.pad_geom = np.array([m.geom(f"{s}_pad").id for s in ("left", "right")])
+        self.finger_body = np.array([m.body(f"{s}_finger").id for s in ("left", "right")])
+        self.mocap = m.body_mocapid[m.body("hand_target").id]
+        self.hand_qpos = m.jnt_qposadr[m.joint("hand_free").id]
+        self.hand_dof = m.jnt_dofadr[m.joint("hand_free").id]
+        self._tactile_adr = np.array([m.sensor_adr[m.sensor(f"{s}_tactile").id] for s in ("left", "right")])
+        self._taxel_order, self.grid = self._taxel_layout()
+        self.open_fingers()
+        self.park_hand()
+        mujoco.mj_forward(m, self.data)
+        self._settle()
+        self._settled = self.save_state()
+
+    # ---- state ---------------------------------------------------------------------------
+    def save_state(self) -> np.ndarray:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        out = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, out, spec)
+        return out
+
+    def restore_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+
+    def reset(self) -> None:
+        self.restore_state(self._settled)
+
+    def _settle(self) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=int(round(self.config.settle_time / self.config.timestep)))
+        self.data.qvel[:] = 0
+        mujoco.mj_forward(self.model, self.data)
+
+    # ---- hand and fingers ----------------------------------------------------------------
+    def park_hand(self) -> None:
+        self.place_hand(np.array(PARK), np.array([1.0, 0, 0, 0]))
+
+    def set_hand(self, pos, quat) -> None:
+        """Move the hand's target; the hand follows it through the weld."""
+        self.data.mocap_pos[self.mocap] = pos
+        self.data.mocap_quat[self.mocap] = quat
+
+    def place_hand(self, pos, quat) -> None:
+        """Put the hand and its target at a pose at once, at rest (only where it touches nothing)."""
+        self.set_hand(pos, quat)
+        a = self.hand_qpos
+        self.data.qpos[a:a + 3] = pos
+        self.data.qpos[a + 3:a + 7] = quat
+        self.data.qvel[self.hand_dof:self.hand_dof + 6] = 0
+
+    def open_fingers(self, half_opening: float | None = None) -> None:
+        """Put both fingers at ``half_opening`` (default fully open) at once, with the servo there."""
+        h = self.config.gripper.max_opening / 2 if half_opening is None else half_opening
+        self.data.qpos[self.finger_qpos] = h
+        self.data.qvel[self.finger_dof] = 0
+        self.data.ctrl[:] = h
+
+    def set_force_limit(self, force: float) -> None:
+        """Each finger pushes with at most ``force`` newtons."""
+        f = float(np.clip(force, 0.0, self.config.gripper.max_force))
+        self.model.actuator_forcerange[:] = [-f, f]
+
+    def finger_positions(self) -> np.ndarray:
+        """Half-openings of the left and right finger (m)."""
+        return self.data.qpos[self.finger_qpos].copy()
+
+    def finger_efforts(self) -> np.ndarray:
+        """Motor effort of each finger actuator (N, positive = closing)."""
+        return -self.data.actuator_force[:2].copy()
+
+    def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        a = self.hand_qpos
+        return self.data.qpos[a:a + 3].copy(), self.data.qpos[a + 3:a + 7].copy()
+
+    # ---- tactile read-outs ---------------------------------------------------------------
+    def _taxel_layout(self):
+        """Order that turns the sensor's vertex list into a (rows, cols) image per pad: row 0 at the
+        palm side, column 0 on the hand's -y side (the same order for both pads)."""
+        m = self.model
+        mesh = m.mesh("pad_plate").id
+        start, n = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+        rows, cols = self.config.gripper.pad_grid
+        if n != rows * cols:
+            raise RuntimeError(f"plate mesh has {n} vertices, expected {rows}x{cols}")
+        orders = []
+        for side in ("left", "right"):
+            skin = m.geom(f"{side}_skin").id
+            in_finger = m.mesh_vert[start:start + n] @ quat_to_matrix(m.geom_quat[skin]).T
+            z, y = np.round(in_finger[:, 2], 7), np.round(in_finger[:, 1], 7)
+            orders.append(np.lexsort((y, -z)))
+        return np.stack(orders), (rows, cols)
+
+    def _sensor_block(self, pad: int) -> np.ndarray:
+        n = self.grid[0] * self.grid[1]
+        adr = self._tactile_adr[pad]
+        return self.data.sensordata[adr:adr + 3 * n].reshape(3, n)[:, self._taxel_order[pad]]
+
+    def taxel_depth(self) -> np.ndarray:
+        """Penetration depth per taxel, (2 pads, rows, cols), metres."""
+        return np.stack([self._sensor_block(p)[0] for p in range(2)]).reshape(2, *self.grid)
+
+    def slip_speeds(self) -> np.ndarray:
+        """Tangential slip speeds per taxel, (2 pads, 2 directions, rows, cols), m/s."""
+        return np.stack([self._sensor_block(p)[1:] for p in range(2)]).reshape(2, 2, *self.grid)
+
+    def pad_normal_forces(self) -> np.ndarray:
+        """Force pressing on each pad's face (N): the solver's contact forces on the pad, projected
+        onto the pad's inward normal, as a force sensor behind the pad would read them (a push on
+        the fingertip's edge, e.g. from the table, reads nothing)."""
+        out = np.zeros(2)
+        f = np.zeros(6)
+        d = self.data
+        hand_x = d.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
+        inward = (hand_x, -hand_x)                     # the left pad faces +x, the right pad -x
+        for i in range(d.ncon):
+            c = d.contact[i]
+            for p, geom in enumerate(self.pad_geom):
+                if c.geom1 == geom or c.geom2 == geom:
+                    mujoco.mj_contactForce(self.model, d, i, f)
+                    on_geom2 = c.frame.reshape(3, 3).T @ f[:3]  # contact frame rows: normal, tangents
+                    on_pad = on_geom2 if c.geom2 == geom else -on_geom2
+                    out[p] += max(0.0, -float(on_pad @ inward[p]))
+        return out
+
+    def pressure_maps(self) -> np.ndarray:
+        """Pressure per taxel (2, rows, cols) in pascal: each taxel's share of the pad's penetration
+        depth times the pad's normal force, over the taxel's area."""
+        depth = self.taxel_depth()
+        forces = self.pad_normal_forces()
+        total = depth.reshape(2, -1).sum(axis=1)
+        share = np.divide(depth, total[:, None, None], out=np.zeros_like(depth), where=total[:, None, None] > 0)
+        return share * forces[:, None, None] / self.config.gripper.taxel_area
+
+    # ---- objects -------------------------------------------------------------------------
+    def object_pose(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        a = self.object_qpos[i]
+        return self.data.qpos[a:a + 3].copy(), self.data.qpos[a + 3:a + 7].copy()
+
+    def object_top(self, i: int) -> float:
+        """Height of the object's highest point (its bounding box, rotated)."""
+        pos, quat = self.object_pose(i)
+        return float(pos[2] + (np.abs(quat_to_matrix(quat)) @ self.scene.objects[i].obj.half_extents)[2])
+
+    def contacts_with_pads(self, i: int) -> np.ndarray:
+        """Whether object ``i`` touches the left and the right pad (or finger)."""
+        out = np.zeros(2, dtype=bool)
+        d, m = self.data, self.model
+        for k in range(d.ncon):
+            c = d.contact[k]
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if self.object_body[i] in (b1, b2):
+                for p, body in enumerate(self.finger_body):
+                    if body in (b1, b2):
+                        out[p] = True
+        return out

@@ -1,0 +1,276 @@
+"""The simulated, tactile-augmented Cornell-format grasp dataset.
+
+Per scene the camera image is rendered, candidate grasps are sampled around each object and
+executed on the bench. Grasps that lift the object and keep it through the shake are positive
+rectangles; grasps that drop it are negatives. Each positive carries the two fingertip voltages
+measured (through the FSR model U = k F + b) while holding the object at its minimal holding
+force times a safety margin: the label is measured, not assigned.
+
+Layout written under ``out`` (readable by ``tvgd.io.cornell`` unchanged)::
+
+    01/pcd0100r.png  01/pcd0100d.tiff  01/pcd0100cpos.txt  01/pcd0100cneg.txt
+    01/tactile/pcd0100cpos_force.txt
+    meta/pcd0100.json      objects, camera, every executed grasp and its outcome (written last)
+    object_ids.txt         image number -> object-set id, for object-wise splits
+
+Scenes come in object sets: the same objects in ``views_per_set`` different arrangements, as
+Cornell photographs each object in several poses. A scene whose meta file exists is done, so an
+interrupted build resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..datasets.build import shard_slice
+from ..grasp import GraspRectangles, wrap_angle
+from ..io.atomic import write_text_atomic
+from ..io.cornell import write_cornell_sample
+from ..io.force import FSRModel
+from .bench import Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
+from .episodes import EpisodeSettings, WorldGrasp, minimal_holding_force, run_grasp
+from .objects import random_object
+from .scenes import random_scene
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SimDatasetSettings:
+    n_scenes: int = 32
+    seed: int = 0
+    views_per_set: int = 2             # scenes per object set (same objects, new arrangement)
+    objects_per_scene: tuple = (1, 3)
+    candidates_per_object: int = 4
+    test_force: float = 20.0           # force limit of the first try of each candidate, N
+    force_margin: float = 1.25         # the label is measured at (minimal holding force) x margin
+    force_iterations: int = 4          # bisection steps of the minimal holding force
+    grasp_depth: float = 0.015         # grasp point at most this far below the object's top, m
+    depth_noise: float = 0.0008        # std of the depth camera's noise, m
+    voltage_noise: float = 0.01        # std of the FSR read-out noise, V
+    image_size: tuple = (336, 336)
+    pad_grid: tuple = (8, 8)
+    fsr_k: float = -0.126
+    fsr_b: float = 5.084
+
+    def bench_config(self) -> BenchConfig:
+        return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),
+                           camera=CameraConfig(image_size=tuple(self.image_size)))
+
+
+def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
+    """Width of object ``i`` along the horizontal unit vector ``direction`` (m)."""
+    obj = bench.scene.objects[i].obj
+    _, quat = bench.object_pose(i)
+    rot = quat_to_matrix(quat)
+    d_local = rot.T @ np.array([direction[0], direction[1], 0.0])   # direction in the object frame
+    s = np.asarray(obj.size, dtype=float)
+    if obj.shape == "sphere":
+        return 2 * s[0]
+    if obj.shape == "ellipsoid":
+        return 2 * float(np.sqrt(np.sum((d_local * s[:3]) ** 2)))
+    if obj.shape == "box":
+        return 2 * float(np.abs(d_local) @ s[:3])
+    if obj.shape == "cylinder":
+        return 2 * float(s[0] * np.hypot(d_local[0], d_local[1]) + s[1] * abs(d_local[2]))
+    if obj.shape == "capsule":
+        return 2 * float(s[0] + s[1] * abs(d_local[2]))
+    proj = np.asarray(obj.vertices) @ d_local
+    return float(proj.max() - proj.min())
+
+
+def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, grasp_depth: float) -> list[WorldGrasp]:
+    """Grasps around object ``i``: mostly across one of its horizontal axes near its centre, some
+    at random angles and offsets (which tend to fail and become negatives)."""
+    g = bench.config.gripper
+    pos, quat = bench.object_pose(i)
+    rot = quat_to_matrix(quat)
+    axes = [rot[:2, k] for k in range(3) if np.linalg.norm(rot[:2, k]) > 0.5]
+    # the pads' centres at the object's middle (its widest part for round objects), at most
+    # grasp_depth below its top, and never so low that the fingertips hit the table
+    z_nominal = min(bench.object_top(i) - grasp_depth, pos[2])
+    lowest = g.pad_size[0] / 2 + 0.004
+    out = []
+    for _ in range(n):
+        z = max(z_nominal + rng.normal(0, 0.003), lowest)
+        if rng.random() < 0.75 and axes:
+            a = axes[rng.integers(len(axes))]
+            yaw = np.arctan2(a[1], a[0]) + rng.normal(0, np.deg2rad(10))
+            offset = rng.normal(0, 0.006, 2)
+        else:
+            yaw = rng.uniform(-np.pi, np.pi)
+            offset = rng.normal(0, 0.02, 2)
+        direction = np.array([np.cos(yaw), np.sin(yaw)])
+        width = support_width(bench, i, direction)
+        opening = float(min(width + 0.01, g.max_opening - 0.012))
+        out.append(WorldGrasp(float(pos[0] + offset[0]), float(pos[1] + offset[1]), float(z),
+                              float(wrap_angle(yaw)), opening))
+    return out
+
+
+def grasp_rectangle(bench: Bench, grasp: WorldGrasp) -> tuple[np.ndarray, float, float, float]:
+    """The image rectangle of a world grasp: centre (col, row), angle, opening and jaw in pixels."""
+    cam = bench.config.camera
+    centre = cam.project([grasp.position])[0]
+    return (centre, float(wrap_angle(grasp.yaw)), cam.metres_to_pixels(grasp.opening, grasp.z),
+            cam.metres_to_pixels(bench.config.gripper.pad_size[1], grasp.z))
+
+
+def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, fsr: FSRModel) -> list[dict]:
+    """Execute candidate grasps on every object of the scene; one record per executed grasp."""
+    settings = EpisodeSettings()
+    records = []
+    for i in range(bench.n_objects):
+        for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth):
+            first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False)
+            rec = {"object": i, "grasp": asdict(grasp), "outcome": first.outcome}
+            if first.success:
+                f_min = minimal_holding_force(bench, grasp, low=0.3, high=s.test_force, iterations=s.force_iterations,
+                                              settings=settings, object_index=i, high_holds=first.outcome == "held")
+                f_label = s.test_force if f_min is None else min(f_min * s.force_margin, s.test_force)
+                measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False)
+                if not measured.success:          # the search is not exact: fall back to the first try
+                    measured, f_label = first, s.test_force
+                volts = fsr.newtons_to_volts(measured.grip_force) + rng.normal(0, s.voltage_noise, 2)
+                rec.update(minimal_force=f_min, label_force=f_label, grip_force=measured.grip_force.tolist(),
+                           volts=volts.tolist())
+            records.append(rec)
+    return records
+
+
+def _scene_rngs(seed: int, index: int, views: int):
+    set_rng = np.random.default_rng([seed, index // views, 1])
+    return set_rng, np.random.default_rng([seed, index, 2])
+
+
+def make_scene(s: SimDatasetSettings, index: int):
+    """The scene of image ``index``: its object set is shared with the other views of the set."""
+    set_rng, scene_rng = _scene_rngs(s.seed, index, s.views_per_set)
+    lo, hi = s.objects_per_scene
+    objects = [random_object(set_rng) for _ in range(int(set_rng.integers(lo, hi + 1)))]
+    return random_scene(scene_rng, objects=objects), scene_rng
+
+
+def image_number(index: int) -> int:
+    return 100 + index
+
+
+def scene_paths(out: Path, index: int) -> tuple[Path, str, Path]:
+    number = image_number(index)
+    return out / f"{number // 100:02d}", f"pcd{number:04d}", out / "meta" / f"pcd{number:04d}.json"
+
+
+_RENDERER = None
+
+
+def _renderer(image_size):
+    global _RENDERER     # one OpenGL context per process: creating one costs 0.1-0.5 s
+    if _RENDERER is None or _RENDERER.image_size != tuple(image_size):
+        from .render import SceneRenderer
+        _RENDERER = SceneRenderer(tuple(image_size))
+    return _RENDERER
+
+
+def build_scene(task) -> tuple[int, int, int]:
+    """Render, label and write one scene. Returns (index, positives, negatives)."""
+    out, index, s = task
+    s = SimDatasetSettings(**s) if isinstance(s, dict) else s
+    folder, stem, meta_path = scene_paths(Path(out), index)
+    scene, rng = make_scene(s, index)
+    bench = Bench(scene, s.bench_config())
+    rgb, depth = _renderer(s.image_size).render(bench)
+    depth = depth + rng.normal(0, s.depth_noise, depth.shape).astype(np.float32)
+    fsr = FSRModel(k=s.fsr_k, b=s.fsr_b)
+    records = label_scene(bench, rng, s, fsr)
+    pos, neg, pos_volts = [], [], []
+    for r in records:
+        rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]))
+        (pos if r["outcome"] != "dropped" else neg).append(rect)
+        if r["outcome"] != "dropped":
+            pos_volts.append(r["volts"])
+
+    def rectangles(rects, volts=None):
+        if not rects:
+            return GraspRectangles()
+        c, a, o, j = (np.array(v) for v in zip(*rects))
+        return GraspRectangles.from_params(c, a, o, j, forces=None if volts is None else np.array(volts))
+
+    cam = bench.config.camera
+    meta = {"image": stem, "set": index // s.views_per_set, "renderer": _renderer(s.image_size).name,
+            "camera": {"intrinsics": cam.intrinsics.tolist(), "camera_to_world": cam.camera_to_world.tolist()},
+            "objects": [{"material": p.obj.material, "shape": p.obj.shape, "size": list(p.obj.size),
+                         "mass": p.obj.mass, "friction": p.obj.friction, "softness": p.obj.softness,
+                         "com_offset": list(p.obj.com_offset),
+                         "position": bench.object_pose(k)[0].tolist(), "quat": bench.object_pose(k)[1].tolist()}
+                        for k, p in enumerate(scene.objects)],
+            "grasps": records, "skipped": not pos}
+    if pos:
+        write_cornell_sample(folder, stem, rgb, depth, rectangles(pos, pos_volts), rectangles(neg))
+    write_text_atomic(meta_path, json.dumps(meta, indent=1))      # last: marks the scene as done
+    return index, len(pos), len(neg)
+
+
+def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettings(), workers: int | None = None,
+                            shard: str | None = None, progress: bool = True) -> Path:
+    """Build (or resume) the dataset under ``out``; scenes in parallel, one process per core."""
+    out = Path(out)
+    indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
+    settings_file = out / "sim_settings.json"
+    wanted = json.dumps(asdict(settings), indent=1, default=list)
+    if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(wanted):
+        raise ValueError(f"{out} was built with other settings ({settings_file}); use a new folder")
+    write_text_atomic(settings_file, wanted)
+    todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
+    if len(todo) < len(indices):
+        log.info("resuming %s: %d of %d scenes done", out, len(indices) - len(todo), len(indices))
+    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    tasks = [(str(out), i, asdict(settings)) for i in todo]
+    counts = np.zeros(2, dtype=int)
+    bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=f"simulate {out.name}", unit="scene",
+               disable=not progress)
+    pool = None
+    try:
+        if workers > 1:
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            results = pool.map(build_scene, tasks, chunksize=1)
+        else:
+            results = map(build_scene, tasks)
+        for _, n_pos, n_neg in results:
+            counts += (n_pos, n_neg)
+            bar.update(1)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        bar.close()
+    _write_object_ids(out, settings)
+    log.info("simulated %d scenes into %s (%d positive, %d negative grasps this run)", len(todo), out, *counts)
+    return out
+
+
+def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
+    lines = []
+    for i in range(s.n_scenes):
+        folder, stem, meta = scene_paths(out, i)
+        if meta.is_file() and (folder / f"{stem}cpos.txt").is_file():
+            lines.append(f"{image_number(i):04d} {i // s.views_per_set}")
+    write_text_atomic(out / "object_ids.txt", "\n".join(lines) + "\n")
+
+
+def dataset_summary(out) -> dict:
+    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces."""
+    metas = [json.loads(p.read_text()) for p in sorted(Path(out, "meta").glob("pcd*.json"))]
+    outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
+    forces = [g["label_force"] for m in metas for g in m["grasps"] if "label_force" in g]
+    return {"scenes": len(metas), "skipped": sum(m["skipped"] for m in metas),
+            **{o: outcomes.count(o) for o in ("held", "slipped", "dropped")},
+            "label_force_mean": float(np.mean(forces)) if forces else float("nan"),
+            "label_force_range": [float(np.min(forces)), float(np.max(forces))] if forces else []}

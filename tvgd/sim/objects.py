@@ -1,0 +1,152 @@
+"""The object library: shapes with physical parameters, and material presets.
+
+An object is a primitive (box, cylinder, sphere, capsule, ellipsoid) or a convex mesh, with a
+mass, a centre-of-mass offset, friction, contact softness and a colour. Sizes follow MuJoCo's
+``geom size`` convention (half-sizes, radii).
+
+MuJoCo combines two touching surfaces' friction by taking the larger one, so the gripper pads
+are given low friction and the object's friction is the material's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+SHAPES = ("box", "cylinder", "sphere", "capsule", "ellipsoid", "mesh")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Physical parameters shared by the objects of one kind.
+
+    ``softness`` is MuJoCo's contact ``solref`` time constant in seconds: 0.01 is stiff, 0.03
+    squeezes by about a centimetre under 20 N for a light object (MuJoCo's contact stiffness
+    scales with the object's mass, so a light object of the same softness gives more).
+    """
+
+    name: str
+    density: float                  # kg / m^3 of the bounding shape (hollow objects are light)
+    friction: float                 # sliding friction coefficient against the gripper pads
+    softness: float = 0.01
+    rgba: tuple = (0.6, 0.6, 0.6, 1.0)
+    shapes: tuple = ("box",)        # shapes this material usually comes in
+    size_range: tuple = (0.02, 0.04)  # half-extent range (m) for random objects
+
+
+# Presets that mirror the objects of the source papers' experiments.
+MATERIALS: dict[str, Material] = {m.name: m for m in [
+    Material("soft_fruit", 600, 0.8, 0.03, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
+    Material("egg", 1050, 0.45, 0.012, (0.95, 0.9, 0.8, 1), ("ellipsoid",), (0.02, 0.03)),
+    Material("plastic_bottle", 250, 0.4, 0.02, (0.3, 0.6, 0.9, 1), ("cylinder", "capsule"), (0.025, 0.04)),
+    Material("pop_top_can", 300, 0.35, 0.012, (0.8, 0.1, 0.1, 1), ("cylinder",), (0.025, 0.035)),
+    Material("tennis_ball", 400, 0.9, 0.025, (0.8, 0.9, 0.2, 1), ("sphere",), (0.03, 0.034)),
+    Material("rubber_toy", 500, 1.0, 0.025, (0.95, 0.8, 0.1, 1), ("ellipsoid", "capsule", "mesh"), (0.02, 0.035)),
+    Material("tetra_pak", 350, 0.5, 0.015, (0.9, 0.9, 0.95, 1), ("box",), (0.025, 0.045)),
+    Material("metal_part", 2700, 0.3, 0.01, (0.7, 0.72, 0.75, 1), ("box", "cylinder", "mesh"), (0.015, 0.03)),
+    Material("printed_part", 600, 0.5, 0.01, (0.2, 0.8, 0.4, 1), ("box", "mesh", "capsule"), (0.02, 0.035)),
+    Material("lego_brick", 550, 0.45, 0.01, (0.1, 0.3, 0.85, 1), ("box",), (0.016, 0.032)),
+    Material("long_block", 700, 0.5, 0.01, (0.65, 0.45, 0.25, 1), ("box",), (0.02, 0.06)),
+]}
+
+
+@dataclass(frozen=True)
+class SimObject:
+    """One object: its shape, size and physics."""
+
+    shape: str
+    size: tuple                     # MuJoCo geom size (half-sizes / radius, half-length)
+    mass: float
+    friction: float
+    softness: float = 0.01
+    com_offset: tuple = (0.0, 0.0, 0.0)
+    rgba: tuple = (0.6, 0.6, 0.6, 1.0)
+    material: str = "custom"
+    vertices: tuple | None = field(default=None, repr=False)  # convex mesh vertices (N, 3), for shape "mesh"
+
+    def __post_init__(self):
+        if self.shape not in SHAPES:
+            raise ValueError(f"object shape must be one of {SHAPES}, got {self.shape!r}")
+        if self.shape == "mesh" and (self.vertices is None or len(self.vertices) < 4):
+            raise ValueError("a mesh object needs at least 4 vertices")
+        if self.mass <= 0 or self.friction <= 0:
+            raise ValueError(f"object mass and friction must be positive, got {self.mass} and {self.friction}")
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        """Half-extents of the object's bounding box in its own frame (x, y, z)."""
+        s = np.asarray(self.size, dtype=float)
+        if self.shape == "box" or self.shape == "ellipsoid":
+            return s[:3]
+        if self.shape == "sphere":
+            return np.repeat(s[0], 3)
+        if self.shape == "cylinder":
+            return np.array([s[0], s[0], s[1]])
+        if self.shape == "capsule":
+            return np.array([s[0], s[0], s[1] + s[0]])
+        return np.abs(np.asarray(self.vertices)).max(axis=0)
+
+    def with_(self, **changes) -> "SimObject":
+        return replace(self, **changes)
+
+
+def convex_blob_vertices(rng: np.random.Generator, half_extent: float, n: int = 14) -> np.ndarray:
+    """Vertices of a random convex shape (MuJoCo keeps their convex hull): an irregular rock or part."""
+    directions = rng.normal(size=(n, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    radii = rng.uniform(0.7, 1.0, size=(n, 1)) * half_extent * rng.uniform(0.6, 1.0, size=3)
+    v = directions * radii
+    return v - v.mean(axis=0)
+
+
+def _volume(shape: str, size: np.ndarray, vertices=None) -> float:
+    if shape == "box":
+        return 8 * size[0] * size[1] * size[2]
+    if shape == "sphere":
+        return 4 / 3 * np.pi * size[0] ** 3
+    if shape == "ellipsoid":
+        return 4 / 3 * np.pi * size[0] * size[1] * size[2]
+    if shape == "cylinder":
+        return np.pi * size[0] ** 2 * 2 * size[1]
+    if shape == "capsule":
+        return np.pi * size[0] ** 2 * 2 * size[1] + 4 / 3 * np.pi * size[0] ** 3
+    from scipy.spatial import ConvexHull  # scipy comes with scikit-learn / scikit-image
+    return float(ConvexHull(np.asarray(vertices)).volume)
+
+
+def random_object(rng: np.random.Generator, material: str | None = None, shape: str | None = None) -> SimObject:
+    """An object of a random (or the given) material preset, with randomised size, mass, centre of
+    mass, friction and colour, so that labels do not follow from the material name alone."""
+    mat = MATERIALS[material] if material else MATERIALS[rng.choice(sorted(MATERIALS))]
+    shape = shape or str(rng.choice(mat.shapes))
+    lo, hi = mat.size_range
+    r = rng.uniform(lo, hi)
+    vertices = None
+    if shape == "box":
+        size = (r, r * rng.uniform(0.4, 1.0), r * rng.uniform(0.5, 1.0))
+    elif shape == "sphere":
+        size = (r,)
+    elif shape == "ellipsoid":   # smallest semi-axis vertical: it rests without rolling
+        size = tuple(sorted((r, r * rng.uniform(0.6, 1.0), r * rng.uniform(0.5, 0.9)), reverse=True))
+    elif shape == "cylinder":
+        size = (r * rng.uniform(0.6, 1.0), r * rng.uniform(0.8, 1.6))
+    elif shape == "capsule":
+        size = (r * rng.uniform(0.4, 0.7), r * rng.uniform(0.6, 1.2))
+    else:
+        vertices = convex_blob_vertices(rng, r)
+        size = tuple(np.abs(vertices).max(axis=0))
+    volume = _volume(shape, np.asarray(size), vertices)
+    mass = float(np.clip(mat.density * volume * rng.uniform(0.7, 1.3), 0.01, 1.5))
+    ext = SimObject(shape, tuple(size), mass, mat.friction, vertices=None if vertices is None else
+                    tuple(map(tuple, vertices))).half_extents
+    com = rng.uniform(-0.25, 0.25, size=3) * ext
+    if shape in ("sphere", "ellipsoid"):
+        # a round object rolls until its centre of mass is lowest: put it there from the start
+        com = np.array([0.0, 0.0, -abs(com[2])])
+    com = tuple(com)
+    rgba = tuple(np.clip(np.asarray(mat.rgba[:3]) + rng.normal(0, 0.06, 3), 0, 1)) + (1.0,)
+    return SimObject(shape=shape, size=tuple(float(s) for s in size), mass=mass,
+                     friction=float(mat.friction * rng.uniform(0.8, 1.2)),
+                     softness=float(mat.softness * rng.uniform(0.8, 1.2)), com_offset=com, rgba=rgba,
+                     material=mat.name, vertices=None if vertices is None else tuple(map(tuple, vertices)))
