@@ -3,8 +3,8 @@
 1. Reads the real Cornell samples in ``../shared/data/cornell`` (or ``TVGD_DEMO_DATA``) when
    present, builds a dataset from them and draws a preview of samples, rectangles and target maps.
 2. Trains a small UG-Net with its force block for a few minutes (``TVGD_DEMO_MINUTES``, default
-   3) on the default dataset at 64 x 64 with lr 1e-3. Until the MuJoCo bench provides simulated data, that is
-   generated box scenes with force labels. Then it evaluates the best checkpoint on the test split.
+   3) on the default dataset at 64 x 64 with lr 1e-3: scenes simulated on the MuJoCo bench (built and
+   cached on first use, about a minute on two cores). Then it evaluates the best checkpoint on the test split.
 3. Prints the metrics table and where the checkpoint, TensorBoard logs and PNGs are.
 """
 
@@ -42,14 +42,14 @@ def main(out_dir: str | Path = REPO / "outputs" / "demo") -> int:
         print(f"[demo]     dataset {h5}\n[demo]     preview {png}")
     else:
         from .datasets import default_grasp_dataset
-        print(f"[demo] 1/2 {what}: building the generated fixture dataset instead")
+        print(f"[demo] 1/2 {what}: previewing the simulated default dataset instead")
         h5 = default_grasp_dataset(336, REPO / "data" / "cache")
-        png = save_dataset_preview(h5, out_dir / "fixture_preview.png", n=4)
-        print(f"[demo]     dataset {h5} (generated box scenes with force labels)\n[demo]     preview {png}")
+        png = save_dataset_preview(h5, out_dir / "sim_preview.png", n=4)
+        print(f"[demo]     dataset {h5} (MuJoCo bench scenes with measured force labels)\n[demo]     preview {png}")
     minutes = float(os.environ.get("TVGD_DEMO_MINUTES", "3"))
     run_dir = out_dir / "train"
     print(f"[demo] 2/2 training UG-Net + force block for {minutes:g} min on the default dataset "
-          "(generated box scenes with force labels, 64x64), then evaluating it")
+          "(MuJoCo bench scenes with measured force labels, 64x64), then evaluating it")
     seconds = int(minutes * 60)
     # 64 px, lr 1e-3, batch 4 (the paper: 336 px, lr 1e-4, batch 8) so that a few CPU minutes
     # show learning; at 64 px activation checkpointing only costs time

@@ -1,7 +1,9 @@
-"""The default training data: built once and cached, so a new user can train with no download.
+"""The default training data: simulated on the MuJoCo bench once, then cached, so a new user can
+train with no download.
 
-Until the MuJoCo bench writes simulated data, it is the generated Cornell-format box scenes,
-which carry force labels (the real Cornell samples in ``../shared/data`` have none).
+The scenes are written in the tactile-augmented Cornell format by ``tvgd.sim.grasp_dataset``
+(positives are grasps the simulated gripper executed successfully, each with measured fingertip
+voltages), then built into HDF5 like any Cornell folder.
 """
 
 from __future__ import annotations
@@ -10,22 +12,23 @@ import logging
 from pathlib import Path
 
 from .build import BuildSettings, build_grasp_dataset
-from .synthetic import write_synthetic_cornell
 
 log = logging.getLogger(__name__)
 
-DEFAULT_IMAGES = 48
+DEFAULT_SCENES = 32
 
 
-def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_images: int = DEFAULT_IMAGES,
+def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_scenes: int = DEFAULT_SCENES,
                           seed: int = 0) -> Path:
     cache_dir = Path(cache_dir)
-    out = cache_dir / f"synthetic_boxes_{n_images}_s{seed}_{output_size}.h5"
+    out = cache_dir / f"sim_cornell_{n_scenes}_s{seed}_{output_size}.h5"
     if out.is_file():
         return out
-    root = cache_dir / f"synthetic_boxes_{n_images}_s{seed}"
-    if not (root / "object_ids.txt").is_file():   # written last: its presence means complete
-        write_synthetic_cornell(root, n_images=n_images, seed=seed, views_per_object=2)
-    log.info("building the default dataset (%d generated box scenes with force labels) at %s", n_images, out)
-    return build_grasp_dataset(root, out, BuildSettings(output_size=output_size, crop_size=320, augment_copies=0,
+    from ..sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
+    root = cache_dir / f"sim_cornell_{n_scenes}_s{seed}"
+    log.info("simulating the default dataset (%d scenes on the MuJoCo bench) in %s; this happens once", n_scenes, root)
+    settings = SimDatasetSettings(n_scenes=n_scenes, seed=seed)
+    build_sim_grasp_dataset(root, settings)
+    # the whole camera image, scaled to the network's input
+    return build_grasp_dataset(root, out, BuildSettings(output_size=output_size, crop_size=float(settings.image_size[0]), augment_copies=0,
                                                         seed=seed), progress=False)

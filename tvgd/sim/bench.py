@@ -432,6 +432,11 @@ class Bench:
         share = np.divide(depth, total[:, None, None], out=np.zeros_like(depth), where=total[:, None, None] > 0)
         return share * forces[:, None, None] / self.config.gripper.taxel_area
 
+    def optical_images(self, size=(240, 320)) -> np.ndarray:
+        """DIGIT-like RGB images (2, H, W, 3) of both pads (a finer pad grid gives finer images)."""
+        from ..tactile import optical_tactile_image
+        return np.stack([optical_tactile_image(d, size) for d in self.taxel_depth()])
+
     # ---- objects -------------------------------------------------------------------------
     def object_pose(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         a = self.object_qpos[i]

@@ -110,7 +110,7 @@ def nearest_object(bench: Bench, xy) -> int:
 
 class _Recorder:
     FIELDS = ("time", "phase", "hand_pos", "hand_quat", "finger_pos", "finger_effort", "pad_force",
-              "pressure", "slip", "object_pos", "object_quat")
+              "pressure", "taxel_depth", "slip", "object_pos", "object_quat")
 
     def __init__(self, bench: Bench, obj: int, enabled: bool):
         self.bench, self.obj, self.enabled = bench, obj, enabled
@@ -123,7 +123,8 @@ class _Recorder:
         hp, hq = b.hand_pose()
         op, oq = b.object_pose(self.obj)
         for k, v in zip(self.FIELDS, (b.data.time, phase, hp, hq, b.finger_positions(), b.finger_efforts(),
-                                      b.pad_normal_forces(), b.pressure_maps(), b.slip_speeds(), op, oq)):
+                                      b.pad_normal_forces(), b.pressure_maps(), b.taxel_depth(), b.slip_speeds(),
+                                      op, oq)):
             self.rows[k].append(v)
 
     def arrays(self) -> dict:

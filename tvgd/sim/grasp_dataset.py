@@ -102,13 +102,13 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
     out = []
     for _ in range(n):
         z = max(z_nominal + rng.normal(0, 0.003), lowest)
-        if rng.random() < 0.75 and axes:
+        if rng.random() < 0.6 and axes:
             a = axes[rng.integers(len(axes))]
             yaw = np.arctan2(a[1], a[0]) + rng.normal(0, np.deg2rad(10))
             offset = rng.normal(0, 0.006, 2)
         else:
             yaw = rng.uniform(-np.pi, np.pi)
-            offset = rng.normal(0, 0.02, 2)
+            offset = rng.normal(0, 0.025, 2)
         direction = np.array([np.cos(yaw), np.sin(yaw)])
         width = support_width(bench, i, direction)
         opening = float(min(width + 0.01, g.max_opening - 0.012))

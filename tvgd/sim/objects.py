@@ -27,7 +27,7 @@ class Material:
     """
 
     name: str
-    density: float                  # kg / m^3 of the bounding shape (hollow objects are light)
+    density: float                  # kg / m^3 of the shape, contents included (full can, milk carton)
     friction: float                 # sliding friction coefficient against the gripper pads
     softness: float = 0.01
     rgba: tuple = (0.6, 0.6, 0.6, 1.0)
@@ -37,13 +37,13 @@ class Material:
 
 # Presets that mirror the objects of the source papers' experiments.
 MATERIALS: dict[str, Material] = {m.name: m for m in [
-    Material("soft_fruit", 600, 0.8, 0.03, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
+    Material("soft_fruit", 850, 0.8, 0.03, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
     Material("egg", 1050, 0.45, 0.012, (0.95, 0.9, 0.8, 1), ("ellipsoid",), (0.02, 0.03)),
-    Material("plastic_bottle", 250, 0.4, 0.02, (0.3, 0.6, 0.9, 1), ("cylinder", "capsule"), (0.025, 0.04)),
-    Material("pop_top_can", 300, 0.35, 0.012, (0.8, 0.1, 0.1, 1), ("cylinder",), (0.025, 0.035)),
+    Material("plastic_bottle", 500, 0.4, 0.02, (0.3, 0.6, 0.9, 1), ("cylinder", "capsule"), (0.025, 0.04)),
+    Material("pop_top_can", 750, 0.35, 0.012, (0.8, 0.1, 0.1, 1), ("cylinder",), (0.025, 0.035)),
     Material("tennis_ball", 400, 0.9, 0.025, (0.8, 0.9, 0.2, 1), ("sphere",), (0.03, 0.034)),
-    Material("rubber_toy", 500, 1.0, 0.025, (0.95, 0.8, 0.1, 1), ("ellipsoid", "capsule", "mesh"), (0.02, 0.035)),
-    Material("tetra_pak", 350, 0.5, 0.015, (0.9, 0.9, 0.95, 1), ("box",), (0.025, 0.045)),
+    Material("rubber_toy", 600, 1.0, 0.025, (0.95, 0.8, 0.1, 1), ("ellipsoid", "capsule", "mesh"), (0.02, 0.035)),
+    Material("tetra_pak", 900, 0.5, 0.015, (0.9, 0.9, 0.95, 1), ("box",), (0.025, 0.045)),
     Material("metal_part", 2700, 0.3, 0.01, (0.7, 0.72, 0.75, 1), ("box", "cylinder", "mesh"), (0.015, 0.03)),
     Material("printed_part", 600, 0.5, 0.01, (0.2, 0.8, 0.4, 1), ("box", "mesh", "capsule"), (0.02, 0.035)),
     Material("lego_brick", 550, 0.45, 0.01, (0.1, 0.3, 0.85, 1), ("box",), (0.016, 0.032)),

@@ -1,0 +1,28 @@
+# python data_tools/build_sim_grasp_dataset.py n_scenes=N out=DIR
+# Simulates grasps on the MuJoCo bench and writes a tactile-augmented Cornell-format dataset.
+out: ???                 # output folder (Cornell layout: 01/pcd0100r.png ..., tactile/, meta/)
+n_scenes: 32
+seed: 0
+views_per_set: 2         # scenes per object set (same objects, new arrangement) for object-wise splits
+objects_per_scene: [1, 3]
+candidates_per_object: 4 # executed grasps per object and scene
+test_force: 20.0         # N, force limit of each candidate's first try
+force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin
+force_iterations: 4      # bisection steps of the minimal holding force
+grasp_depth: 0.015       # m, grasp point at most this far below an object's top
+depth_noise: 0.0008      # m, std of the depth camera noise
+voltage_noise: 0.01      # V, std of the FSR read-out noise
+image_size: [336, 336]   # rows, cols of the top-down camera
+pad_grid: [8, 8]         # taxels per pad (rows along the finger, cols across)
+fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibration)
+  k: -0.126
+  b: 5.084
+workers: null            # processes; null = all cores
+shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes
+progress: true
+
+hydra:
+  run:
+    dir: outputs/build_sim_grasp_dataset/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,240 @@
+"""Physics sanity checks of the MuJoCo bench, and the simulated Cornell-format dataset."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvgd.sim.bench import Bench, BenchConfig, GripperConfig, PlacedObject, Scene, yaw_quat
+from tvgd.sim.episodes import WorldGrasp, minimal_holding_force, run_grasp
+from tvgd.sim.objects import MATERIALS, SimObject, random_object
+
+G = 9.81
+REPO = Path(__file__).resolve().parents[1]
+
+
+def box_bench(mass=0.1, friction=0.6, size=(0.02, 0.03, 0.03), grid=(8, 8)):
+    box = SimObject("box", size, mass, friction)
+    return Bench(Scene((PlacedObject(box, (0.0, 0.0)),)), BenchConfig(gripper=GripperConfig(pad_grid=grid)))
+
+
+def across_box(size=(0.02, 0.03, 0.03)):
+    return WorldGrasp(0.0, 0.0, size[2], 0.0, 2 * size[0])
+
+
+def squeezed(bench, grasp, force):
+    """The recorded sample just before the lift: fingers closed and settled on the object."""
+    rec = run_grasp(bench, grasp, force=force, object_index=0)
+    k = int(np.argmax(rec.series["phase"] == 2)) - 1
+    return rec, {name: v[k] for name, v in rec.series.items()}
+
+
+def test_a_well_placed_grasp_on_a_light_rigid_box_holds():
+    rec = run_grasp(box_bench(), across_box(), force=10.0, record=False)
+    assert rec.outcome == "held" and rec.lifted
+    np.testing.assert_allclose(rec.grip_force, [10.0, 10.0], rtol=0.02)
+
+
+@pytest.mark.parametrize("friction,mass", [(0.3, 0.3), (0.6, 0.1)])
+def test_a_grasp_drops_when_friction_cannot_carry_the_weight(friction, mass):
+    bench = box_bench(mass=mass, friction=friction)
+    weak = 0.7 * mass * G / (2 * friction)      # 2 mu F < m g
+    strong = 3.0 * mass * G / (2 * friction)
+    assert run_grasp(bench, across_box(), force=weak, record=False).outcome == "dropped"
+    assert run_grasp(bench, across_box(), force=strong, record=False).outcome == "held"
+
+
+def test_minimal_holding_force_follows_weight_over_friction():
+    light = minimal_holding_force(box_bench(mass=0.1, friction=0.6), across_box(), iterations=4)
+    heavy = minimal_holding_force(box_bench(mass=0.3, friction=0.3), across_box(), iterations=4)
+    assert light is not None and heavy is not None
+    # at least the static bound m g / (2 mu); the shake asks for more
+    assert light >= 0.1 * G / (2 * 0.6) and heavy >= 0.3 * G / (2 * 0.3)
+    assert heavy > 3 * light
+    # a gripper whose maximum cannot carry it reports None
+    assert minimal_holding_force(box_bench(mass=0.5, friction=0.05), across_box(), iterations=1) is None
+
+
+def test_pressure_maps_sum_to_the_measured_normal_force():
+    bench = box_bench()
+    _, s = squeezed(bench, across_box(), 8.0)
+    area = bench.config.gripper.taxel_area
+    total = s["pressure"].reshape(2, -1).sum(axis=1) * area
+    # the fingers only move along the opening axis: at rest the motor effort is the squeeze
+    np.testing.assert_allclose(total, s["finger_effort"], rtol=0.05)
+
+
+def test_a_box_face_gives_a_uniform_patch_and_a_sphere_a_compact_blob():
+    _, box = squeezed(box_bench(), across_box(), 8.0)
+    patch = box["pressure"][0]
+    assert (patch > 0).all() and patch.std() / patch.mean() < 0.05
+    sphere = Bench(Scene((PlacedObject(SimObject("sphere", (0.02,), 0.1, 0.6), (0.0, 0.0)),)))
+    _, s = squeezed(sphere, WorldGrasp(0.0, 0.0, 0.02, 0.0, 0.04), 8.0)
+    blob = s["pressure"][0]
+    touched = blob > 0.05 * blob.max()
+    assert 1 <= touched.sum() <= 0.25 * blob.size
+    rows, cols = np.nonzero(touched)
+    assert abs(rows.mean() - 3.5) <= 1.5 and abs(cols.mean() - 3.5) <= 1.0   # near the pad centre
+
+
+def test_pad_grid_is_configurable_and_both_pads_read_alike():
+    bench = box_bench(grid=(9, 16))
+    _, s = squeezed(bench, across_box(), 8.0)
+    assert s["pressure"].shape == (2, 9, 16) and s["slip"].shape == (2, 2, 9, 16)
+    np.testing.assert_allclose(s["pressure"][0], s["pressure"][1], rtol=0.05)
+
+
+def test_an_edge_contact_lights_the_matching_row_on_both_pads():
+    # a grasp higher than a flat box's middle: only the pads' lower rows touch it
+    bench = box_bench(size=(0.02, 0.03, 0.012))
+    _, s = squeezed(bench, WorldGrasp(0.0, 0.0, 0.02, 0.0, 0.04), 8.0)
+    for pad in s["pressure"]:
+        rows = pad.sum(axis=1)
+        assert rows[-1] > 0 and rows[0] == 0        # the lower rows touch, the upper rows do not
+
+
+def test_episodes_are_deterministic():
+    bench = box_bench()
+    a = run_grasp(bench, across_box(), force=5.0)
+    b = run_grasp(bench, across_box(), force=5.0)
+    assert a.outcome == b.outcome
+    for name in a.series:
+        np.testing.assert_array_equal(a.series[name], b.series[name])
+
+
+def test_random_objects_are_deterministic_and_physical():
+    a = [random_object(np.random.default_rng(4)) for _ in range(3)]
+    b = [random_object(np.random.default_rng(4)) for _ in range(3)]
+    assert a == b
+    for material in MATERIALS:
+        obj = random_object(np.random.default_rng(0), material=material)
+        assert obj.material == material and 0.01 <= obj.mass <= 1.5 and obj.friction > 0
+
+
+def test_bad_objects_are_rejected_with_a_clear_message():
+    with pytest.raises(ValueError, match="shape must be one of"):
+        SimObject("torus", (0.02,), 0.1, 0.5)
+    with pytest.raises(ValueError, match="mass and friction must be positive"):
+        SimObject("box", (0.02, 0.02, 0.02), -1.0, 0.5)
+
+
+def test_mesh_objects_are_felt_by_the_tactile_pads():
+    from tvgd.sim.objects import convex_blob_vertices
+    v = convex_blob_vertices(np.random.default_rng(1), 0.025)
+    obj = SimObject("mesh", tuple(np.abs(v).max(axis=0)), 0.1, 0.6, vertices=tuple(map(tuple, v)))
+    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)))
+    z = max(bench.object_pose(0)[0][2], 0.016)
+    _, s = squeezed(bench, WorldGrasp(0.0, 0.0, z, 0.0, 0.055), 8.0)
+    assert s["taxel_depth"].max() > 0 and s["pad_force"].min() > 1.0
+
+
+def test_rendered_depth_matches_the_scene_geometry():
+    from tvgd.sim.render import SceneRenderer
+    bench = box_bench()
+    cam = bench.config.camera
+    with SceneRenderer(cam.image_size) as gl, SceneRenderer(cam.image_size, backend="raycast") as rays:
+        for renderer in (gl, rays):
+            rgb, depth = renderer.render(bench)
+            assert rgb.shape == (*cam.image_size, 3) and rgb.dtype == np.uint8
+            (u, v), = np.round(cam.project([[0.0, 0.0, 0.06]])).astype(int)
+            assert depth[v, u] == pytest.approx(cam.height - 0.06, abs=0.002)    # the box top
+            assert depth[5, 5] == pytest.approx(cam.height, abs=0.002)          # the table
+        if gl.name != "raycast":
+            assert np.median(np.abs(gl.render(bench)[1] - rays.render(bench)[1])) < 1e-3
+
+
+def test_rendering_falls_back_to_ray_casting_without_egl():
+    code = ("from tvgd.sim.render import SceneRenderer; from tests.test_sim import box_bench; "
+            "r = SceneRenderer(); rgb, d = r.render(box_bench()); print(r.name, rgb.shape, round(float(d[5, 5]), 3))")
+    env = dict(os.environ, MUJOCO_GL="egl", __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent/egl.json",
+               __EGL_VENDOR_LIBRARY_DIRS="/nonexistent")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["raycast", "(336,", "336,", "3)", "0.75"]
+    assert "ray-cast" in out.stderr
+
+
+def test_optical_tactile_image_shows_the_contact_only():
+    from tvgd.tactile import optical_tactile_image
+    blank = optical_tactile_image(np.zeros((24, 32)))
+    depth = np.zeros((24, 32))
+    depth[10:14, 14:18] = 0.0005
+    pressed = optical_tactile_image(depth)
+    assert blank.shape == pressed.shape == (240, 320, 3)
+    diff = np.abs(pressed.astype(int) - blank.astype(int)).sum(axis=-1)
+    assert diff[100:140, 140:180].mean() > 10 * max(diff[:40, :40].mean(), 0.1)
+    with pytest.raises(ValueError, match="finite 2-D"):
+        optical_tactile_image(np.full((3, 3), np.nan))
+
+
+# ---- the simulated dataset ---------------------------------------------------------------------
+
+def tiny_settings(**kw):
+    from tvgd.sim.grasp_dataset import SimDatasetSettings
+    base = dict(n_scenes=2, seed=5, views_per_set=2, objects_per_scene=(1, 2), candidates_per_object=3,
+                force_iterations=2)
+    return SimDatasetSettings(**{**base, **kw})
+
+
+@pytest.fixture(scope="module")
+def sim_root(tmp_path_factory):
+    from tvgd.sim.grasp_dataset import build_sim_grasp_dataset
+    return build_sim_grasp_dataset(tmp_path_factory.mktemp("sim") / "cornell", tiny_settings(), workers=1,
+                                   progress=False)
+
+
+def test_simulated_dataset_round_trips_through_the_cornell_reader(sim_root):
+    from tvgd.io.cornell import find_cornell_samples, load_cornell_sample
+    from tvgd.io.force import FSRModel
+    samples = find_cornell_samples(sim_root)
+    assert [s.name for s in samples] == ["01/pcd0100", "01/pcd0101"]
+    for sample in samples:
+        data = load_cornell_sample(sample, with_negatives=True)
+        meta = json.loads((sim_root / "meta" / f"{sample.name.split('/')[1]}.json").read_text())
+        executed = meta["grasps"]
+        assert len(data["positives"]) == sum(g["outcome"] != "dropped" for g in executed)
+        assert len(data["negatives"]) == sum(g["outcome"] == "dropped" for g in executed)
+        assert data["rgb"].shape == (336, 336, 3) and data["depth"].dtype == np.float32
+        # every positive carries its measured voltages, which convert back to the measured grip force
+        measured = np.array([g["grip_force"] for g in executed if g["outcome"] != "dropped"])
+        newtons = FSRModel().volts_to_newtons(data["positives"].forces)
+        np.testing.assert_allclose(newtons, measured, atol=0.2)
+    assert (sim_root / "object_ids.txt").read_text().split() == ["0100", "0", "0101", "0"]
+
+
+def test_simulated_dataset_builds_into_hdf5(sim_root, tmp_path):
+    from tvgd.datasets import BuildSettings, build_grasp_dataset, open_grasp_file
+    out = build_grasp_dataset(sim_root, tmp_path / "sim.h5", BuildSettings(output_size=64, crop_size=336),
+                              progress=False)
+    with open_grasp_file(out) as f:
+        assert len(f["rgb"]) == 2
+
+
+def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
+    from tvgd.sim.grasp_dataset import build_sim_grasp_dataset
+    again = tmp_path / "again"
+    build_sim_grasp_dataset(again, tiny_settings(n_scenes=1), workers=1, progress=False)
+    # the first scene of a build of 2 and of a build of 1 are the same scene
+    for name in ("01/pcd0100cpos.txt", "01/tactile/pcd0100cpos_force.txt", "01/pcd0100r.png"):
+        assert (again / name).read_bytes() == (sim_root / name).read_bytes()
+    with pytest.raises(ValueError, match="other settings"):
+        build_sim_grasp_dataset(again, tiny_settings(n_scenes=1, seed=6), workers=1, progress=False)
+    # an interrupted build (a scene without its meta file) is completed on the next run
+    (again / "meta" / "pcd0100.json").unlink()
+    (again / "01" / "pcd0100cpos.txt").write_text("half-written")
+    build_sim_grasp_dataset(again, tiny_settings(n_scenes=1), workers=1, progress=False)
+    assert (again / "01/pcd0100cpos.txt").read_bytes() == (sim_root / "01/pcd0100cpos.txt").read_bytes()
+
+
+def test_build_sim_grasp_dataset_cli(tmp_path):
+    out = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", f"out={tmp_path / 'd'}",
+                          "candidates_per_object=2", "force_iterations=1", "objects_per_scene=[1,1]", "progress=false",
+                          f"hydra.run.dir={tmp_path / 'run'}"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout[out.stdout.index("\n{") + 1:]           # Hydra's log lines come first
+    summary = json.loads(text[:text.rindex("}") + 1])
+    assert summary["scenes"] == 1 and summary["held"] + summary["slipped"] + summary["dropped"] == 2
