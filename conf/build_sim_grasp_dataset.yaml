@@ -4,7 +4,7 @@ out: ???                 # output folder (Cornell layout: 01/pcd0100r.png ..., t
 n_scenes: 32
 seed: 0
 views_per_set: 2         # scenes per object set (same objects, new arrangement) for object-wise splits
-objects_per_scene: [1, 3]
+objects_per_scene: [1, 4]
 candidates_per_object: 4 # executed grasps per object and scene
 test_force: 20.0         # N, force limit of each candidate's first try
 force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin

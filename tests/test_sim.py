@@ -238,3 +238,18 @@ def test_build_sim_grasp_dataset_cli(tmp_path):
     text = out.stdout[out.stdout.index("\n{") + 1:]           # Hydra's log lines come first
     summary = json.loads(text[:text.rindex("}") + 1])
     assert summary["scenes"] == 1 and summary["held"] + summary["slipped"] + summary["dropped"] == 2
+
+
+def test_shake_rotations_match_mujocos_quaternion_algebra():
+    from tvgd.sim import mujoco
+    from tvgd.sim.episodes import _quat_multiply, _rotvec_quats
+    rng = np.random.default_rng(0)
+    base = yaw_quat(0.7, roll=0.2)
+    rotvecs = rng.normal(size=(5, 3))
+    expected = []
+    for r in rotvecs:
+        q, out = np.zeros(4), np.zeros(4)
+        mujoco.mju_axisAngle2Quat(q, r / np.linalg.norm(r), np.linalg.norm(r))
+        mujoco.mju_mulQuat(out, base, q)
+        expected.append(out)
+    np.testing.assert_allclose(_quat_multiply(base, _rotvec_quats(rotvecs)), expected, atol=1e-12)

@@ -9,7 +9,9 @@
 ``MUJOCO_GL`` must be chosen before MuJoCo is first imported. The bench renders headless with EGL
 unless the user set something else (``osmesa``, or ``disable`` for the ray-cast fallback). A
 library that is missing would break MuJoCo's own import (it imports PyOpenGL for the chosen
-platform at once), so that case is turned into the ray-cast fallback here, with a warning.
+platform at once), so a missing EGL falls back to OSMesa, and a missing OSMesa to ray casting,
+with a warning. (An EGL library without a usable device fails later, when the first context is
+made; ``render.SceneRenderer`` then falls back to ray casting.)
 """
 
 import ctypes.util
@@ -21,13 +23,15 @@ _GL_LIBRARY = {"egl": "EGL", "osmesa": "OSMesa"}
 
 def _choose_gl() -> None:
     backend = os.environ.setdefault("MUJOCO_GL", "egl").lower()
-    library = _GL_LIBRARY.get(backend)
-    if library and ctypes.util.find_library(library) is None:
-        logging.getLogger(__name__).warning(
-            "MUJOCO_GL=%s but lib%s is not installed: rendering falls back to ray casting", backend, library)
-        os.environ["MUJOCO_GL"] = "disable"
-        if backend == "osmesa":
-            os.environ.pop("PYOPENGL_PLATFORM", None)
+    if backend not in _GL_LIBRARY or ctypes.util.find_library(_GL_LIBRARY[backend]):
+        return
+    fallback = "osmesa" if backend == "egl" and ctypes.util.find_library("OSMesa") else "disable"
+    logging.getLogger(__name__).warning("MUJOCO_GL=%s but lib%s is not installed: rendering falls back to %s",
+                                        backend, _GL_LIBRARY[backend],
+                                        "OSMesa" if fallback == "osmesa" else "ray casting")
+    os.environ["MUJOCO_GL"] = fallback
+    if os.environ.get("PYOPENGL_PLATFORM", "").lower() == backend:
+        os.environ.pop("PYOPENGL_PLATFORM")
 
 
 _choose_gl()

@@ -423,11 +423,12 @@ class Bench:
                     out[p] += max(0.0, -float(on_pad @ inward[p]))
         return out
 
-    def pressure_maps(self) -> np.ndarray:
+    def pressure_maps(self, depth: np.ndarray | None = None, forces: np.ndarray | None = None) -> np.ndarray:
         """Pressure per taxel (2, rows, cols) in pascal: each taxel's share of the pad's penetration
-        depth times the pad's normal force, over the taxel's area."""
-        depth = self.taxel_depth()
-        forces = self.pad_normal_forces()
+        depth times the pad's normal force, over the taxel's area (pass ``depth`` and ``forces``
+        when they are already read)."""
+        depth = self.taxel_depth() if depth is None else depth
+        forces = self.pad_normal_forces() if forces is None else forces
         total = depth.reshape(2, -1).sum(axis=1)
         share = np.divide(depth, total[:, None, None], out=np.zeros_like(depth), where=total[:, None, None] > 0)
         return share * forces[:, None, None] / self.config.gripper.taxel_area

@@ -78,12 +78,19 @@ def _smooth(n: int) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * s)
 
 
-def _rotvec_quat(rotvec: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    angle = float(np.linalg.norm(rotvec))
-    axis = rotvec / angle if angle > 0 else np.array([0.0, 0, 1])
-    mujoco.mju_axisAngle2Quat(q, axis, angle)
-    return q
+def _rotvec_quats(rotvecs: np.ndarray) -> np.ndarray:
+    """Quaternions (N, 4) of rotation vectors (N, 3)."""
+    angle = np.linalg.norm(rotvecs, axis=1, keepdims=True)
+    axis = np.divide(rotvecs, angle, out=np.zeros_like(rotvecs), where=angle > 0)
+    return np.hstack([np.cos(angle / 2), axis * np.sin(angle / 2)])
+
+
+def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of a quaternion (4,) with quaternions (N, 4), w x y z."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b.T
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
 
 
 def _relative_pose(bench: Bench, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -122,9 +129,9 @@ class _Recorder:
         b = self.bench
         hp, hq = b.hand_pose()
         op, oq = b.object_pose(self.obj)
+        forces, depth = b.pad_normal_forces(), b.taxel_depth()
         for k, v in zip(self.FIELDS, (b.data.time, phase, hp, hq, b.finger_positions(), b.finger_efforts(),
-                                      b.pad_normal_forces(), b.pressure_maps(), b.taxel_depth(), b.slip_speeds(),
-                                      op, oq)):
+                                      forces, b.pressure_maps(depth, forces), depth, b.slip_speeds(), op, oq)):
             self.rows[k].append(v)
 
     def arrays(self) -> dict:
@@ -220,9 +227,7 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     mujoco.mju_quat2Mat(rot, quat)
     rot = rot.reshape(3, 3)
     pos_path = lifted_pos + offsets @ rot.T
-    quat_path = np.empty((n_shake, 4))
-    for k in range(n_shake):
-        mujoco.mju_mulQuat(quat_path[k], quat, _rotvec_quat(angles[k]))
+    quat_path = _quat_multiply(quat, _rotvec_quats(angles))      # rotations about the hand's own axes
     run(pos_path, quat_path, np.full(n_shake, target), 3)
     run(np.repeat(lifted_pos[None], n_settle, 0), np.repeat(quat[None], n_settle, 0), np.full(n_settle, target), 4)
 

@@ -49,7 +49,7 @@ class SimDatasetSettings:
     n_scenes: int = 32
     seed: int = 0
     views_per_set: int = 2             # scenes per object set (same objects, new arrangement)
-    objects_per_scene: tuple = (1, 3)
+    objects_per_scene: tuple = (1, 4)
     candidates_per_object: int = 4
     test_force: float = 20.0           # force limit of the first try of each candidate, N
     force_margin: float = 1.25         # the label is measured at (minimal holding force) x margin

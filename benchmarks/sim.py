@@ -1,0 +1,138 @@
+"""Speed of the MuJoCo bench: episodes per second, scene rendering, dataset building.
+
+    python benchmarks/sim.py [--scenes 885] [--episodes 60] [--build 16]
+
+Sections (each prints a Markdown table):
+- episodes: grasp-lift-shake episodes with two 8x8 pads on one core, on a light box and on
+  random scenes, without and with the time series recorded; plus physics steps per second with
+  and without the tactile sensors.
+- render: ``--scenes`` random scenes at 336x336, each compiled and rendered (RGB + depth),
+  labelling excluded; against a fresh ``mujoco.Renderer`` per scene, and the ray-cast fallback.
+- build: the full simulated dataset (``--build`` scenes, labelling included) on all cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from _machine import machine
+from tvgd.sim import mujoco
+from tvgd.sim.bench import Bench, CameraConfig, PlacedObject, Scene
+from tvgd.sim.episodes import WorldGrasp, run_grasp
+from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, make_scene, sample_candidates
+from tvgd.sim.objects import SimObject
+from tvgd.sim.render import SceneRenderer
+
+
+def episodes(n: int) -> None:
+    box = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)))
+    grasp = WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04)
+    settings = SimDatasetSettings()
+    rows = []
+    for record in (False, True):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            run_grasp(box, grasp, force=10.0, record=record)
+        rows.append(("light box, held", record, n / (time.perf_counter() - t0)))
+    # random scenes: the candidates of the dataset builder (some drop, which ends them early)
+    benches = []
+    for i in range(6):
+        scene, rng = make_scene(settings, i)
+        bench = Bench(scene, settings.bench_config())
+        benches += [(bench, g) for k in range(bench.n_objects) for g in sample_candidates(rng, bench, k, 4, 0.015)]
+    for record in (False, True):
+        t0 = time.perf_counter()
+        outcomes = [run_grasp(b, g, force=20.0, record=record).outcome for b, g in benches]
+        rows.append((f"random scenes ({outcomes.count('dropped')}/{len(outcomes)} dropped)", record,
+                     len(benches) / (time.perf_counter() - t0)))
+    print("\n| episodes (grasp-lift-shake, 2 pads 8x8, one core) | time series recorded | episodes / s |")
+    print("|---|---|---|")
+    for what, record, rate in rows:
+        print(f"| {what} | {'yes' if record else 'no'} | {rate:.1f} |")
+    # what the tactile sensors cost per physics step
+    m, d = box.model, box.data
+    box.reset()
+    rates = []
+    for disable in (False, True):
+        if disable:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=2000)
+        rates.append(2000 / (time.perf_counter() - t0))
+    m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    print(f"\nphysics steps / s (object on the table, hand parked): sensors on {rates[0]:.0f}, "
+          f"off {rates[1]:.0f} (ratio {rates[1] / rates[0]:.2f})")
+
+
+def render(n: int) -> None:
+    settings = SimDatasetSettings(image_size=(336, 336))
+    cam = CameraConfig(image_size=(336, 336))
+    scenes = [make_scene(settings, i)[0] for i in range(n)]
+    rows = []
+    with SceneRenderer(cam.image_size) as renderer:
+        t0 = time.perf_counter()
+        for scene in scenes:
+            renderer.render(Bench(scene, settings.bench_config()))
+        rows.append((f"one context per process, per-scene model ({renderer.name})", n, time.perf_counter() - t0))
+    # the naive way: a new mujoco.Renderer for every scene (only a few: it is slow)
+    k = min(n, 40)
+    t0 = time.perf_counter()
+    for scene in scenes[:k]:
+        bench = Bench(scene, settings.bench_config())
+        with mujoco.Renderer(bench.model, *cam.image_size) as r:
+            r.update_scene(bench.data, "top")
+            r.render()
+            r.enable_depth_rendering()
+            r.render()
+    rows.append(("a new mujoco.Renderer per scene", k, time.perf_counter() - t0))
+    with SceneRenderer(cam.image_size, backend="raycast") as rays:
+        t0 = time.perf_counter()
+        for scene in scenes[:k]:
+            rays.render(Bench(scene, settings.bench_config()))
+        rows.append(("ray-cast fallback (no OpenGL)", k, time.perf_counter() - t0))
+    base = rows[0][2] / rows[0][1]
+    print(f"\n| rendering 336x336 RGB + depth, scene compile + settle included | scenes | total (s) | ms / scene | "
+          f"vs first row |")
+    print("|---|---|---|---|---|")
+    for what, count, total in rows:
+        per = total / count
+        print(f"| {what} | {count} | {total:.1f} | {per * 1000:.1f} | {per / base:.2f}x |")
+    if rows[0][1] != 885:
+        print(f"(885 scenes at this rate: {rows[0][2] / rows[0][1] * 885:.1f} s)")
+
+
+def build(n: int) -> None:
+    out = tempfile.mkdtemp(prefix="tvgd_sim_bench_")
+    try:
+        t0 = time.perf_counter()
+        build_sim_grasp_dataset(os.path.join(out, "d"), SimDatasetSettings(n_scenes=n), progress=False)
+        total = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    print(f"\n| full dataset build (render + label, defaults) | scenes | workers | total (s) | s / scene |")
+    print("|---|---|---|---|---|")
+    print(f"| build_sim_grasp_dataset | {n} | {os.cpu_count()} | {total:.1f} | {total / n:.2f} |")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sections", default="episodes,render,build")
+    p.add_argument("--episodes", type=int, default=60)
+    p.add_argument("--scenes", type=int, default=885)
+    p.add_argument("--build", type=int, default=16)
+    a = p.parse_args()
+    print(f"machine: {machine()}; mujoco {mujoco.__version__}; MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
+    np.random.seed(0)
+    for section in a.sections.split(","):
+        {"episodes": lambda: episodes(a.episodes), "render": lambda: render(a.scenes),
+         "build": lambda: build(a.build)}[section]()
+
+
+if __name__ == "__main__":
+    main()
