@@ -253,3 +253,20 @@ def test_shake_rotations_match_mujocos_quaternion_algebra():
         mujoco.mju_mulQuat(out, base, q)
         expected.append(out)
     np.testing.assert_allclose(_quat_multiply(base, _rotvec_quats(rotvecs)), expected, atol=1e-12)
+
+
+def test_gymnasium_environment_follows_the_api():
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+    import tvgd.sim.env  # noqa: F401  (registers the environment)
+    env = gymnasium.make("tvgd/TopDownGrasp-v0", image_size=(64, 64))
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    again, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(obs["depth"], again["depth"])
+    bench = env.unwrapped.bench
+    pos = bench.object_pose(0)[0]
+    _, reward, terminated, truncated, info = env.step(np.array([pos[0], pos[1], max(pos[2], 0.016), 0.0, 0.1, 10.0]))
+    assert terminated and not truncated and info["outcome"] in ("held", "slipped", "dropped")
+    assert reward == pytest.approx({"held": 1.0, "slipped": 0.5, "dropped": 0.0}[info["outcome"]] - 0.1)
+    env.close()

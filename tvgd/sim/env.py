@@ -1,0 +1,88 @@
+"""A Gymnasium environment over the bench, so standard RL baselines can be run against it.
+
+One episode = one grasp: ``reset`` lays out a random scene and returns the top-down RGB-D image;
+``step`` executes the grasp ``(x, y, z, yaw, opening, force)`` (metres, radians, newtons) and
+ends the episode. Reward: 1 when the object is held through the shake, 0.5 when it slipped in
+the hand, 0 when dropped, minus ``force_cost`` per newton of finger force (the TVGD argument:
+hold with no more force than needed).
+
+    import gymnasium, tvgd.sim.env
+    env = gymnasium.make("tvgd/TopDownGrasp-v0")
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from .bench import Bench, BenchConfig, CameraConfig, GripperConfig
+from .episodes import WorldGrasp, run_grasp
+from .render import SceneRenderer
+from .scenes import WORKSPACE, random_scene
+
+REWARD = {"held": 1.0, "slipped": 0.5, "dropped": 0.0}
+
+
+class TopDownGraspEnv(gymnasium.Env):
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, image_size=(336, 336), n_objects=(1, 4), force_cost: float = 0.01,
+                 depth_noise: float = 0.0008, pad_grid=(8, 8), render_mode: str | None = None):
+        self.config = BenchConfig(gripper=GripperConfig(pad_grid=tuple(pad_grid)),
+                                  camera=CameraConfig(image_size=tuple(image_size)))
+        self.n_objects, self.force_cost, self.depth_noise = tuple(n_objects), force_cost, depth_noise
+        self.render_mode = render_mode
+        rows, cols = image_size
+        self.observation_space = spaces.Dict({
+            "rgb": spaces.Box(0, 255, (rows, cols, 3), np.uint8),
+            "depth": spaces.Box(0.0, 10.0, (rows, cols), np.float32)})
+        g = self.config.gripper
+        self.action_space = spaces.Box(
+            low=np.array([-WORKSPACE - 0.03, -WORKSPACE - 0.03, g.pad_size[0] / 2 + 0.004, -np.pi / 2, 0.01, 0.5],
+                         dtype=np.float32),
+            high=np.array([WORKSPACE + 0.03, WORKSPACE + 0.03, 0.15, np.pi / 2, g.max_opening - 0.012, g.max_force],
+                          dtype=np.float32))
+        self._renderer = None
+        self.bench = None
+        self._observation = None
+
+    @property
+    def camera(self) -> CameraConfig:
+        """Intrinsics and extrinsics of the observation camera (for ``GraspPlanner.to_robot``)."""
+        return self.config.camera
+
+    def _observe(self) -> dict:
+        if self._renderer is None:
+            self._renderer = SceneRenderer(self.config.camera.image_size)
+        rgb, depth = self._renderer.render(self.bench)
+        depth = depth + self.np_random.normal(0, self.depth_noise, depth.shape).astype(np.float32)
+        self._observation = {"rgb": rgb, "depth": np.clip(depth, 0.0, 10.0).astype(np.float32)}
+        return self._observation
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.bench = Bench(random_scene(self.np_random, n_objects=self.n_objects), self.config)
+        return self._observe(), {"n_objects": self.bench.n_objects}
+
+    def step(self, action):
+        if self.bench is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        grasp = WorldGrasp(*map(float, a[:5]))
+        rec = run_grasp(self.bench, grasp, force=float(a[5]), record=False)
+        reward = REWARD[rec.outcome] - self.force_cost * float(a[5])
+        info = {"outcome": rec.outcome, "grip_force": rec.grip_force, "slip_distance": rec.slip_distance}
+        # the episode ends here: the terminal observation is the image the grasp was planned on
+        return {k: v.copy() for k, v in self._observation.items()}, reward, True, False, info
+
+    def render(self):
+        return None if self._observation is None else self._observation["rgb"]
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+gymnasium.register("tvgd/TopDownGrasp-v0", entry_point="tvgd.sim.env:TopDownGraspEnv")
