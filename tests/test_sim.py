@@ -126,10 +126,16 @@ def test_mesh_objects_are_felt_by_the_tactile_pads():
     from tvgd.sim.objects import convex_blob_vertices
     v = convex_blob_vertices(np.random.default_rng(1), 0.025)
     obj = SimObject("mesh", tuple(np.abs(v).max(axis=0)), 0.1, 0.6, vertices=tuple(map(tuple, v)))
-    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)))
+    scene = Scene((PlacedObject(obj, (0.0, 0.0)),))
+    bench = Bench(scene)
     z = max(bench.object_pose(0)[0][2], 0.016)
-    _, s = squeezed(bench, WorldGrasp(0.0, 0.0, z, 0.0, 0.055), 8.0)
+    grasp = WorldGrasp(0.0, 0.0, z, 0.0, 0.055)
+    _, s = squeezed(bench, grasp, 8.0)
     assert s["taxel_depth"].max() > 0 and s["pad_force"].min() > 1.0
+    # without the SDF (cheaper to compile) the pads feel no depth, but the forces are the same
+    _, no_sdf = squeezed(Bench(scene, BenchConfig(mesh_sdf=False)), grasp, 8.0)
+    assert no_sdf["taxel_depth"].max() == 0
+    np.testing.assert_allclose(no_sdf["pad_force"], s["pad_force"], rtol=1e-6)
 
 
 def test_rendered_depth_matches_the_scene_geometry():

@@ -17,6 +17,7 @@ settled state of that model.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +114,10 @@ class BenchConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     timestep: float = 0.002
     settle_time: float = 0.4
+    # The tactile sensor reads mesh objects through an SDF octree, which costs ~100 ms of compile
+    # per mesh. Contacts and forces do not need it: turn it off when no pressure maps are read
+    # (the pads then show no taxel depth for mesh objects, while their forces stay exact).
+    mesh_sdf: bool = True
 
 
 def quat_to_matrix(quat) -> np.ndarray:
@@ -132,6 +137,7 @@ def _fmt(values) -> str:
     return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
 
 
+@functools.lru_cache(maxsize=16)
 def _plate_frame(g: GripperConfig) -> tuple[int, int]:
     """MuJoCo re-frames a mesh to its principal axes. Compile the pad's plate alone to find which
     of its axes is the normal and which runs across the finger (the one with ``cols`` taxels)."""
@@ -182,7 +188,7 @@ def _finger_xml(side: str, sign: float, g: GripperConfig, skin_quat: np.ndarray)
 def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
     o = placed.obj
     solref = f"{o.softness:.4g} 1"
-    common = (f'mass="{o.mass:.6g}" friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
+    common = (f'friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
               f'solref="{solref}" solimp="0.95 0.99 0.001" rgba="{_fmt(o.rgba)}"')
     asset = ""
     if o.shape == "mesh":
@@ -290,7 +296,7 @@ class Bench:
         spec = mujoco.MjSpec.from_string(bench_xml(scene, self.config))
         for mesh in spec.meshes:
             if mesh.name.startswith("obj"):
-                mesh.needsdf = True          # the tactile sensor reads mesh objects through an SDF
+                mesh.needsdf = self.config.mesh_sdf
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model

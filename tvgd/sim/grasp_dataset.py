@@ -63,8 +63,9 @@ class SimDatasetSettings:
     fsr_b: float = 5.084
 
     def bench_config(self) -> BenchConfig:
+        # labels come from outcomes and pad forces, not from taxel maps: no mesh SDFs needed
         return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),
-                           camera=CameraConfig(image_size=tuple(self.image_size)))
+                           camera=CameraConfig(image_size=tuple(self.image_size)), mesh_sdf=False)
 
 
 def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
