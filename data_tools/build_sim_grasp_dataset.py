@@ -10,6 +10,8 @@ An interrupted run resumes: run the same command again.
 from __future__ import annotations
 
 import json
+import logging
+import sys
 from pathlib import Path
 
 import hydra
@@ -17,6 +19,8 @@ from omegaconf import DictConfig
 
 from tvgd.cli import clear_errors
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
+
+log = logging.getLogger(__name__)
 
 
 def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
@@ -33,8 +37,12 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_sim_grasp_dataset")
 @clear_errors
 def main(cfg: DictConfig) -> None:
-    out = build_sim_grasp_dataset(cfg.out, settings_from_config(cfg), workers=cfg.workers, shard=cfg.shard,
-                                  progress=cfg.progress)
+    try:
+        settings = settings_from_config(cfg)
+    except ValueError as e:
+        log.error("bad setting: %s", e)
+        sys.exit(2)
+    out = build_sim_grasp_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
     print(json.dumps(dataset_summary(out), indent=1))
     print(f"dataset: {Path(out).resolve()}")
 

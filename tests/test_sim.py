@@ -227,7 +227,7 @@ def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
     # the first scene of a build of 2 and of a build of 1 are the same scene
     for name in ("01/pcd0100cpos.txt", "01/tactile/pcd0100cpos_force.txt", "01/pcd0100r.png"):
         assert (again / name).read_bytes() == (sim_root / name).read_bytes()
-    with pytest.raises(ValueError, match="other settings"):
+    with pytest.raises(ValueError, match="other settings"):     # a DataFormatError naming the file
         build_sim_grasp_dataset(again, tiny_settings(n_scenes=1, seed=6), workers=1, progress=False)
     # an interrupted build (a scene without its meta file) is completed on the next run
     (again / "meta" / "pcd0100.json").unlink()
@@ -244,6 +244,11 @@ def test_build_sim_grasp_dataset_cli(tmp_path):
     text = out.stdout[out.stdout.index("\n{") + 1:]           # Hydra's log lines come first
     summary = json.loads(text[:text.rindex("}") + 1])
     assert summary["scenes"] == 1 and summary["held"] + summary["slipped"] + summary["dropped"] == 2
+    bad = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", f"out={tmp_path / 'e'}",
+                          "objects_per_scene=[2,7]", f"hydra.run.dir={tmp_path / 'run2'}"],
+                         cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "objects_per_scene must be [lo, hi]" in bad.stdout + bad.stderr
+    assert "Traceback" not in bad.stderr
 
 
 def test_shake_rotations_match_mujocos_quaternion_algebra():

@@ -35,6 +35,8 @@ def _choose_gl() -> None:
 
 
 _choose_gl()
+# PyOpenGL announces at INFO that an optional speed-up module is missing; it is not needed here
+logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
 
 import mujoco  # noqa: E402
 

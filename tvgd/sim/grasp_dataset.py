@@ -35,6 +35,7 @@ from ..datasets.build import shard_slice
 from ..grasp import GraspRectangles, wrap_angle
 from ..io.atomic import write_text_atomic
 from ..io.cornell import write_cornell_sample
+from ..io.errors import DataFormatError
 from ..io.force import FSRModel
 from .bench import Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .episodes import EpisodeSettings, WorldGrasp, minimal_holding_force, run_grasp
@@ -61,6 +62,22 @@ class SimDatasetSettings:
     pad_grid: tuple = (8, 8)
     fsr_k: float = -0.126
     fsr_b: float = 5.084
+
+    def __post_init__(self):
+        lo, hi = self.objects_per_scene
+        checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"), (self.views_per_set >= 1, "views_per_set", "at least 1"),
+                  (1 <= lo <= hi <= 4, "objects_per_scene", "[lo, hi] with 1 <= lo <= hi <= 4"),
+                  (self.candidates_per_object >= 1, "candidates_per_object", "at least 1"),
+                  (0 < self.test_force <= GripperConfig().max_force, "test_force",
+                   f"in (0, {GripperConfig().max_force:g}] N"),
+                  (self.force_margin >= 1, "force_margin", "at least 1"),
+                  (self.force_iterations >= 0, "force_iterations", "0 or more"),
+                  (min(self.image_size) >= 32, "image_size", "at least 32 x 32 pixels"),
+                  (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
+                  (self.depth_noise >= 0 and self.voltage_noise >= 0, "depth_noise / voltage_noise", "0 or more")]
+        for ok, name, expected in checks:
+            if not ok:
+                raise ValueError(f"{name} must be {expected}, got {getattr(self, name.split(' ')[0])!r}")
 
     def bench_config(self) -> BenchConfig:
         # labels come from outcomes and pad forces, not from taxel maps: no mesh SDFs needed
@@ -228,7 +245,8 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     settings_file = out / "sim_settings.json"
     wanted = json.dumps(asdict(settings), indent=1, default=list)
     if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(wanted):
-        raise ValueError(f"{out} was built with other settings ({settings_file}); use a new folder")
+        raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
+                                             "or the same settings to resume")
     write_text_atomic(settings_file, wanted)
     todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
     if len(todo) < len(indices):
