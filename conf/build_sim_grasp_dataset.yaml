@@ -19,6 +19,7 @@ fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibra
   b: 5.084
 workers: null            # processes; null = all cores
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes
+preview: 4               # images drawn to preview.png in the run directory (0 = none)
 progress: true
 
 hydra:

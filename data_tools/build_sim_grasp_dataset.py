@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from tvgd.cli import clear_errors
@@ -45,6 +46,10 @@ def main(cfg: DictConfig) -> None:
     out = build_sim_grasp_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
     print(json.dumps(dataset_summary(out), indent=1))
     print(f"dataset: {Path(out).resolve()}")
+    if cfg.preview and (Path(out) / "object_ids.txt").read_text().strip():
+        from tvgd.sim.figures import dataset_preview
+        png = dataset_preview(out, Path(HydraConfig.get().runtime.output_dir) / "preview.png", int(cfg.preview))
+        print(f"preview: {png.resolve()}")
 
 
 if __name__ == "__main__":

@@ -97,13 +97,21 @@ def test_an_edge_contact_lights_the_matching_row_on_both_pads():
         assert rows[-1] > 0 and rows[0] == 0        # the lower rows touch, the upper rows do not
 
 
-def test_episodes_are_deterministic():
+def test_episodes_are_deterministic_and_saved_as_plain_arrays(tmp_path):
     bench = box_bench()
     a = run_grasp(bench, across_box(), force=5.0)
     b = run_grasp(bench, across_box(), force=5.0)
     assert a.outcome == b.outcome
     for name in a.series:
         np.testing.assert_array_equal(a.series[name], b.series[name])
+    a.save(tmp_path / "episode.npz")
+    with np.load(tmp_path / "episode.npz", allow_pickle=False) as f:
+        assert str(f["outcome"]) == a.outcome
+        np.testing.assert_array_equal(f["pressure"], a.series["pressure"])
+    from tvgd.sim.figures import episode_figure
+    assert episode_figure(a, tmp_path / "episode.png").stat().st_size > 10_000
+    with pytest.raises(ValueError, match="record=False"):
+        episode_figure(run_grasp(bench, across_box(), force=5.0, record=False), tmp_path / "x.png")
 
 
 def test_random_objects_are_deterministic_and_physical():
@@ -244,6 +252,7 @@ def test_build_sim_grasp_dataset_cli(tmp_path):
     text = out.stdout[out.stdout.index("\n{") + 1:]           # Hydra's log lines come first
     summary = json.loads(text[:text.rindex("}") + 1])
     assert summary["scenes"] == 1 and summary["held"] + summary["slipped"] + summary["dropped"] == 2
+    assert (tmp_path / "run" / "preview.png").stat().st_size > 10_000
     bad = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", f"out={tmp_path / 'e'}",
                           "objects_per_scene=[2,7]", f"hydra.run.dir={tmp_path / 'run2'}"],
                          cwd=REPO, capture_output=True, text=True, timeout=120)

@@ -71,6 +71,15 @@ class EpisodeRecord:
     def success(self) -> bool:
         return self.outcome != "dropped"
 
+    def save(self, path) -> None:
+        """Write the outcome and the time series to a ``.npz`` file (plain arrays: it loads
+        with ``np.load(path)`` and never unpickles anything)."""
+        from ..io.atomic import atomic_path
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez_compressed(tmp, outcome=np.array(self.outcome), lifted=np.array(self.lifted),
+                                grip_force=self.grip_force, slip_distance=np.array(self.slip_distance),
+                                force_limit=np.array(self.force_limit), **self.series)
+
 
 def _smooth(n: int) -> np.ndarray:
     """0 -> 1 over n samples with zero velocity at both ends."""
