@@ -130,6 +130,18 @@ def test_bad_objects_are_rejected_with_a_clear_message():
         SimObject("box", (0.02, 0.02, 0.02), -1.0, 0.5)
 
 
+def test_bad_grasps_and_grippers_are_rejected_with_a_clear_message():
+    bench = box_bench()
+    with pytest.raises(ValueError, match=r"force must be in \(0, 40\] N"):
+        run_grasp(bench, across_box(), force=100.0)
+    with pytest.raises(ValueError, match="opening must be in"):
+        run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.5))
+    with pytest.raises(ValueError, match="object_index"):
+        run_grasp(bench, across_box(), object_index=3)
+    with pytest.raises(ValueError, match="pad_grid"):
+        GripperConfig(pad_grid=(0, 8))
+
+
 def test_mesh_objects_are_felt_by_the_tactile_pads():
     from tvgd.sim.objects import convex_blob_vertices
     v = convex_blob_vertices(np.random.default_rng(1), 0.025)

@@ -42,6 +42,12 @@ class GripperConfig:
     finger_damping: float = 15.0
     max_force: float = 40.0             # upper force limit of each finger
 
+    def __post_init__(self):
+        if len(self.pad_grid) != 2 or min(self.pad_grid) < 1:
+            raise ValueError(f"pad_grid must be (rows, cols) of at least 1 taxel, got {self.pad_grid!r}")
+        if min(self.pad_size) <= 0 or self.max_opening <= 0 or self.max_force <= 0:
+            raise ValueError("pad_size, max_opening and max_force must be positive")
+
     @property
     def taxel_area(self) -> float:
         return self.pad_size[0] * self.pad_size[1] / (self.pad_grid[0] * self.pad_grid[1])

@@ -170,6 +170,14 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         bench.reset()
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
     limit = g.max_force if force is None else float(force)
+    if not 0 < limit <= g.max_force:
+        raise ValueError(f"force must be in (0, {g.max_force:g}] N (the gripper's limit), got {force!r}")
+    if not 0 < grasp.opening <= g.max_opening:
+        raise ValueError(f"grasp opening must be in (0, {g.max_opening:g}] m, got {grasp.opening!r}")
+    if not 0 <= obj < bench.n_objects:
+        raise ValueError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
+    if close_to is not None and not 0 <= close_to <= g.max_opening / 2:
+        raise ValueError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
     bench.set_force_limit(g.max_force if close_to is not None else limit)
     target = close_to if close_to is not None else -limit / g.finger_kp
 
@@ -271,6 +279,8 @@ def minimal_holding_force(bench: Bench, grasp: WorldGrasp, low: float = 0.5, hig
     ``high`` (default: the gripper's maximum) does not hold it. Pass ``high_holds`` when the
     outcome at ``high`` is already known."""
     high = bench.config.gripper.max_force if high is None else high
+    if not 0 < low < high:
+        raise ValueError(f"need 0 < low < high, got low={low} and high={high}")
 
     def holds(f):
         return run_grasp(bench, grasp, force=f, settings=settings, record=False,
