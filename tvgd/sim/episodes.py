@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import mujoco
-from .bench import Bench, yaw_quat
+from .bench import Bench, quat_to_matrix, yaw_quat
 
 OUTCOMES = ("held", "slipped", "dropped")
 
@@ -191,14 +191,20 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     mujoco.mj_forward(m, d)
     rec = _Recorder(bench, obj, record)
 
-    def run(pos_path, quat_path, ctrl_path, phase):
+    def run(pos_path, quat_path, ctrl_path, phase, after_step=None):
+        """Step along a hand path with finger set-points, one physics step per entry."""
         for k in range(len(pos_path)):
             d.mocap_pos[bench.mocap] = pos_path[k]
             d.mocap_quat[bench.mocap] = quat_path[k]
             d.ctrl[:2] = ctrl_path[k]
             mujoco.mj_step(m, d)
+            if after_step is not None:
+                after_step(k)
             if k % s.record_every == 0:
                 rec.sample(phase)
+
+    def still(n):
+        return np.repeat(quat[None], n, 0), np.full(n, target)
 
     def steps(duration):
         return max(int(round(duration / dt)), 1)
@@ -218,15 +224,13 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     path = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
                            np.repeat(lifted_pos[None], n_settle, 0)])
     object_z0 = bench.object_pose(obj)[0][2]
-    forces = []
-    for k in range(len(path)):
-        d.mocap_pos[bench.mocap] = path[k]
-        d.ctrl[:2] = target
-        mujoco.mj_step(m, d)
+    forces = []                        # the pads' forces while the lifted object hangs still
+
+    def read_forces(k):
         if k >= n_lift and (k - n_lift) % 5 == 0:
             forces.append(bench.pad_normal_forces())
-        if k % s.record_every == 0:
-            rec.sample(2)
+
+    run(path, *still(len(path)), 2, after_step=read_forces)
     grip_force = np.mean(forces, axis=0) if forces else np.zeros(2)
     lifted = bool(bench.contacts_with_pads(obj).all()
                   and bench.object_pose(obj)[0][2] - object_z0 > 0.5 * s.lift_height)
@@ -240,13 +244,10 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     w = 2 * np.pi * np.asarray(s.shake_frequency)[:, None] * t
     offsets = (np.asarray(s.shake_translation)[:, None] * np.sin(w) * window).T
     angles = (np.asarray(s.shake_rotation)[:, None] * np.sin(w) * window).T
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, quat)
-    rot = rot.reshape(3, 3)
-    pos_path = lifted_pos + offsets @ rot.T
+    pos_path = lifted_pos + offsets @ quat_to_matrix(quat).T
     quat_path = _quat_multiply(quat, _rotvec_quats(angles))      # rotations about the hand's own axes
     run(pos_path, quat_path, np.full(n_shake, target), 3)
-    run(np.repeat(lifted_pos[None], n_settle, 0), np.repeat(quat[None], n_settle, 0), np.full(n_settle, target), 4)
+    run(np.repeat(lifted_pos[None], n_settle, 0), *still(n_settle), 4)
 
     rel_p1, rel_q1 = _relative_pose(bench, obj)
     moved = float(np.linalg.norm(rel_p1 - rel_p0))
