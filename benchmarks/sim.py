@@ -80,6 +80,17 @@ def render(n: int) -> None:
         for scene in scenes:
             renderer.render(Bench(scene, settings.bench_config()))
         rows.append((f"one context per process, per-scene model ({renderer.name})", n, time.perf_counter() - t0))
+        # the views of one object set share their objects: re-pose instead of recompiling
+        t0 = time.perf_counter()
+        bench = None
+        for i, scene in enumerate(scenes):
+            if i % settings.views_per_set == 0:
+                bench = Bench(scene, settings.bench_config())
+            else:
+                bench.rearrange(scene)
+            renderer.render(bench)
+        rows.append((f"the same, re-posing the {settings.views_per_set} views of each object set", n,
+                     time.perf_counter() - t0))
     # the naive way: a new mujoco.Renderer for every scene (only a few: it is slow)
     k = min(n, 40)
     t0 = time.perf_counter()

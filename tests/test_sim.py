@@ -130,6 +130,37 @@ def test_bad_objects_are_rejected_with_a_clear_message():
         SimObject("box", (0.02, 0.02, 0.02), -1.0, 0.5)
 
 
+def test_rearranging_the_same_objects_equals_a_fresh_scene():
+    from tvgd.sim.grasp_dataset import make_scene
+    from tvgd.sim.render import SceneRenderer
+    settings = tiny_settings()
+    first, second = make_scene(settings, 0)[0], make_scene(settings, 1)[0]     # two views of one set
+    fresh = Bench(second)
+    reused = Bench(first)
+    reused.rearrange(second)
+    np.testing.assert_allclose(reused.data.qpos, fresh.data.qpos, atol=1e-9)
+    with SceneRenderer() as renderer:
+        np.testing.assert_array_equal(renderer.render(reused)[0], renderer.render(fresh)[0])
+    with pytest.raises(ValueError, match="other objects"):
+        reused.rearrange(make_scene(settings, 2)[0])
+
+
+def test_scenes_place_every_object_apart_or_say_why():
+    from tvgd.sim.scenes import footprint_radius, place_objects, random_scene
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        objects = [random_object(rng) for _ in range(4)]
+        placed = random_scene(rng, objects=objects).objects
+        assert [p.obj for p in placed] == objects
+        for i, a in enumerate(placed):
+            for b in placed[i + 1:]:
+                gap = np.hypot(a.xy[0] - b.xy[0], a.xy[1] - b.xy[1])
+                assert gap > footprint_radius(a.obj, a.quat) + footprint_radius(b.obj, b.quat)
+    huge = SimObject("box", (0.09, 0.09, 0.02), 0.5, 0.5)
+    with pytest.raises(ValueError, match="could not place 4 objects"):
+        place_objects(rng, [huge] * 4, layouts=3)
+
+
 def test_bad_grasps_and_grippers_are_rejected_with_a_clear_message():
     bench = box_bench()
     with pytest.raises(ValueError, match=r"force must be in \(0, 40\] N"):

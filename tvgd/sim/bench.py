@@ -319,9 +319,36 @@ class Bench:
         self.hand_dof = m.jnt_dofadr[m.joint("hand_free").id]
         self._tactile_adr = np.array([m.sensor_adr[m.sensor(f"{s}_tactile").id] for s in ("left", "right")])
         self._taxel_order, self.grid = self._taxel_layout()
+        self._table_geom = m.geom("table").id
+        self._light = m.light("key").id
+        self._lay_out()
+
+    def rearrange(self, scene: Scene) -> None:
+        """Switch to ``scene`` without recompiling when it holds the same objects (another view of
+        an object set): the objects are re-posed, the light and table re-coloured, and the scene
+        settled again. Other objects need a new ``Bench``."""
+        if tuple(p.obj for p in scene.objects) != tuple(p.obj for p in self.scene.objects):
+            raise ValueError("rearrange() keeps the compiled objects; this scene has other objects")
+        self.scene = scene
+        mujoco.mj_resetData(self.model, self.data)
+        self._lay_out()
+
+    def _lay_out(self) -> None:
+        """Objects at their start poses, the scene's look, hand parked, fingers open; settle."""
+        m, d = self.model, self.data
+        for i, placed in enumerate(self.scene.objects):
+            a = self.object_qpos[i]
+            d.qpos[a:a + 3] = placed.start_position()
+            d.qpos[a + 3:a + 7] = placed.quat
+        light = np.asarray(self.scene.light_dir, dtype=float)
+        light /= np.linalg.norm(light)
+        m.light_dir[self._light] = light
+        m.light_pos[self._light] = -light * 1.2
+        m.light_diffuse[self._light] = self.scene.light_diffuse
+        m.geom_rgba[self._table_geom] = self.scene.table_rgba
         self.open_fingers()
         self.park_hand()
-        mujoco.mj_forward(m, self.data)
+        mujoco.mj_forward(m, d)
         self._settle()
         self._settled = self.save_state()
 

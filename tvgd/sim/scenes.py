@@ -24,21 +24,27 @@ def footprint_radius(obj: SimObject, quat) -> float:
     return float(np.hypot(ext[0], ext[1]))
 
 
-def place_objects(rng: np.random.Generator, objects, tries: int = 200) -> tuple[PlacedObject, ...]:
-    """Non-overlapping resting poses for ``objects`` (their footprint circles do not intersect)."""
-    placed, circles = [], []
-    for obj in objects:
-        for _ in range(tries):
-            quat = resting_quat(obj, rng.uniform(-np.pi, np.pi))
-            r = footprint_radius(obj, quat)
-            xy = rng.uniform(-WORKSPACE, WORKSPACE, size=2)
-            if all(np.linalg.norm(xy - c) > r + rc + 0.015 for c, rc in circles):
-                placed.append(PlacedObject(obj, tuple(float(v) for v in xy), tuple(float(v) for v in quat)))
-                circles.append((xy, r))
-                break
-    if not placed:
-        raise RuntimeError("could not place any object on the table")
-    return tuple(placed)
+def place_objects(rng: np.random.Generator, objects, layouts: int = 50, tries: int = 100) -> tuple[PlacedObject, ...]:
+    """Non-overlapping resting poses for all ``objects`` (their footprint circles keep 1.5 cm
+    apart). A crowded layout is started again; every object is placed, or a ValueError says why."""
+    for _ in range(layouts):
+        placed, circles = [], []
+        for obj in objects:
+            for _ in range(tries):
+                quat = resting_quat(obj, rng.uniform(-np.pi, np.pi))
+                r = footprint_radius(obj, quat)
+                xy = rng.uniform(-WORKSPACE, WORKSPACE, size=2)
+                if all(np.linalg.norm(xy - c) > r + rc + 0.015 for c, rc in circles):
+                    placed.append(PlacedObject(obj, tuple(float(v) for v in xy), tuple(float(v) for v in quat)))
+                    circles.append((xy, r))
+                    break
+            else:
+                break                   # this object found no room: lay the whole table out again
+        if len(placed) == len(objects):
+            return tuple(placed)
+    radii = [round(footprint_radius(o, resting_quat(o, 0.0)), 3) for o in objects]
+    raise ValueError(f"could not place {len(objects)} objects with footprint radii {radii} m "
+                     f"apart within +-{WORKSPACE} m of the table centre")
 
 
 def random_scene(rng: np.random.Generator, objects=None, n_objects: tuple = (1, 4)) -> Scene:
