@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bench import PlacedObject, Scene, yaw_quat
+from .bench import PlacedObject, Scene, quat_to_matrix, yaw_quat
 from .objects import SimObject, random_object
 
 WORKSPACE = 0.11     # object centres within +-WORKSPACE m of the table centre (the camera sees +-0.2 m)
@@ -19,7 +19,7 @@ def resting_quat(obj: SimObject, yaw: float) -> np.ndarray:
 
 
 def footprint_radius(obj: SimObject, quat) -> float:
-    from .bench import quat_to_matrix
+    """Radius of the circle around the object's rotated bounding box, seen from above."""
     ext = np.abs(quat_to_matrix(quat)) @ obj.half_extents
     return float(np.hypot(ext[0], ext[1]))
 
