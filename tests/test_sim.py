@@ -81,6 +81,26 @@ def test_a_box_face_gives_a_uniform_patch_and_a_sphere_a_compact_blob():
     assert abs(rows.mean() - 3.5) <= 1.5 and abs(cols.mean() - 3.5) <= 1.0   # near the pad centre
 
 
+def test_position_controlled_close_and_fsr_read_out():
+    bench = box_bench()
+    rec = run_grasp(bench, across_box(), close_to=0.0185, object_index=0)   # 1.5 mm into the 20 mm half-width
+    k = int(np.argmax(rec.series["phase"] == 2)) - 1
+    effort = rec.series["finger_effort"][k]
+    assert rec.outcome == "held" and 0.5 < effort.min() < bench.config.gripper.max_force
+    np.testing.assert_allclose(rec.series["pad_force"][k], effort, rtol=0.05)
+    from tvgd.io.force import FSRModel
+    bench.reset()
+    np.testing.assert_allclose(bench.fsr_voltages(), FSRModel().b)      # nothing touches the pads: U = b
+
+
+def test_height_sweep_finds_the_object_between_the_fingers():
+    from tvgd.sim.episodes import height_sweep
+    bench = box_bench()
+    low, middle, above = height_sweep(bench, across_box(), [0.016, 0.03, 0.075], force=10.0, record=False)
+    assert low.outcome == "held" and middle.outcome == "held"
+    assert above.outcome == "dropped"                                   # the pads close over the box
+
+
 def test_pad_grid_is_configurable_and_both_pads_read_alike():
     bench = box_bench(grid=(9, 16))
     _, s = squeezed(bench, across_box(), 8.0)

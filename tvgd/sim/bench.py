@@ -462,6 +462,12 @@ class Bench:
                     out[p] += max(0.0, -float(on_pad @ inward[p]))
         return out
 
+    def fsr_voltages(self, fsr=None) -> np.ndarray:
+        """The two fingertip force sensors' read-outs (V), U = k F + b (the TVGD paper's FSR model
+        by default)."""
+        from ..io.force import FSRModel
+        return (fsr or FSRModel()).newtons_to_volts(self.pad_normal_forces())
+
     def pressure_maps(self, depth: np.ndarray | None = None, forces: np.ndarray | None = None) -> np.ndarray:
         """Pressure per taxel (2, rows, cols) in pascal: each taxel's share of the pad's penetration
         depth times the pad's normal force, over the taxel's area (pass ``depth`` and ``forces``
