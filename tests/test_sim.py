@@ -232,7 +232,7 @@ def test_rendering_falls_back_to_ray_casting_without_egl():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["raycast", "(336,", "336,", "3)", "0.75"]
-    assert "ray-cast" in out.stderr
+    assert "falls back to ray casting" in out.stderr
 
 
 def test_optical_tactile_image_shows_the_contact_only():

@@ -122,8 +122,8 @@ class SceneRenderer:
                 if backend == "gl":
                     raise RuntimeError(f"OpenGL rendering with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
                                        f"failed: {err}") from err
-                log.warning("OpenGL rendering (MUJOCO_GL=%s) is not available (%s); using ray-cast depth "
-                            "and flat colours", os.environ.get("MUJOCO_GL"), err)
+                log.warning("OpenGL rendering (MUJOCO_GL=%s) is not available (%s): rendering falls back to "
+                            "ray casting (exact depth, flat colours)", os.environ.get("MUJOCO_GL"), err)
         if self.backend is None:
             self.backend = _RayCastBackend(cols, rows)
 
