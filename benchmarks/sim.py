@@ -19,8 +19,6 @@ import shutil
 import tempfile
 import time
 
-import numpy as np
-
 from _machine import machine
 from tvgd.sim import mujoco
 from tvgd.sim.bench import Bench, CameraConfig, PlacedObject, Scene
@@ -139,7 +137,6 @@ def main() -> None:
     p.add_argument("--build", type=int, default=16)
     a = p.parse_args()
     print(f"machine: {machine()}; mujoco {mujoco.__version__}; MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
-    np.random.seed(0)
     for section in a.sections.split(","):
         {"episodes": lambda: episodes(a.episodes), "render": lambda: render(a.scenes),
          "build": lambda: build(a.build)}[section]()

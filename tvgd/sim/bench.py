@@ -231,8 +231,6 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
         assets.append(a)
         bodies.append(b)
     palm_z = g.finger_length + 0.01
-    light_dir = np.asarray(scene.light_dir, dtype=float)
-    light_dir /= np.linalg.norm(light_dir)
     plate = (f'<mesh name="pad_plate" builtin="plate" params="{g.pad_grid[1]} {g.pad_grid[0]}" '
              f'scale="{g.pad_size[1] / 2} {g.pad_size[0] / 2} 1"/>')
     fingers = "".join(_finger_xml(side, sign, g, _skin_quat(normal, across, -sign))
@@ -253,9 +251,9 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
     {''.join(assets)}
   </asset>
   <worldbody>
-    <light name="key" pos="{_fmt(-light_dir * 1.2)}" dir="{_fmt(light_dir)}" directional="true"
-           diffuse="{scene.light_diffuse} {scene.light_diffuse} {scene.light_diffuse}" ambient="0.1 0.1 0.1"/>
-    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01" rgba="{_fmt(scene.table_rgba)}"
+    <!-- the light's direction and colour and the table's colour are the scene's, set by Bench -->
+    <light name="key" pos="0 0 1.2" dir="0 0 -1" directional="true" ambient="0.1 0.1 0.1"/>
+    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01"
           friction="0.5 0.005 0.0005" condim="6"/>  <!-- rolling friction: round objects come to rest -->
     <camera name="top" pos="0 0 {cam.height}" fovy="{cam.fovy}"/>
     {''.join(bodies)}
@@ -308,7 +306,6 @@ class Bench:
         m = self.model
         self.n_objects = len(scene.objects)
         self.object_body = np.array([m.body(f"obj{i}").id for i in range(self.n_objects)], dtype=int)
-        self.object_geom = np.array([m.geom(f"obj{i}").id for i in range(self.n_objects)], dtype=int)
         self.object_qpos = np.array([m.jnt_qposadr[m.joint(f"obj{i}_free").id] for i in range(self.n_objects)])
         self.finger_qpos = np.array([m.jnt_qposadr[m.joint(f"{s}_slide").id] for s in ("left", "right")])
         self.finger_dof = np.array([m.jnt_dofadr[m.joint(f"{s}_slide").id] for s in ("left", "right")])

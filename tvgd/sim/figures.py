@@ -42,7 +42,7 @@ def dataset_preview(root, out_png, n: int = 4) -> Path:
     return _save(fig, out_png)
 
 
-def episode_figure(record: EpisodeRecord, out_png, pad_area: float | None = None) -> Path:
+def episode_figure(record: EpisodeRecord, out_png) -> Path:
     """Time series of one recorded episode (finger efforts, pad forces, object height, phases)
     and both pads' pressure maps at the end of the lift."""
     s = record.series

@@ -212,8 +212,10 @@ def build_scene(task) -> tuple[int, int, int]:
     pos, neg, pos_volts = [], [], []
     for r in records:
         rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]))
-        (pos if r["outcome"] != "dropped" else neg).append(rect)
-        if r["outcome"] != "dropped":
+        if r["outcome"] == "dropped":
+            neg.append(rect)
+        else:
+            pos.append(rect)
             pos_volts.append(r["volts"])
 
     def rectangles(rects, volts=None):

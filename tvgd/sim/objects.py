@@ -10,7 +10,7 @@ are given low friction and the object's friction is the material's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -76,19 +76,20 @@ class SimObject:
     @property
     def half_extents(self) -> np.ndarray:
         """Half-extents of the object's bounding box in its own frame (x, y, z)."""
-        s = np.asarray(self.size, dtype=float)
-        if self.shape == "box" or self.shape == "ellipsoid":
-            return s[:3]
-        if self.shape == "sphere":
-            return np.repeat(s[0], 3)
-        if self.shape == "cylinder":
-            return np.array([s[0], s[0], s[1]])
-        if self.shape == "capsule":
-            return np.array([s[0], s[0], s[1] + s[0]])
-        return np.abs(np.asarray(self.vertices)).max(axis=0)
+        return shape_half_extents(self.shape, self.size, self.vertices)
 
-    def with_(self, **changes) -> "SimObject":
-        return replace(self, **changes)
+
+def shape_half_extents(shape: str, size, vertices=None) -> np.ndarray:
+    s = np.asarray(size, dtype=float)
+    if shape == "box" or shape == "ellipsoid":
+        return s[:3]
+    if shape == "sphere":
+        return np.repeat(s[0], 3)
+    if shape == "cylinder":
+        return np.array([s[0], s[0], s[1]])
+    if shape == "capsule":
+        return np.array([s[0], s[0], s[1] + s[0]])
+    return np.abs(np.asarray(vertices)).max(axis=0)
 
 
 def convex_blob_vertices(rng: np.random.Generator, half_extent: float, n: int = 14) -> np.ndarray:
@@ -138,9 +139,7 @@ def random_object(rng: np.random.Generator, material: str | None = None, shape: 
         size = tuple(np.abs(vertices).max(axis=0))
     volume = _volume(shape, np.asarray(size), vertices)
     mass = float(np.clip(mat.density * volume * rng.uniform(0.7, 1.3), 0.01, 1.5))
-    ext = SimObject(shape, tuple(size), mass, mat.friction, vertices=None if vertices is None else
-                    tuple(map(tuple, vertices))).half_extents
-    com = rng.uniform(-0.25, 0.25, size=3) * ext
+    com = rng.uniform(-0.25, 0.25, size=3) * shape_half_extents(shape, size, vertices)
     if shape in ("sphere", "ellipsoid"):
         # a round object rolls until its centre of mass is lowest: put it there from the start
         com = np.array([0.0, 0.0, -abs(com[2])])

@@ -20,8 +20,6 @@ log = logging.getLogger(__name__)
 
 
 class _GLBackend:
-    name = "gl"
-
     def __init__(self, width: int, height: int):
         from mujoco.gl_context import GLContext  # raises when the chosen GL library is missing
         self.width, self.height = width, height
