@@ -8,7 +8,7 @@ objects_per_scene: [1, 4]
 candidates_per_object: 4 # executed grasps per object and scene
 test_force: 20.0         # N, force limit of each candidate's first try
 force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin
-force_iterations: 4      # bisection steps of the minimal holding force
+force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
 depth_noise: 0.0008      # m, std of the depth camera noise
 voltage_noise: 0.01      # V, std of the FSR read-out noise

@@ -29,7 +29,7 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         n_scenes=int(cfg.n_scenes), seed=int(cfg.seed), views_per_set=int(cfg.views_per_set),
         objects_per_scene=tuple(int(v) for v in cfg.objects_per_scene),
         candidates_per_object=int(cfg.candidates_per_object), test_force=float(cfg.test_force),
-        force_margin=float(cfg.force_margin), force_iterations=int(cfg.force_iterations),
+        force_margin=float(cfg.force_margin), force_tolerance=float(cfg.force_tolerance),
         grasp_depth=float(cfg.grasp_depth), depth_noise=float(cfg.depth_noise),
         voltage_noise=float(cfg.voltage_noise), image_size=tuple(int(v) for v in cfg.image_size),
         pad_grid=tuple(int(v) for v in cfg.pad_grid), fsr_k=float(cfg.fsr.k), fsr_b=float(cfg.fsr.b))

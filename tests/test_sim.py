@@ -49,14 +49,90 @@ def test_a_grasp_drops_when_friction_cannot_carry_the_weight(friction, mass):
 
 
 def test_minimal_holding_force_follows_weight_over_friction():
-    light = minimal_holding_force(box_bench(mass=0.1, friction=0.6), across_box(), iterations=4)
-    heavy = minimal_holding_force(box_bench(mass=0.3, friction=0.3), across_box(), iterations=4)
+    light = minimal_holding_force(box_bench(mass=0.1, friction=0.6), across_box(), tolerance=0.02)
+    heavy = minimal_holding_force(box_bench(mass=0.3, friction=0.3), across_box(), tolerance=0.02)
     assert light is not None and heavy is not None
-    # at least the static bound m g / (2 mu); the shake asks for more
+    # at least the static bound m g / (2 mu); the lift and the shake ask for more
     assert light >= 0.1 * G / (2 * 0.6) and heavy >= 0.3 * G / (2 * 0.3)
-    assert heavy > 3 * light
+    # rigid boxes: the force scales with m / mu (x6 here), to within the two tolerances
+    assert heavy / light == pytest.approx(6.0, rel=0.05)
     # a gripper whose maximum cannot carry it reports None
-    assert minimal_holding_force(box_bench(mass=0.5, friction=0.05), across_box(), iterations=1) is None
+    assert minimal_holding_force(box_bench(mass=0.5, friction=0.05), across_box()) is None
+
+
+def test_minimal_holding_force_is_a_bracket_to_the_stated_tolerance_with_no_floor():
+    from tvgd.sim.episodes import holding_force_bracket
+    bench = box_bench(mass=0.02, friction=1.0)      # needs ~0.15 N, far below any fixed floor
+    lo, hi = holding_force_bracket(bench, across_box(), tolerance=0.02)
+    assert 1.0 < hi / lo <= 1.02
+    assert 0.02 * G / 2 < lo < 0.3
+    assert run_grasp(bench, across_box(), force=hi, record=False).outcome == "held"
+    assert run_grasp(bench, across_box(), force=lo, record=False).outcome != "held"
+    assert minimal_holding_force(bench, across_box(), tolerance=0.02) == hi
+    with pytest.raises(ValueError, match="tolerance"):
+        holding_force_bracket(bench, across_box(), tolerance=2.0)
+
+
+def test_the_close_reaches_the_object_at_any_force_so_the_opening_does_not_matter():
+    # a force-limited close from the start would move at limit / damping and never arrive
+    bench = box_bench(mass=0.02, friction=1.0)
+    forces = [minimal_holding_force(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, opening), tolerance=0.02)
+              for opening in (0.04, 0.06, 0.08, 0.10)]
+    assert max(forces) / min(forces) < 1.05
+    # the lightest grip still touches: the pads carry the commanded 0.1 N (the table's friction on
+    # the box takes up a few hundredths of a newton of difference between the coupled fingers)
+    light = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.01, 1.0), (0.0, 0.0)),)))
+    _, s = squeezed(light, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.10), 0.1)
+    assert s["pad_force"].mean() == pytest.approx(0.1, rel=0.02) and s["pad_force"].min() > 0.08
+
+
+def sphere_squeeze(mass, force, stiffness=2e4, radius=0.025, grid=(9, 16)):
+    sphere = SimObject("sphere", (radius,), mass, 0.8, stiffness=stiffness)
+    bench = Bench(Scene((PlacedObject(sphere, (0.0, 0.0)),)), BenchConfig(gripper=GripperConfig(pad_grid=grid)))
+    return squeezed(bench, WorldGrasp(0.0, 0.0, radius, 0.0, 2 * radius), force)[1]
+
+
+def test_contact_stiffness_is_a_material_property_not_a_matter_of_mass():
+    light, heavy = sphere_squeeze(0.02, 20.0), sphere_squeeze(0.4, 20.0)
+    area = [(s["taxel_depth"] > 0).sum() for s in (light, heavy)]
+    assert abs(area[0] - area[1]) <= 0.1 * max(area)
+    # the indentation is the force over the pad and the material in series: 20 N / 14.3 kN/m
+    expected = 20.0 * (1 / 2e4 + 1 / GripperConfig().pad_stiffness)
+    for s in (light, heavy):
+        assert s["taxel_depth"].max() == pytest.approx(expected, rel=0.03)
+    # a softer material of the same mass gives a larger contact
+    assert (sphere_squeeze(0.02, 20.0, stiffness=2e5)["taxel_depth"] > 0).sum() < area[0]
+
+
+def test_no_object_sinks_through_the_pad_and_the_fsr_reads_the_whole_load():
+    from tvgd.io.force import FSRModel
+    soft = MATERIALS["soft_fruit"].stiffness * 0.8        # the softest object random_object makes
+    g = GripperConfig()
+    for mass in (0.02, 0.4):
+        s = sphere_squeeze(mass, g.max_force, stiffness=soft)
+        assert s["taxel_depth"].max() < g.pad_thickness
+        np.testing.assert_allclose(s["pad_force"], g.max_force, rtol=0.01)   # nothing bypasses the pad
+        s = sphere_squeeze(mass, 20.0, stiffness=soft)
+        np.testing.assert_allclose(FSRModel().volts_to_newtons(FSRModel().newtons_to_volts(s["pad_force"])), 20.0,
+                                   rtol=0.01)
+        np.testing.assert_allclose(FSRModel().newtons_to_volts(s["pad_force"]), 5.084 - 0.126 * 20.0, atol=0.01)
+
+
+@pytest.mark.parametrize("shape", ["box", "sphere"])
+def test_every_grip_above_a_twentieth_of_a_newton_shows_on_the_pressure_map(shape):
+    obj = (SimObject("box", (0.02, 0.03, 0.03), 0.005, 1.0) if shape == "box"
+           else SimObject("sphere", (0.02,), 0.005, 1.0))
+    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)))
+    grasp = WorldGrasp(0.0, 0.0, max(obj.half_extents[2], 0.016), 0.0, 2 * obj.half_extents[0])
+    area = bench.config.gripper.taxel_area
+    for force in (0.1, 0.3, 1.0, 3.0, 20.0):
+        _, s = squeezed(bench, grasp, force)
+        np.testing.assert_allclose(s["pad_force"], force, rtol=0.03)
+        np.testing.assert_allclose(s["pressure"].reshape(2, -1).sum(axis=1) * area, s["pad_force"], rtol=1e-4)
+        # the load sits near the pad's centre, where the object is
+        for pad in s["pressure"]:
+            rows, cols = np.nonzero(pad)
+            assert abs(rows.mean() - 3.5) <= 1.0 and abs(cols.mean() - 3.5) <= 1.0
 
 
 def test_pressure_maps_sum_to_the_measured_normal_force():
@@ -91,6 +167,44 @@ def test_position_controlled_close_and_fsr_read_out():
     from tvgd.io.force import FSRModel
     bench.reset()
     np.testing.assert_allclose(bench.fsr_voltages(), FSRModel().b)      # nothing touches the pads: U = b
+
+
+def test_slip_counts_from_the_moment_the_grip_closes():
+    # between the static estimate and the minimal holding force the box slides down the pads while
+    # the hand lifts, and is caught: it was held through the shake, but it slipped
+    from tvgd.sim.episodes import static_holding_force
+    bench = box_bench(mass=0.1, friction=0.6)
+    f_static = static_holding_force(bench, 0)
+    caught = [rec for f in np.linspace(1.1, 1.6, 11) * f_static
+              if (rec := run_grasp(bench, across_box(), force=float(f), record=False)).lifted]
+    slid = [rec for rec in caught if rec.slip_distance > 0.005]
+    assert slid, "no force between the static estimate and the holding force"
+    assert all(rec.outcome == "slipped" and rec.slip_phase == "lift" for rec in slid if rec.success)
+    assert any(rec.success for rec in slid)
+    firm = run_grasp(bench, across_box(), force=3 * f_static, record=False)
+    assert firm.outcome == "held" and firm.slip_phase is None and firm.slip_distance < 0.001
+
+
+def test_coupled_fingers_keep_a_heavy_object_centred_during_the_shake():
+    # independent fingers both saturate, so nothing holds the object on the hand's axis
+    bench = box_bench(mass=1.5, friction=0.8)
+    rec = run_grasp(bench, across_box(), force=35.0)
+    assert rec.outcome == "held"
+    fingers = rec.series["finger_pos"][rec.series["phase"] >= 2]
+    assert np.abs(fingers[:, 0] - fingers[:, 1]).max() < 0.0005
+    assert rec.slip_distance < 0.002
+
+
+def test_grasps_that_hit_the_table_or_land_on_the_object_are_collisions():
+    bench = box_bench()
+    settled = bench.object_pose(0)[0]
+    narrow = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.02), force=10.0)   # the box is 40 mm wide
+    assert narrow.outcome == "collided" and narrow.collision == ("obj0",) and not narrow.success
+    # the episode stops at the touch: the box was neither lifted nor pushed into the table
+    assert np.abs(bench.object_pose(0)[0] - settled).max() < 0.001
+    low = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.0, 0.0, 0.04), force=10.0)       # pads into the table
+    assert low.outcome == "collided" and "table" in low.collision
+    assert run_grasp(bench, across_box(), force=10.0, record=False).collision == ()
 
 
 def test_height_sweep_finds_the_object_between_the_fingers():
@@ -146,7 +260,7 @@ def test_random_objects_are_deterministic_and_physical():
 def test_bad_objects_are_rejected_with_a_clear_message():
     with pytest.raises(ValueError, match="shape must be one of"):
         SimObject("torus", (0.02,), 0.1, 0.5)
-    with pytest.raises(ValueError, match="mass and friction must be positive"):
+    with pytest.raises(ValueError, match="mass, friction and stiffness must be positive"):
         SimObject("box", (0.02, 0.02, 0.02), -1.0, 0.5)
 
 
@@ -196,17 +310,21 @@ def test_bad_grasps_and_grippers_are_rejected_with_a_clear_message():
 def test_mesh_objects_are_felt_by_the_tactile_pads():
     from tvgd.sim.objects import convex_blob_vertices
     v = convex_blob_vertices(np.random.default_rng(1), 0.025)
-    obj = SimObject("mesh", tuple(np.abs(v).max(axis=0)), 0.1, 0.6, vertices=tuple(map(tuple, v)))
+    obj = SimObject("mesh", tuple(np.abs(v).max(axis=0)), 0.1, 0.6, vertices=tuple(map(tuple, v)),
+                    stiffness=MATERIALS["rubber_toy"].stiffness)
     scene = Scene((PlacedObject(obj, (0.0, 0.0)),))
     bench = Bench(scene)
     z = max(bench.object_pose(0)[0][2], 0.016)
     grasp = WorldGrasp(0.0, 0.0, z, 0.0, 0.055)
-    _, s = squeezed(bench, grasp, 8.0)
+    _, s = squeezed(bench, grasp, 20.0)
     assert s["taxel_depth"].max() > 0 and s["pad_force"].min() > 1.0
-    # without the SDF (cheaper to compile) the pads feel no depth, but the forces are the same
-    _, no_sdf = squeezed(Bench(scene, BenchConfig(mesh_sdf=False)), grasp, 8.0)
+    # without the SDF (cheaper to compile) the pads feel no depth, but the forces are the same and
+    # the pressure maps still carry them
+    _, no_sdf = squeezed(Bench(scene, BenchConfig(mesh_sdf=False)), grasp, 20.0)
     assert no_sdf["taxel_depth"].max() == 0
     np.testing.assert_allclose(no_sdf["pad_force"], s["pad_force"], rtol=1e-6)
+    area = bench.config.gripper.taxel_area
+    np.testing.assert_allclose(no_sdf["pressure"].reshape(2, -1).sum(axis=1) * area, s["pad_force"], rtol=1e-4)
 
 
 def test_rendered_depth_matches_the_scene_geometry():
@@ -253,7 +371,7 @@ def test_optical_tactile_image_shows_the_contact_only():
 def tiny_settings(**kw):
     from tvgd.sim.grasp_dataset import SimDatasetSettings
     base = dict(n_scenes=2, seed=5, views_per_set=2, objects_per_scene=(1, 2), candidates_per_object=3,
-                force_iterations=2)
+                force_tolerance=0.1)
     return SimDatasetSettings(**{**base, **kw})
 
 
@@ -273,11 +391,11 @@ def test_simulated_dataset_round_trips_through_the_cornell_reader(sim_root):
         data = load_cornell_sample(sample, with_negatives=True)
         meta = json.loads((sim_root / "meta" / f"{sample.name.split('/')[1]}.json").read_text())
         executed = meta["grasps"]
-        assert len(data["positives"]) == sum(g["outcome"] != "dropped" for g in executed)
-        assert len(data["negatives"]) == sum(g["outcome"] == "dropped" for g in executed)
+        assert len(data["positives"]) == sum(g["outcome"] in ("held", "slipped") for g in executed)
+        assert len(data["negatives"]) == sum(g["outcome"] in ("dropped", "collided") for g in executed)
         assert data["rgb"].shape == (336, 336, 3) and data["depth"].dtype == np.float32
         # every positive carries its measured voltages, which convert back to the measured grip force
-        measured = np.array([g["grip_force"] for g in executed if g["outcome"] != "dropped"])
+        measured = np.array([g["grip_force"] for g in executed if g["outcome"] in ("held", "slipped")])
         newtons = FSRModel().volts_to_newtons(data["positives"].forces)
         np.testing.assert_allclose(newtons, measured, atol=0.2)
     assert (sim_root / "object_ids.txt").read_text().split() == ["0100", "0", "0101", "0"]
@@ -308,13 +426,13 @@ def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
 
 
 def test_build_sim_grasp_dataset_cli(tmp_path):
-    out = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", f"out={tmp_path / 'd'}",
-                          "candidates_per_object=2", "force_iterations=1", "objects_per_scene=[1,1]", "progress=false",
+    out = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", "seed=1", f"out={tmp_path / 'd'}",
+                          "candidates_per_object=2", "force_tolerance=0.2", "objects_per_scene=[1,1]", "progress=false",
                           f"hydra.run.dir={tmp_path / 'run'}"], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     text = out.stdout[out.stdout.index("\n{") + 1:]           # Hydra's log lines come first
     summary = json.loads(text[:text.rindex("}") + 1])
-    assert summary["scenes"] == 1 and summary["held"] + summary["slipped"] + summary["dropped"] == 2
+    assert summary["scenes"] == 1 and sum(summary[o] for o in ("held", "slipped", "dropped", "collided")) == 2
     assert (tmp_path / "run" / "preview.png").stat().st_size > 10_000
     bad = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", f"out={tmp_path / 'e'}",
                           "objects_per_scene=[2,7]", f"hydra.run.dir={tmp_path / 'run2'}"],
@@ -350,6 +468,6 @@ def test_gymnasium_environment_follows_the_api():
     bench = env.unwrapped.bench
     pos = bench.object_pose(0)[0]
     _, reward, terminated, truncated, info = env.step(np.array([pos[0], pos[1], max(pos[2], 0.016), 0.0, 0.1, 10.0]))
-    assert terminated and not truncated and info["outcome"] in ("held", "slipped", "dropped")
-    assert reward == pytest.approx({"held": 1.0, "slipped": 0.5, "dropped": 0.0}[info["outcome"]] - 0.1)
+    assert terminated and not truncated and info["outcome"] in ("held", "slipped", "dropped", "collided")
+    assert reward == pytest.approx({"held": 1.0, "slipped": 0.5}.get(info["outcome"], 0.0) - 0.1)
     env.close()

@@ -1,11 +1,25 @@
 """The bench: a table, 1-4 objects, a two-finger gripper with tactile pads, and a top-down camera.
 
 The hand is a MuJoCo mocap body (moved kinematically along any trajectory, x y z and any
-rotation); each finger slides on its own joint, driven by a position actuator whose force limit
-is the grip force of a force-limited close. Each finger carries a pad (a colliding box with low
-friction) and, on the pad's inner face, a non-colliding surface with MuJoCo's ``<tactile>``
-sensor on a ``builtin="plate"`` mesh: one taxel per plate vertex, reporting penetration depth and
-two tangential slip speeds.
+rotation) welded to a free body that carries the gripper. The two fingers slide on their own
+joints, coupled like the fingers of a real parallel gripper (an equality constraint keeps their
+half-openings equal, so a grasped object cannot drift along the opening axis), each driven by a
+position actuator whose force limit is the grip force of a force-limited close.
+
+Each finger carries a pad: a colliding box, the only part of the finger that touches objects
+(the finger link only meets the table), so the whole grip goes through the pad. A force sensor
+behind the pad (MuJoCo's ``contact`` sensor, net force projected on the pad normal) is what an
+FSR reads. On the pad's face lies a non-colliding surface with MuJoCo's ``<tactile>`` sensor on a
+``builtin="plate"`` mesh: one taxel per plate vertex, reporting how deep the object reaches into
+the pad and two tangential slip speeds.
+
+Contact stiffness is physical. MuJoCo's soft contacts are specified per unit of effective mass
+(a solref time constant gives a penetration r = (1 - d) tau^2 A f for a force f, where A is the
+contact's inverse inertia), so the same time constant is ten times softer on a 20 g object than
+on a 200 g one. The bench therefore sets each contact's time constant from the stiffness it should
+have (N/m) and the inverse inertia MuJoCo itself uses (``body_invweight0``): pad contacts get the
+pad's stiffness in series with the object's, table contacts the object's. Equal forces then give
+equal indentations, whatever the object weighs.
 
 Hand frame: origin at the grasp point (between the pad centres), +x the opening axis (the left
 finger on -x, the right finger on +x), +z up towards the palm. A grasp's yaw is the opening axis'
@@ -27,6 +41,15 @@ from .objects import SimObject
 
 TABLE_HALF = 0.3          # the table top is z = 0, x, y in [-TABLE_HALF, TABLE_HALF]
 PARK = (0.0, 1.0, 0.5)    # where the hand waits, out of the camera's view
+# Contact impedance d (MuJoCo solimp), constant so that a contact is a linear spring: the
+# penetration under a force f is (1 - d) tau^2 A f (see the module docstring).
+CONTACT_IMPEDANCE = 0.99
+# Collision groups (contype / conaffinity bits): the scene (table, objects, palm) and the fingers.
+# Fingers meet the table through the dynamic filter and objects only through explicit pad pairs.
+SCENE_BIT, FINGER_BIT = 1, 2
+
+
+_LOAD_SIGN = 1.0            # orientation of MuJoCo's netforce contact sensor, fixed by a test
 
 
 @dataclass(frozen=True)
@@ -35,18 +58,21 @@ class GripperConfig:
 
     pad_grid: tuple = (8, 8)            # taxels (rows along the finger, columns across it)
     pad_size: tuple = (0.024, 0.02)     # pad length along the finger, width across it
-    pad_friction: float = 0.01          # low: the object's friction decides (MuJoCo takes the larger)
+    pad_thickness: float = 0.004
+    pad_stiffness: float = 5e4          # N/m per contact point: an elastomer skin over the force sensor
     finger_length: float = 0.06         # pad centre to palm
     max_opening: float = 0.12
     finger_kp: float = 3000.0           # N/m of the finger position servo
     finger_damping: float = 15.0
     max_force: float = 40.0             # upper force limit of each finger
+    close_speed: float = 0.1            # m/s of each finger while it closes towards the object
 
     def __post_init__(self):
         if len(self.pad_grid) != 2 or min(self.pad_grid) < 1:
             raise ValueError(f"pad_grid must be (rows, cols) of at least 1 taxel, got {self.pad_grid!r}")
-        if min(self.pad_size) <= 0 or self.max_opening <= 0 or self.max_force <= 0:
-            raise ValueError("pad_size, max_opening and max_force must be positive")
+        positive = ("pad_thickness", "pad_stiffness", "max_opening", "max_force", "close_speed")
+        if min(self.pad_size) <= 0 or min(getattr(self, k) for k in positive) <= 0:
+            raise ValueError(f"pad_size, {', '.join(positive)} must be positive")
 
     @property
     def taxel_area(self) -> float:
@@ -121,8 +147,9 @@ class BenchConfig:
     timestep: float = 0.002
     settle_time: float = 0.4
     # The tactile sensor reads mesh objects through an SDF octree, which costs ~100 ms of compile
-    # per mesh. Contacts and forces do not need it: turn it off when no pressure maps are read
-    # (the pads then show no taxel depth for mesh objects, while their forces stay exact).
+    # per mesh. Contacts and forces do not need it: turn it off when no taxel maps are read (the
+    # pads then show no taxel depth for mesh objects; their forces stay exact, and their pressure
+    # maps put each pad's force at its centre of pressure).
     mesh_sdf: bool = True
 
 
@@ -137,6 +164,9 @@ def yaw_quat(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_euler2Quat(q, np.array([roll, pitch, yaw]), "XYZ")
     return q
+
+
+_SOLIMP = f'solimp="{CONTACT_IMPEDANCE} {CONTACT_IMPEDANCE} 0.001"'
 
 
 def _fmt(values) -> str:
@@ -173,29 +203,32 @@ def _skin_quat(normal: int, across: int, inward: float) -> np.ndarray:
 
 
 def _finger_xml(side: str, sign: float, g: GripperConfig, skin_quat: np.ndarray) -> str:
-    """One finger: sign -1 for the left finger (on -x), +1 for the right finger (on +x)."""
+    """One finger: sign -1 for the left finger (on -x), +1 for the right finger (on +x). The finger
+    frame's origin is the centre of the pad's inner face."""
     pad_len, pad_w = g.pad_size
-    pad_t, link_t = 0.004, 0.008
+    pad_t, link_t = g.pad_thickness, 0.008
     link_half_z = (g.finger_length + pad_len / 2) / 2
     link_z = g.finger_length - link_half_z
+    finger = f'contype="{FINGER_BIT}" conaffinity="0"'
     return f"""
     <body name="{side}_finger">
       <joint name="{side}_slide" type="slide" axis="{sign} 0 0" range="0 {g.max_opening / 2}"
              damping="{g.finger_damping}" armature="0.01"/>
-      <geom name="{side}_link" type="box" pos="{sign * (pad_t + link_t / 2)} 0 {link_z}"
+      <geom name="{side}_link" type="box" pos="{sign * (pad_t + link_t / 2)} 0 {link_z}" {finger}
             size="{link_t / 2} {pad_w / 2 + 0.002} {link_half_z}" mass="0.04" rgba="0.25 0.25 0.28 1"/>
       <geom name="{side}_pad" type="box" pos="{sign * pad_t / 2} 0 0" size="{pad_t / 2} {pad_w / 2} {pad_len / 2}"
-            mass="0.01" friction="{g.pad_friction} 0.001 0.0001" condim="4" solref="0.01 1" rgba="0.1 0.1 0.1 1"/>
-      <geom name="{side}_skin" type="box" pos="{sign * 0.0001} 0 0" quat="{_fmt(skin_quat)}"
+            {finger} mass="0.01" friction="0.01 0.001 0.0001" condim="4" rgba="0.1 0.1 0.1 1"/>
+      <!-- the taxels lie on the pad's face: any indentation of the pad shows on the map -->
+      <geom name="{side}_skin" type="box" pos="0 0 0" quat="{_fmt(skin_quat)}"
             size="0.0001 0.0001 0.0001" contype="0" conaffinity="0" mass="0" group="4" rgba="0 0 0 0"/>
     </body>"""
 
 
 def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
     o = placed.obj
-    solref = f"{o.softness:.4g} 1"
+    # solref is a placeholder: Bench sets it from the object's stiffness once its inertia is known
     common = (f'friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
-              f'solref="{solref}" solimp="0.95 0.99 0.001" rgba="{_fmt(o.rgba)}"')
+              f'contype="{SCENE_BIT}" conaffinity="{SCENE_BIT}" {_SOLIMP} rgba="{_fmt(o.rgba)}"')
     asset = ""
     if o.shape == "mesh":
         asset = f'<mesh name="obj{i}_mesh" vertex="{_fmt(o.vertices)}"/>'
@@ -235,6 +268,10 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
              f'scale="{g.pad_size[1] / 2} {g.pad_size[0] / 2} 1"/>')
     fingers = "".join(_finger_xml(side, sign, g, _skin_quat(normal, across, -sign))
                       for side, sign in (("left", -1.0), ("right", 1.0)))
+    # the pads touch objects through explicit pairs only, with the object's friction (solref set by Bench)
+    pairs = "".join(f'<pair name="{side}_obj{i}" geom1="{side}_pad" geom2="obj{i}" condim="4" {_SOLIMP} '
+                    f'friction="{_fmt([p.obj.friction] * 2 + [0.01 * p.obj.friction, 1e-4, 1e-4])}"/>'
+                    for i, p in enumerate(scene.objects) for side in ("left", "right"))
     return f"""
 <mujoco model="tvgd_bench">
   <compiler angle="radian" autolimits="true"/>
@@ -253,25 +290,27 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
   <worldbody>
     <!-- the light's direction and colour and the table's colour are the scene's, set by Bench -->
     <light name="key" pos="0 0 1.2" dir="0 0 -1" directional="true" ambient="0.1 0.1 0.1"/>
-    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01"
-          friction="0.5 0.005 0.0005" condim="6"/>  <!-- rolling friction: round objects come to rest -->
+    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01" {_SOLIMP}
+          contype="{SCENE_BIT}" conaffinity="{SCENE_BIT | FINGER_BIT}" friction="0.5 0.005 0.0005" condim="6"/>  <!-- rolling friction: round objects come to rest -->
     <camera name="top" pos="0 0 {cam.height}" fovy="{cam.fovy}"/>
     {''.join(bodies)}
     <body name="hand_target" mocap="true" pos="{_fmt(PARK)}"/>
     <body name="hand" pos="{_fmt(PARK)}" gravcomp="1">
       <freejoint name="hand_free"/>
       <geom name="palm" type="box" pos="0 0 {palm_z}" size="{g.max_opening / 2 + 0.015} 0.02 0.01" mass="0.4"
-            rgba="0.3 0.3 0.35 1"/>
+            contype="{SCENE_BIT}" conaffinity="0" rgba="0.3 0.3 0.35 1"/>
       {fingers}
     </body>
   </worldbody>
   <contact>
-    <exclude body1="left_finger" body2="right_finger"/>
+    {pairs}
   </contact>
   <equality>
     <!-- the hand follows the mocap target through a stiff weld, so it moves with real velocities
          (a teleported mocap body has none, and friction would not act on the object) -->
     <weld body1="hand_target" body2="hand" solref="0.004 1"/>
+    <!-- a parallel gripper: both fingers always open equally -->
+    <joint joint1="left_slide" joint2="right_slide" polycoef="0 1 0 0 0" solref="0.004 1"/>
   </equality>
   <actuator>
     <!-- set-points below 0 (past closed) let a force-limited close saturate at its limit -->
@@ -283,6 +322,11 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
   <sensor>
     <tactile name="left_tactile" geom="left_skin" mesh="pad_plate"/>
     <tactile name="right_tactile" geom="right_skin" mesh="pad_plate"/>
+    <!-- the net contact force on each pad and where it acts (world frame): the force sensor behind the pad -->
+    <contact name="left_load" geom1="left_pad" data="force pos" reduce="netforce"/>
+    <contact name="right_load" geom1="right_pad" data="force pos" reduce="netforce"/>
+    <!-- how many contacts the gripper has with anything: a collision test that costs nothing -->
+    <contact name="hand_touch" subtree1="hand" data="found" num="1"/>
   </sensor>
 </mujoco>"""
 
@@ -315,10 +359,38 @@ class Bench:
         self.hand_qpos = m.jnt_qposadr[m.joint("hand_free").id]
         self.hand_dof = m.jnt_dofadr[m.joint("hand_free").id]
         self._tactile_adr = np.array([m.sensor_adr[m.sensor(f"{s}_tactile").id] for s in ("left", "right")])
+        self._load_adr = np.array([m.sensor_adr[m.sensor(f"{s}_load").id] for s in ("left", "right")])
+        self._touch_adr = m.sensor_adr[m.sensor("hand_touch").id]
         self._taxel_order, self.grid = self._taxel_layout()
         self._table_geom = m.geom("table").id
         self._light = m.light("key").id
+        self._gripper_geoms = np.array([m.geom(n).id for n in ("palm", "left_link", "right_link", "left_pad",
+                                                                "right_pad")])
+        self._set_contact_stiffness()
         self._lay_out()
+
+    def _set_contact_stiffness(self) -> None:
+        """Time constants that give every object contact its physical stiffness (see the module
+        docstring): r = (1 - d) tau^2 A f = f / K  =>  tau = 1 / sqrt((1 - d) A K)."""
+        m, g = self.model, self.config.gripper
+
+        def time_constant(inverse_inertia: float, stiffness: float) -> float:
+            tau = 1.0 / np.sqrt((1.0 - CONTACT_IMPEDANCE) * inverse_inertia * stiffness)
+            # MuJoCo raises time constants below two time steps to that floor (the contact then
+            # is softer than asked); no preset comes near it at the default time step
+            return float(tau)
+
+        self.contact_time_constants = {}
+        for i, placed in enumerate(self.scene.objects):
+            k_obj = placed.obj.stiffness
+            inv_obj = m.body_invweight0[self.object_body[i], 0]
+            geom = m.geom(f"obj{i}").id
+            m.geom_solref[geom] = (time_constant(inv_obj, k_obj), 1.0)            # against the rigid table
+            k_pad = 1.0 / (1.0 / k_obj + 1.0 / g.pad_stiffness)                  # pad and object in series
+            for side, body in zip(("left", "right"), self.finger_body):
+                tau = time_constant(inv_obj + m.body_invweight0[body, 0], k_pad)
+                m.pair_solref[m.pair(f"{side}_obj{i}").id] = (tau, 1.0)
+                self.contact_time_constants[f"{side}_obj{i}"] = tau
 
     def rearrange(self, scene: Scene) -> None:
         """Switch to ``scene`` without recompiling when it holds the same objects (another view of
@@ -433,7 +505,7 @@ class Bench:
         return self.data.sensordata[adr:adr + 3 * n].reshape(3, n)[:, self._taxel_order[pad]]
 
     def taxel_depth(self) -> np.ndarray:
-        """Penetration depth per taxel, (2 pads, rows, cols), metres."""
+        """How deep the object reaches into the pad at each taxel, (2 pads, rows, cols), metres."""
         return np.stack([self._sensor_block(p)[0] for p in range(2)]).reshape(2, *self.grid)
 
     def slip_speeds(self) -> np.ndarray:
@@ -441,23 +513,14 @@ class Bench:
         return np.stack([self._sensor_block(p)[1:] for p in range(2)]).reshape(2, 2, *self.grid)
 
     def pad_normal_forces(self) -> np.ndarray:
-        """Force pressing on each pad's face (N): the solver's contact forces on the pad, projected
-        onto the pad's inward normal, as a force sensor behind the pad would read them (a push on
-        the fingertip's edge, e.g. from the table, reads nothing)."""
-        out = np.zeros(2)
-        f = np.zeros(6)
+        """Force pressing on each pad's face (N), as a force sensor behind the pad reads it: the
+        net contact force on the pad projected onto the pad's inward normal (a push on the
+        fingertip's edge, e.g. from the table, reads nothing)."""
         d = self.data
         hand_x = d.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
-        inward = (hand_x, -hand_x)                     # the left pad faces +x, the right pad -x
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for p, geom in enumerate(self.pad_geom):
-                if c.geom1 == geom or c.geom2 == geom:
-                    mujoco.mj_contactForce(self.model, d, i, f)
-                    on_geom2 = c.frame.reshape(3, 3).T @ f[:3]  # contact frame rows: normal, tangents
-                    on_pad = on_geom2 if c.geom2 == geom else -on_geom2
-                    out[p] += max(0.0, -float(on_pad @ inward[p]))
-        return out
+        loads = d.sensordata[self._load_adr[:, None] + np.arange(3)]      # (2, 3), world frame
+        # the left pad's face looks along +x, the right pad's along -x; a push on it points outward
+        return np.maximum(0.0, loads @ hand_x * np.array([_LOAD_SIGN, -_LOAD_SIGN]))
 
     def fsr_voltages(self, fsr=None) -> np.ndarray:
         """The two fingertip force sensors' read-outs (V), U = k F + b (the TVGD paper's FSR model
@@ -466,14 +529,39 @@ class Bench:
         return (fsr or FSRModel()).newtons_to_volts(self.pad_normal_forces())
 
     def pressure_maps(self, depth: np.ndarray | None = None, forces: np.ndarray | None = None) -> np.ndarray:
-        """Pressure per taxel (2, rows, cols) in pascal: each taxel's share of the pad's penetration
-        depth times the pad's normal force, over the taxel's area (pass ``depth`` and ``forces``
-        when they are already read)."""
+        """Pressure per taxel (2, rows, cols) in pascal; each map sums to its pad's normal force
+        (times the taxel area). The force is shared out in proportion to each taxel's indentation;
+        a contact too light or too small to reach any taxel (a sphere touching between four
+        taxels) is shared among the four taxels around its centre of pressure, as the pad's
+        elastomer spreads it. Pass ``depth`` and ``forces`` when they are already read."""
         depth = self.taxel_depth() if depth is None else depth
         forces = self.pad_normal_forces() if forces is None else forces
-        total = depth.reshape(2, -1).sum(axis=1)
-        share = np.divide(depth, total[:, None, None], out=np.zeros_like(depth), where=total[:, None, None] > 0)
+        share = depth.astype(float, copy=True)
+        for pad in range(2):
+            total = share[pad].sum()
+            if total > 0:
+                share[pad] /= total
+            elif forces[pad] > 0:
+                share[pad] = self._centre_of_pressure_weights(pad)
         return share * forces[:, None, None] / self.config.gripper.taxel_area
+
+    def _centre_of_pressure_weights(self, pad: int) -> np.ndarray:
+        """Bilinear weights (rows, cols), summing to 1, of the point where the pad's net force acts."""
+        d = self.data
+        centre = d.sensordata[self._load_adr[pad] + 3:self._load_adr[pad] + 6]
+        body = self.finger_body[pad]
+        local = d.xmat[body].reshape(3, 3).T @ (centre - d.xpos[body])      # finger frame: y across, z along
+        g, (rows, cols) = self.config.gripper, self.grid
+        # row 0 at the palm side (+z), column 0 on the hand's -y side, vertices spanning the pad
+        r = np.clip((g.pad_size[0] / 2 - local[2]) / g.pad_size[0] * (rows - 1), 0, rows - 1)
+        c = np.clip((local[1] + g.pad_size[1] / 2) / g.pad_size[1] * (cols - 1), 0, cols - 1)
+        out = np.zeros((rows, cols))
+        r0, c0 = int(min(r, rows - 2)) if rows > 1 else 0, int(min(c, cols - 2)) if cols > 1 else 0
+        fr, fc = r - r0, c - c0
+        for dr, wr in ((0, 1 - fr), (1, fr)):
+            for dc, wc in ((0, 1 - fc), (1, fc)):
+                out[min(r0 + dr, rows - 1), min(c0 + dc, cols - 1)] += wr * wc
+        return out
 
     def optical_images(self, size=(240, 320)) -> np.ndarray:
         """DIGIT-like RGB images (2, H, W, 3) of both pads (a finer pad grid gives finer images)."""
@@ -489,6 +577,21 @@ class Bench:
         """Height of the object's highest point (its bounding box, rotated)."""
         pos, quat = self.object_pose(i)
         return float(pos[2] + (np.abs(quat_to_matrix(quat)) @ self.scene.objects[i].obj.half_extents)[2])
+
+    def gripper_touches(self) -> bool:
+        """Whether the gripper touches anything now (one number from a contact sensor)."""
+        return self.data.sensordata[self._touch_adr] > 0
+
+    def gripper_contacts(self) -> set:
+        """Names of what the gripper touches now: "table", "obj0", "obj1", ..."""
+        d, m = self.data, self.model
+        found = set()
+        for k in range(d.ncon):
+            g1, g2 = d.contact.geom1[k], d.contact.geom2[k]
+            mine1, mine2 = g1 in self._gripper_geoms, g2 in self._gripper_geoms
+            if mine1 != mine2:
+                found.add(m.geom(int(g2 if mine1 else g1)).name)
+        return found
 
     def contacts_with_pads(self, i: int) -> np.ndarray:
         """Whether object ``i`` touches the left and the right pad (or finger)."""

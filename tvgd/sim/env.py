@@ -3,7 +3,7 @@
 One episode = one grasp: ``reset`` lays out a random scene and returns the top-down RGB-D image;
 ``step`` executes the grasp ``(x, y, z, yaw, opening, force)`` (metres, radians, newtons) and
 ends the episode. Reward: 1 when the object is held through the shake, 0.5 when it slipped in
-the hand, 0 when dropped, minus ``force_cost`` per newton of finger force (the TVGD argument:
+the hand, 0 when dropped or when the gripper hit the table or an object on its way down, minus ``force_cost`` per newton of finger force (the TVGD argument:
 hold with no more force than needed).
 
     import gymnasium, tvgd.sim.env
@@ -21,7 +21,7 @@ from .episodes import WorldGrasp, run_grasp
 from .render import SceneRenderer
 from .scenes import WORKSPACE, random_scene
 
-REWARD = {"held": 1.0, "slipped": 0.5, "dropped": 0.0}
+REWARD = {"held": 1.0, "slipped": 0.5, "dropped": 0.0, "collided": 0.0}
 
 
 class TopDownGraspEnv(gymnasium.Env):

@@ -1,13 +1,25 @@
 """Episodes on the bench: approach -> close -> lift -> shake -> outcome.
 
-The outcome comes from what the object does in the simulation: ``dropped`` (not lifted, or no
-longer between both fingers at the end), ``slipped`` (still held, but it moved in the hand by more
-than ``slip_distance`` or ``slip_angle`` during the shake) or ``held``. The shake is a fixed
-excitation of fast roto-translations of the hand, after the GRASPA stability procedure.
+The close works like a real parallel gripper's: the fingers close at ``close_speed`` under
+position control until both pads touch, then hold the object with the force limit (a force-limited
+close from the start would close at limit / damping, and never reach the object at low limits).
+
+The outcome comes from what the object does in the simulation:
+
+- ``collided``: the gripper hit the table or an object on its way down (a grasp below the table,
+  narrower than the object, or into a neighbour); nothing is lifted;
+- ``dropped``: not lifted, or no longer between both pads at the end;
+- ``slipped``: still held at the end, but it moved in the hand by more than ``slip_distance`` or
+  ``slip_angle`` at some moment after the grip closed (during the lift, the shake or the final
+  hold; ``EpisodeRecord.slip_phase`` says where it first did);
+- ``held``: otherwise.
+
+The shake is a fixed excitation of fast roto-translations of the hand, after the GRASPA stability
+procedure.
 
 Derived procedures: a force-controlled grasp at a commanded force, a sweep of one grasp over
-several heights, and the minimal holding force of a grasp (a bisection over force limits), from
-which the force labels of the simulated dataset are made.
+several heights, and the minimal holding force of a grasp (a bracket search over force limits that
+starts at the static estimate m g / (2 mu)), from which the simulated dataset's force labels are made.
 """
 
 from __future__ import annotations
@@ -19,7 +31,7 @@ import numpy as np
 from . import mujoco
 from .bench import Bench, quat_to_matrix, yaw_quat
 
-OUTCOMES = ("held", "slipped", "dropped")
+OUTCOMES = ("held", "slipped", "dropped", "collided")
 
 
 @dataclass(frozen=True)
@@ -44,8 +56,10 @@ class EpisodeSettings:
 
     approach_clearance: float = 0.03   # start this far above the highest object
     approach_speed: float = 0.5
-    close_time: float = 0.25
-    settle_time: float = 0.1           # after closing, and after lifting
+    contact_force: float = 0.02        # N on both pads: the close switches from position to force control
+    grip_settle: tuple = (0.05, 0.3)   # s, least and most time for the fingers to come to rest on the object
+    rest_speed: float = 0.0005         # m/s: fingers slower than this are at rest
+    settle_time: float = 0.1           # after lifting
     lift_height: float = 0.10
     lift_time: float = 0.3
     shake_time: float = 0.6
@@ -56,6 +70,7 @@ class EpisodeSettings:
     slip_distance: float = 0.005
     slip_angle: float = np.deg2rad(10)
     record_every: int = 10             # record one sample every this many physics steps
+    check_every: int = 5               # look for collisions and slip every this many physics steps
 
 
 @dataclass
@@ -63,13 +78,16 @@ class EpisodeRecord:
     outcome: str
     lifted: bool
     grip_force: np.ndarray             # mean normal force on (left, right) pad while lifted, N
-    slip_distance: float               # how far the object moved in the hand during the shake, m
+    slip_distance: float               # largest displacement of the object in the hand since the grip closed, m
     force_limit: float
     series: dict = field(default_factory=dict, repr=False)   # name -> array over samples
+    slip_angle: float = 0.0            # largest rotation of the object in the hand since the grip closed, rad
+    slip_phase: str | None = None      # phase in which the slip threshold was first passed
+    collision: tuple = ()              # what the gripper hit on its way down ("table", "obj1", ...)
 
     @property
     def success(self) -> bool:
-        return self.outcome != "dropped"
+        return self.outcome in ("held", "slipped")
 
     def save(self, path) -> None:
         """Write the outcome and the time series to a ``.npz`` file (plain arrays: it loads
@@ -78,6 +96,8 @@ class EpisodeRecord:
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, outcome=np.array(self.outcome), lifted=np.array(self.lifted),
                                 grip_force=self.grip_force, slip_distance=np.array(self.slip_distance),
+                                slip_angle=np.array(self.slip_angle), slip_phase=np.array(self.slip_phase or ""),
+                                collision=np.array(",".join(self.collision)),
                                 force_limit=np.array(self.force_limit), **self.series)
 
 
@@ -178,47 +198,80 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         raise ValueError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
     if close_to is not None and not 0 <= close_to <= g.max_opening / 2:
         raise ValueError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
-    bench.set_force_limit(g.max_force if close_to is not None else limit)
-    target = close_to if close_to is not None else -limit / g.finger_kp
+    # a force-limited close holds with its set-point past closed, so the servo saturates at the limit
+    hold_target = close_to if close_to is not None else -limit / g.finger_kp
 
     quat = yaw_quat(grasp.yaw)
     top = max(bench.object_top(i) for i in range(bench.n_objects))
     start = grasp.position.copy()
     start[2] = max(grasp.z + 0.02, top + g.pad_size[0] / 2 + s.approach_clearance)
     half_open = min((grasp.opening + s.opening_margin) / 2, g.max_opening / 2)
+    bench.set_force_limit(g.max_force)
     bench.place_hand(start, quat)
     bench.open_fingers(half_open)
     mujoco.mj_forward(m, d)
     rec = _Recorder(bench, obj, record)
+    slip = _SlipWatch(bench, obj, s)
 
-    def run(pos_path, quat_path, ctrl_path, phase, after_step=None):
-        """Step along a hand path with finger set-points, one physics step per entry."""
+    def step(pos, q, ctrl, phase, k):
+        d.mocap_pos[bench.mocap] = pos
+        d.mocap_quat[bench.mocap] = q
+        d.ctrl[:2] = ctrl
+        mujoco.mj_step(m, d)
+        if k % s.record_every == 0:
+            rec.sample(phase)
+        if phase >= 2 and k % s.check_every == 0:
+            slip.check(phase)
+
+    def run(pos_path, quat_path, ctrl, phase, after_step=None):
+        """Step along a hand path with a finger set-point, one physics step per entry."""
         for k in range(len(pos_path)):
-            d.mocap_pos[bench.mocap] = pos_path[k]
-            d.mocap_quat[bench.mocap] = quat_path[k]
-            d.ctrl[:2] = ctrl_path[k]
-            mujoco.mj_step(m, d)
+            step(pos_path[k], quat_path[k], ctrl, phase, k)
             if after_step is not None:
                 after_step(k)
-            if k % s.record_every == 0:
-                rec.sample(phase)
 
     def still(n):
-        return np.repeat(quat[None], n, 0), np.full(n, target)
+        return np.repeat(quat[None], n, 0)
 
     def steps(duration):
         return max(int(round(duration / dt)), 1)
 
-    # approach: straight down to the grasp point
+    def episode(outcome, lifted=False, grip_force=np.zeros(2), collision=()):
+        return EpisodeRecord(outcome, lifted, grip_force, slip.distance, limit, rec.arrays(), slip.angle,
+                             slip.phase, tuple(sorted(collision)))
+
+    # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
     n = steps(abs(start[2] - grasp.z) / s.approach_speed)
     path = start + np.outer(_smooth(n), grasp.position - start)
-    run(path, np.repeat(quat[None], n, 0), np.full(n, half_open), 0)
-    # close with a ramped set-point (an instant set-point would teleport the fingers), then settle
-    n_close, n_settle = steps(s.close_time), steps(s.settle_time)
-    ctrl = np.concatenate([half_open + _smooth(n_close) * (target - half_open), np.full(n_settle, target)])
-    here = np.repeat(grasp.position[None], len(ctrl), 0)
-    run(here, np.repeat(quat[None], len(ctrl), 0), ctrl, 1)
-    # lift, then settle
+    for k in range(n):
+        step(path[k], quat, half_open, 0, k)
+        if bench.gripper_touches():
+            return episode("collided", collision=bench.gripper_contacts())
+    # close at close_speed under position control until both pads touch (or, for a
+    # position-controlled close, until the set-point is reached) ...
+    goal = close_to if close_to is not None else 0.0
+    n_close = steps(abs(half_open - goal) / g.close_speed)
+    ramp = half_open + (goal - half_open) * np.arange(1, n_close + 1) / n_close
+    for k in range(n_close):
+        step(grasp.position, quat, ramp[k], 1, k)
+        if close_to is None and (bench.pad_normal_forces() > s.contact_force).all():
+            break
+    # ... then hold with the force limit until the fingers rest (heavy objects take longer)
+    bench.set_force_limit(g.max_force if close_to is not None else limit)
+    least, most = steps(s.grip_settle[0]), steps(s.grip_settle[1])
+    moves = []                         # finger travel between checks: at rest when two in a row are small
+    last = bench.finger_positions()
+    for k in range(1, most + 1):
+        step(grasp.position, quat, hold_target, 1, k)
+        if k % s.check_every == 0:
+            now = bench.finger_positions()
+            moves.append(np.abs(now - last).max() / (s.check_every * dt))
+            last = now
+            if k >= least and max(moves[-2:]) < s.rest_speed:
+                break
+    n_settle = steps(s.settle_time)
+    # lift, then settle; from here on the object must not move in the hand
+    slip.start()
     n_lift = steps(s.lift_time)
     lifted_pos = grasp.position + [0, 0, s.lift_height]
     path = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
@@ -230,13 +283,12 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         if k >= n_lift and (k - n_lift) % 5 == 0:
             forces.append(bench.pad_normal_forces())
 
-    run(path, *still(len(path)), 2, after_step=read_forces)
+    run(path, still(len(path)), hold_target, 2, after_step=read_forces)
     grip_force = np.mean(forces, axis=0) if forces else np.zeros(2)
     lifted = bool(bench.contacts_with_pads(obj).all()
                   and bench.object_pose(obj)[0][2] - object_z0 > 0.5 * s.lift_height)
     if not lifted and not record:      # nothing left to learn from this episode: skip the shake
-        return EpisodeRecord("dropped", False, grip_force, 0.0, limit, {})
-    rel_p0, rel_q0 = _relative_pose(bench, obj)
+        return episode("dropped", grip_force=grip_force)
     # shake: windowed sinusoids of translation and rotation in the hand frame
     n_shake = steps(s.shake_time)
     t = np.arange(n_shake) * dt
@@ -246,19 +298,39 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     angles = (np.asarray(s.shake_rotation)[:, None] * np.sin(w) * window).T
     pos_path = lifted_pos + offsets @ quat_to_matrix(quat).T
     quat_path = _quat_multiply(quat, _rotvec_quats(angles))      # rotations about the hand's own axes
-    run(pos_path, quat_path, np.full(n_shake, target), 3)
-    run(np.repeat(lifted_pos[None], n_settle, 0), *still(n_settle), 4)
+    run(pos_path, quat_path, hold_target, 3)
+    run(np.repeat(lifted_pos[None], n_settle, 0), still(n_settle), hold_target, 4)
+    slip.check(4)
 
-    rel_p1, rel_q1 = _relative_pose(bench, obj)
-    moved = float(np.linalg.norm(rel_p1 - rel_p0))
-    still_held = bool(bench.contacts_with_pads(obj).all())
-    if not lifted or not still_held:
+    if not lifted or not bench.contacts_with_pads(obj).all():
         outcome = "dropped"
-    elif moved > s.slip_distance or _angle_between(rel_q0, rel_q1) > s.slip_angle:
+    elif slip.phase is not None:
         outcome = "slipped"
     else:
         outcome = "held"
-    return EpisodeRecord(outcome, lifted, grip_force, moved, limit, rec.arrays())
+    return episode(outcome, lifted, grip_force)
+
+
+class _SlipWatch:
+    """How far the object has moved in the hand since ``start()`` (the grip closed), and in which
+    phase it first moved further than the slip thresholds."""
+
+    def __init__(self, bench: Bench, obj: int, s: EpisodeSettings):
+        self.bench, self.obj, self.s = bench, obj, s
+        self.reference = None
+        self.distance, self.angle, self.phase = 0.0, 0.0, None
+
+    def start(self) -> None:
+        self.reference = _relative_pose(self.bench, self.obj)
+
+    def check(self, phase: int) -> None:
+        if self.reference is None:
+            return
+        p, q = _relative_pose(self.bench, self.obj)
+        self.distance = max(self.distance, float(np.linalg.norm(p - self.reference[0])))
+        self.angle = max(self.angle, _angle_between(q, self.reference[1]))
+        if self.phase is None and (self.distance > self.s.slip_distance or self.angle > self.s.slip_angle):
+            self.phase = PHASES[phase]
 
 
 def force_controlled_grasp(bench: Bench, grasp: WorldGrasp, force: float, **kwargs) -> EpisodeRecord:
@@ -272,28 +344,59 @@ def height_sweep(bench: Bench, grasp: WorldGrasp, heights, **kwargs) -> list[Epi
             for z in heights]
 
 
-def minimal_holding_force(bench: Bench, grasp: WorldGrasp, low: float = 0.5, high: float | None = None,
-                          iterations: int = 5, settings: EpisodeSettings | None = None,
-                          object_index: int | None = None, high_holds: bool | None = None) -> float | None:
-    """The smallest finger force limit (N) at which the grasp holds the object through the shake
-    without slipping, to within a factor (high / low) ** (1 / 2 ** iterations); ``None`` when even
-    ``high`` (default: the gripper's maximum) does not hold it. Pass ``high_holds`` when the
-    outcome at ``high`` is already known."""
-    high = bench.config.gripper.max_force if high is None else high
-    if not 0 < low < high:
-        raise ValueError(f"need 0 < low < high, got low={low} and high={high}")
+def static_holding_force(bench: Bench, object_index: int) -> float:
+    """m g / (2 mu): the grip force (N per finger) at which friction on two pads just carries the
+    object's weight. Any grasp that lifts the object needs more."""
+    o = bench.scene.objects[object_index].obj
+    return float(o.mass * -bench.model.opt.gravity[2] / (2 * o.friction))
+
+
+def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
+                          settings: EpisodeSettings | None = None, object_index: int | None = None,
+                          high_holds: bool | None = None) -> tuple[float, float] | None:
+    """Forces (lo, hi) with hi / lo <= 1 + ``tolerance``: the grasp holds the object through the lift
+    and the shake without slipping at hi, and does not at lo. ``None`` when even ``high`` (default:
+    the gripper's maximum) does not hold it; pass ``high_holds`` when that outcome is known.
+
+    The search starts at the static estimate m g / (2 mu), which cannot hold, doubles until a force
+    holds, then bisects in log space."""
+    if not 0 < tolerance < 1:
+        raise ValueError(f"tolerance is relative, in (0, 1), got {tolerance!r}")
+    hi = bench.config.gripper.max_force if high is None else float(high)
+    obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
 
     def holds(f):
         return run_grasp(bench, grasp, force=f, settings=settings, record=False,
-                         object_index=object_index).outcome == "held"
+                         object_index=obj).outcome == "held"
 
-    if not (holds(high) if high_holds is None else high_holds):
+    lo = static_holding_force(bench, obj)
+    if lo >= hi or not (holds(hi) if high_holds is None else high_holds):
         return None
-    lo, hi = low, high
-    for _ in range(iterations):
-        mid = float(np.sqrt(lo * hi))       # bisect in log space: forces span two decades
+    if holds(lo):
+        # more than friction holds it (e.g. the pads' edges carry it from below): search downwards
+        hi, lo = lo, lo / 2
+        while holds(lo) and lo > 1e-3:
+            hi, lo = lo, lo / 2
+    f = 2 * lo
+    while f < hi:
+        if holds(f):
+            hi = f
+            break
+        lo, f = f, 2 * f
+    while hi / lo > 1 + tolerance:
+        mid = float(np.sqrt(lo * hi))
         if holds(mid):
             hi = mid
         else:
             lo = mid
-    return hi
+    return lo, hi
+
+
+def minimal_holding_force(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
+                          settings: EpisodeSettings | None = None, object_index: int | None = None,
+                          high_holds: bool | None = None) -> float | None:
+    """The smallest finger force limit (N) at which the grasp holds the object through the lift and
+    the shake without slipping, to within ``tolerance`` (relative; the value returned holds, and a
+    force ``1 + tolerance`` times smaller does not). ``None`` when even ``high`` does not hold it."""
+    bracket = holding_force_bracket(bench, grasp, tolerance, high, settings, object_index, high_holds)
+    return None if bracket is None else bracket[1]

@@ -2,15 +2,17 @@
 
 Per scene the camera image is rendered, candidate grasps are sampled around each object and
 executed on the bench. Grasps that lift the object and keep it through the shake are positive
-rectangles; grasps that drop it are negatives. Each positive carries the two fingertip voltages
-measured (through the FSR model U = k F + b) while holding the object at its minimal holding
-force times a safety margin: the label is measured, not assigned.
+rectangles; grasps that drop it, or hit the table or an object on the way down, are negatives.
+Each positive carries the two fingertip voltages measured (through the FSR model U = k F + b)
+while holding the object at its minimal holding force (found to ``force_tolerance``) times a
+safety margin: the label is measured, not assigned.
 
 Layout written under ``out`` (readable by ``tvgd.io.cornell`` unchanged)::
 
     01/pcd0100r.png  01/pcd0100d.tiff  01/pcd0100cpos.txt  01/pcd0100cneg.txt
     01/tactile/pcd0100cpos_force.txt
-    meta/pcd0100.json      objects, camera, every executed grasp and its outcome (written last)
+    meta/pcd0100.json      objects, camera, every executed grasp and its outcome, the force
+                           tolerance (written last)
     object_ids.txt         image number -> object-set id, for object-wise splits
 
 Scenes come in object sets: the same objects in ``views_per_set`` different arrangements, as
@@ -38,7 +40,7 @@ from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError
 from ..io.force import FSRModel
 from .bench import Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
-from .episodes import EpisodeSettings, WorldGrasp, minimal_holding_force, run_grasp
+from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .objects import random_object
 from .scenes import random_scene
 
@@ -54,7 +56,7 @@ class SimDatasetSettings:
     candidates_per_object: int = 4
     test_force: float = 20.0           # force limit of the first try of each candidate, N
     force_margin: float = 1.25         # the label is measured at (minimal holding force) x margin
-    force_iterations: int = 4          # bisection steps of the minimal holding force
+    force_tolerance: float = 0.02      # relative precision of the minimal holding force
     grasp_depth: float = 0.015         # grasp point at most this far below the object's top, m
     depth_noise: float = 0.0008        # std of the depth camera's noise, m
     voltage_noise: float = 0.01        # std of the FSR read-out noise, V
@@ -71,7 +73,7 @@ class SimDatasetSettings:
                   (0 < self.test_force <= GripperConfig().max_force, "test_force",
                    f"in (0, {GripperConfig().max_force:g}] N"),
                   (self.force_margin >= 1, "force_margin", "at least 1"),
-                  (self.force_iterations >= 0, "force_iterations", "0 or more"),
+                  (0 < self.force_tolerance < 1, "force_tolerance", "in (0, 1)"),
                   (min(self.image_size) >= 32, "image_size", "at least 32 x 32 pixels"),
                   (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
                   (self.depth_noise >= 0 and self.voltage_noise >= 0, "depth_noise / voltage_noise", "0 or more")]
@@ -151,16 +153,21 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
         for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth):
             first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False)
             rec = {"object": i, "grasp": asdict(grasp), "outcome": first.outcome}
+            if first.collision:
+                rec["collision"] = list(first.collision)
+            if first.slip_phase:
+                rec["slip_phase"] = first.slip_phase
             if first.success:
-                f_min = minimal_holding_force(bench, grasp, low=0.3, high=s.test_force, iterations=s.force_iterations,
-                                              settings=settings, object_index=i, high_holds=first.outcome == "held")
+                bracket = holding_force_bracket(bench, grasp, s.force_tolerance, high=s.test_force, settings=settings,
+                                                object_index=i, high_holds=first.outcome == "held")
+                f_min = None if bracket is None else bracket[1]
                 f_label = s.test_force if f_min is None else min(f_min * s.force_margin, s.test_force)
                 measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False)
                 if not measured.success:          # the search is not exact: fall back to the first try
                     measured, f_label = first, s.test_force
                 volts = fsr.newtons_to_volts(measured.grip_force) + rng.normal(0, s.voltage_noise, 2)
-                rec.update(minimal_force=f_min, label_force=f_label, grip_force=measured.grip_force.tolist(),
-                           volts=volts.tolist())
+                rec.update(minimal_force=f_min, minimal_force_bracket=None if bracket is None else list(bracket),
+                           label_force=f_label, grip_force=measured.grip_force.tolist(), volts=volts.tolist())
             records.append(rec)
     return records
 
@@ -212,7 +219,7 @@ def build_scene(task) -> tuple[int, int, int]:
     pos, neg, pos_volts = [], [], []
     for r in records:
         rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]))
-        if r["outcome"] == "dropped":
+        if r["outcome"] in ("dropped", "collided"):
             neg.append(rect)
         else:
             pos.append(rect)
@@ -228,11 +235,11 @@ def build_scene(task) -> tuple[int, int, int]:
     meta = {"image": stem, "set": index // s.views_per_set, "renderer": _renderer(s.image_size).name,
             "camera": {"intrinsics": cam.intrinsics.tolist(), "camera_to_world": cam.camera_to_world.tolist()},
             "objects": [{"material": p.obj.material, "shape": p.obj.shape, "size": list(p.obj.size),
-                         "mass": p.obj.mass, "friction": p.obj.friction, "softness": p.obj.softness,
+                         "mass": p.obj.mass, "friction": p.obj.friction, "stiffness": p.obj.stiffness,
                          "com_offset": list(p.obj.com_offset),
                          "position": bench.object_pose(k)[0].tolist(), "quat": bench.object_pose(k)[1].tolist()}
                         for k, p in enumerate(scene.objects)],
-            "grasps": records, "skipped": not pos}
+            "force_tolerance": s.force_tolerance, "grasps": records, "skipped": not pos}
     if pos:
         write_cornell_sample(folder, stem, rgb, depth, rectangles(pos, pos_volts), rectangles(neg))
     write_text_atomic(meta_path, json.dumps(meta, indent=1))      # last: marks the scene as done
@@ -292,6 +299,6 @@ def dataset_summary(out) -> dict:
     outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
     forces = [g["label_force"] for m in metas for g in m["grasps"] if "label_force" in g]
     return {"scenes": len(metas), "skipped": sum(m["skipped"] for m in metas),
-            **{o: outcomes.count(o) for o in ("held", "slipped", "dropped")},
+            **{o: outcomes.count(o) for o in OUTCOMES},
             "label_force_mean": float(np.mean(forces)) if forces else float("nan"),
             "label_force_range": [float(np.min(forces)), float(np.max(forces))] if forces else []}

@@ -1,11 +1,12 @@
 """The object library: shapes with physical parameters, and material presets.
 
 An object is a primitive (box, cylinder, sphere, capsule, ellipsoid) or a convex mesh, with a
-mass, a centre-of-mass offset, friction, contact softness and a colour. Sizes follow MuJoCo's
+mass, a centre-of-mass offset, friction, contact stiffness and a colour. Sizes follow MuJoCo's
 ``geom size`` convention (half-sizes, radii).
 
-MuJoCo combines two touching surfaces' friction by taking the larger one, so the gripper pads
-are given low friction and the object's friction is the material's.
+Friction and stiffness are the object's side of its contact with the gripper pads: the bench
+uses the object's friction for pad contacts and puts the pad's own stiffness in series with the
+object's (see ``tvgd.sim.bench``).
 """
 
 from __future__ import annotations
@@ -21,15 +22,16 @@ SHAPES = ("box", "cylinder", "sphere", "capsule", "ellipsoid", "mesh")
 class Material:
     """Physical parameters shared by the objects of one kind.
 
-    ``softness`` is MuJoCo's contact ``solref`` time constant in seconds: 0.01 is stiff, 0.03
-    squeezes by about a centimetre under 20 N for a light object (MuJoCo's contact stiffness
-    scales with the object's mass, so a light object of the same softness gives more).
+    ``stiffness`` is the contact stiffness of the material in N/m: the force per metre of
+    indentation at one contact point. It is a property of the material alone, the same for a
+    light and a heavy object (soft fruit, 25 kN/m, gives 0.8 mm under 20 N; metal is rigid next
+    to the pads).
     """
 
     name: str
     density: float                  # kg / m^3 of the shape, contents included (full can, milk carton)
     friction: float                 # sliding friction coefficient against the gripper pads
-    softness: float = 0.01
+    stiffness: float = 1e6
     rgba: tuple = (0.6, 0.6, 0.6, 1.0)
     shapes: tuple = ("box",)        # shapes this material usually comes in
     size_range: tuple = (0.02, 0.04)  # half-extent range (m) for random objects
@@ -37,17 +39,17 @@ class Material:
 
 # Presets that mirror the objects of the source papers' experiments.
 MATERIALS: dict[str, Material] = {m.name: m for m in [
-    Material("soft_fruit", 850, 0.8, 0.03, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
-    Material("egg", 1050, 0.45, 0.012, (0.95, 0.9, 0.8, 1), ("ellipsoid",), (0.02, 0.03)),
-    Material("plastic_bottle", 500, 0.4, 0.02, (0.3, 0.6, 0.9, 1), ("cylinder", "capsule"), (0.025, 0.04)),
-    Material("pop_top_can", 750, 0.35, 0.012, (0.8, 0.1, 0.1, 1), ("cylinder",), (0.025, 0.035)),
-    Material("tennis_ball", 400, 0.9, 0.025, (0.8, 0.9, 0.2, 1), ("sphere",), (0.03, 0.034)),
-    Material("rubber_toy", 600, 1.0, 0.025, (0.95, 0.8, 0.1, 1), ("ellipsoid", "capsule", "mesh"), (0.02, 0.035)),
-    Material("tetra_pak", 900, 0.5, 0.015, (0.9, 0.9, 0.95, 1), ("box",), (0.025, 0.045)),
-    Material("metal_part", 2700, 0.3, 0.01, (0.7, 0.72, 0.75, 1), ("box", "cylinder", "mesh"), (0.015, 0.03)),
-    Material("printed_part", 600, 0.5, 0.01, (0.2, 0.8, 0.4, 1), ("box", "mesh", "capsule"), (0.02, 0.035)),
-    Material("lego_brick", 550, 0.45, 0.01, (0.1, 0.3, 0.85, 1), ("box",), (0.016, 0.032)),
-    Material("long_block", 700, 0.5, 0.01, (0.65, 0.45, 0.25, 1), ("box",), (0.02, 0.06)),
+    Material("soft_fruit", 850, 0.8, 2.5e4, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
+    Material("egg", 1050, 0.45, 3e5, (0.95, 0.9, 0.8, 1), ("ellipsoid",), (0.02, 0.03)),
+    Material("plastic_bottle", 500, 0.4, 6e4, (0.3, 0.6, 0.9, 1), ("cylinder", "capsule"), (0.025, 0.04)),
+    Material("pop_top_can", 750, 0.35, 2e5, (0.8, 0.1, 0.1, 1), ("cylinder",), (0.025, 0.035)),
+    Material("tennis_ball", 400, 0.9, 3e4, (0.8, 0.9, 0.2, 1), ("sphere",), (0.03, 0.034)),
+    Material("rubber_toy", 600, 1.0, 3e4, (0.95, 0.8, 0.1, 1), ("ellipsoid", "capsule", "mesh"), (0.02, 0.035)),
+    Material("tetra_pak", 900, 0.5, 1.5e5, (0.9, 0.9, 0.95, 1), ("box",), (0.025, 0.045)),
+    Material("metal_part", 2700, 0.3, 1e6, (0.7, 0.72, 0.75, 1), ("box", "cylinder", "mesh"), (0.015, 0.03)),
+    Material("printed_part", 600, 0.5, 5e5, (0.2, 0.8, 0.4, 1), ("box", "mesh", "capsule"), (0.02, 0.035)),
+    Material("lego_brick", 550, 0.45, 5e5, (0.1, 0.3, 0.85, 1), ("box",), (0.016, 0.032)),
+    Material("long_block", 700, 0.5, 3e5, (0.65, 0.45, 0.25, 1), ("box",), (0.02, 0.06)),
 ]}
 
 
@@ -59,7 +61,7 @@ class SimObject:
     size: tuple                     # MuJoCo geom size (half-sizes / radius, half-length)
     mass: float
     friction: float
-    softness: float = 0.01
+    stiffness: float = 1e6          # contact stiffness, N/m (see Material)
     com_offset: tuple = (0.0, 0.0, 0.0)
     rgba: tuple = (0.6, 0.6, 0.6, 1.0)
     material: str = "custom"
@@ -70,8 +72,9 @@ class SimObject:
             raise ValueError(f"object shape must be one of {SHAPES}, got {self.shape!r}")
         if self.shape == "mesh" and (self.vertices is None or len(self.vertices) < 4):
             raise ValueError("a mesh object needs at least 4 vertices")
-        if self.mass <= 0 or self.friction <= 0:
-            raise ValueError(f"object mass and friction must be positive, got {self.mass} and {self.friction}")
+        if self.mass <= 0 or self.friction <= 0 or self.stiffness <= 0:
+            raise ValueError(f"object mass, friction and stiffness must be positive, got {self.mass}, "
+                             f"{self.friction} and {self.stiffness}")
 
     @property
     def half_extents(self) -> np.ndarray:
@@ -147,5 +150,5 @@ def random_object(rng: np.random.Generator, material: str | None = None, shape: 
     rgba = tuple(np.clip(np.asarray(mat.rgba[:3]) + rng.normal(0, 0.06, 3), 0, 1)) + (1.0,)
     return SimObject(shape=shape, size=tuple(float(s) for s in size), mass=mass,
                      friction=float(mat.friction * rng.uniform(0.8, 1.2)),
-                     softness=float(mat.softness * rng.uniform(0.8, 1.2)), com_offset=com, rgba=rgba,
+                     stiffness=float(mat.stiffness * rng.uniform(0.8, 1.2)), com_offset=com, rgba=rgba,
                      material=mat.name, vertices=None if vertices is None else tuple(map(tuple, vertices)))
