@@ -191,8 +191,7 @@ def main():
     # compiling UG-Net with inductor on a 2-core CPU took over 10 minutes: opt in per model
     ap.add_argument("--compile", nargs="*", default=["ggcnn_force", "grconvnet_force"])
     args = ap.parse_args()
-    print(f"machine: {machine()}; torch {torch.__version__}, CPU capability "
-          f"{torch.backends.cpu.get_cpu_capability()}, {torch.get_num_threads()} threads")
+    print(f"machine: {machine()}; torch {torch.__version__}, {torch.get_num_threads()} threads")
     for s in args.sections:
         {"train": section_train, "inference": section_inference, "planning": section_planning,
          "memory": section_memory}[s](args)

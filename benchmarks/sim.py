@@ -3,9 +3,10 @@
     python benchmarks/sim.py [--scenes 885] [--episodes 60] [--build 16]
 
 Sections (each prints a Markdown table):
-- episodes: grasp-lift-shake episodes with two 8x8 pads on one core, on a light box and on
-  random scenes, without and with the time series recorded; plus physics steps per second with
-  and without the tactile sensors.
+- episodes: grasp-lift-shake episodes on one core, on a light box (8x8 and 9x16 pads) and on
+  random scenes, without and with the time series recorded, each with its cost over bare
+  ``mj_step`` for the same simulated time; plus physics steps per second with and without the
+  sensors.
 - render: ``--scenes`` random scenes at 336x336, each compiled and rendered (RGB + depth),
   labelling excluded; against a fresh ``mujoco.Renderer`` per scene, and the ray-cast fallback.
 - build: the full simulated dataset (``--build`` scenes, labelling included) on all cores.
@@ -21,24 +22,53 @@ import time
 
 from _machine import machine
 from tvgd.sim import mujoco
-from tvgd.sim.bench import Bench, CameraConfig, PlacedObject, Scene
+from tvgd.sim.bench import Bench, BenchConfig, CameraConfig, GripperConfig, PlacedObject, Scene
 from tvgd.sim.episodes import WorldGrasp, run_grasp
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, make_scene, sample_candidates
 from tvgd.sim.objects import SimObject
 from tvgd.sim.render import SceneRenderer
 
 
+def _episode_rate(bench, grasp, n: int, repeats: int = 3, **kwargs) -> tuple[float, float]:
+    """Episodes per second (best of ``repeats`` runs of ``n``), and the episode's cost over the bare
+    ``mj_step`` calls it makes: the physics of the same simulated time, without the episode's
+    control and sensing in Python (measured in one more run, with each step timed)."""
+    run_grasp(bench, grasp, **kwargs)                     # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            run_grasp(bench, grasp, **kwargs)
+        best = min(best, time.perf_counter() - t0)
+    step, physics = mujoco.mj_step, [0.0]
+
+    def timed_step(*args, **kw):
+        t = time.perf_counter()
+        step(*args, **kw)
+        physics[0] += time.perf_counter() - t
+
+    mujoco.mj_step = timed_step
+    try:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            run_grasp(bench, grasp, **kwargs)
+        elapsed = time.perf_counter() - t0
+    finally:
+        mujoco.mj_step = step
+    return n / best, elapsed / physics[0]
+
+
 def episodes(n: int) -> None:
-    box = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)))
+    box = SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6)
     grasp = WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04)
     settings = SimDatasetSettings()
     rows = []
-    for record in (False, True):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            run_grasp(box, grasp, force=10.0, record=record)
-        rows.append(("light box, held", record, n / (time.perf_counter() - t0)))
-    # random scenes: the candidates of the dataset builder (some drop, which ends them early)
+    for grid in ((8, 8), (9, 16)):
+        bench = Bench(Scene((PlacedObject(box, (0.0, 0.0)),)), BenchConfig(gripper=GripperConfig(pad_grid=grid)))
+        for record in (False, True):
+            rate, ratio = _episode_rate(bench, grasp, n, force=10.0, record=record)
+            rows.append((f"light box, held, pads {grid[0]}x{grid[1]}", record, rate, ratio))
+    # random scenes: the candidates of the dataset builder (some drop or collide, which ends them early)
     benches = []
     for i in range(6):
         scene, rng = make_scene(settings, i)
@@ -47,15 +77,16 @@ def episodes(n: int) -> None:
     for record in (False, True):
         t0 = time.perf_counter()
         outcomes = [run_grasp(b, g, force=20.0, record=record).outcome for b, g in benches]
-        rows.append((f"random scenes ({outcomes.count('dropped')}/{len(outcomes)} dropped)", record,
-                     len(benches) / (time.perf_counter() - t0)))
-    print("\n| episodes (grasp-lift-shake, 2 pads 8x8, one core) | time series recorded | episodes / s |")
-    print("|---|---|---|")
-    for what, record, rate in rows:
-        print(f"| {what} | {'yes' if record else 'no'} | {rate:.1f} |")
+        counts = ", ".join(f"{outcomes.count(o)} {o}" for o in ("held", "slipped", "dropped", "collided"))
+        rows.append((f"random scenes, pads 8x8 ({counts})", record, len(benches) / (time.perf_counter() - t0),
+                     None))
+    print("\n| episodes (grasp-lift-shake, one core) | time series recorded | episodes / s | cost vs bare mj_step |")
+    print("|---|---|---|---|")
+    for what, record, rate, ratio in rows:
+        print(f"| {what} | {'yes' if record else 'no'} | {rate:.1f} | {'-' if ratio is None else f'{ratio:.2f}x'} |")
     # what the tactile sensors cost per physics step
-    m, d = box.model, box.data
-    box.reset()
+    m, d = bench.model, bench.data
+    bench.reset()
     rates = []
     for disable in (False, True):
         if disable:

@@ -20,12 +20,15 @@ DEFAULT_SCENES = 32
 
 def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_scenes: int = DEFAULT_SCENES,
                           seed: int = 0) -> Path:
+    from ..sim.bench import PHYSICS_VERSION
     cache_dir = Path(cache_dir)
-    out = cache_dir / f"sim_cornell_{n_scenes}_s{seed}_{output_size}.h5"
+    # the name carries the bench's physics version: a cache labelled under older physics is not reused
+    name = f"sim_cornell_{n_scenes}_s{seed}_p{PHYSICS_VERSION}"
+    out = cache_dir / f"{name}_{output_size}.h5"
     if out.is_file():
         return out
     from ..sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
-    root = cache_dir / f"sim_cornell_{n_scenes}_s{seed}"
+    root = cache_dir / name
     log.info("simulating the default dataset (%d scenes on the MuJoCo bench) in %s; this happens once", n_scenes, root)
     settings = SimDatasetSettings(n_scenes=n_scenes, seed=seed)
     build_sim_grasp_dataset(root, settings)

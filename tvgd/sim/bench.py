@@ -39,6 +39,9 @@ import numpy as np
 from . import mujoco  # noqa: F401  (sets MUJOCO_GL before the first import)
 from .objects import SimObject
 
+# Bumped whenever a change to the bench changes what an episode measures, so that datasets and
+# caches labelled under older physics are rebuilt rather than reused.
+PHYSICS_VERSION = 2
 TABLE_HALF = 0.3          # the table top is z = 0, x, y in [-TABLE_HALF, TABLE_HALF]
 PARK = (0.0, 1.0, 0.5)    # where the hand waits, out of the camera's view
 # Contact impedance d (MuJoCo solimp), constant so that a contact is a linear spring: the

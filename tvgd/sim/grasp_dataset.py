@@ -39,7 +39,7 @@ from ..io.atomic import write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError
 from ..io.force import FSRModel
-from .bench import Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
+from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .objects import random_object
 from .scenes import random_scene
@@ -252,7 +252,8 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     out = Path(out)
     indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
     settings_file = out / "sim_settings.json"
-    wanted = json.dumps(asdict(settings), indent=1, default=list)
+    # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed
+    wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION}, indent=1, default=list)
     if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(wanted):
         raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
                                              "or the same settings to resume")
