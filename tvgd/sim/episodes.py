@@ -375,7 +375,9 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
     if holds(lo):
         # more than friction holds it (e.g. the pads' edges carry it from below): search downwards
         hi, lo = lo, lo / 2
-        while holds(lo) and lo > 1e-3:
+        while holds(lo):
+            if lo < 1e-3:
+                return 0.0, lo             # held with next to no grip
             hi, lo = lo, lo / 2
     f = 2 * lo
     while f < hi:
