@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m tvgd.demo
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m tvgd.pipelines.demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -6,8 +6,8 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.cli import clear_errors
-from tvgd.compare import compare
+from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.compare import compare
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="compare")

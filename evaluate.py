@@ -12,7 +12,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.cli import clear_errors
+from tvgd.pipelines.cli import clear_errors
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
@@ -20,7 +20,7 @@ from tvgd.cli import clear_errors
 def main(cfg: DictConfig) -> None:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.mode == "plan":
-        from tvgd.evaluating import plan_image
+        from tvgd.pipelines.evaluate import plan_image
         if not cfg.image or not cfg.depth:
             raise SystemExit("error: planning needs image=RGB.png and depth=D.tiff")
         grasps = plan_image(cfg.ckpt_path, cfg.image, cfg.depth, out_dir / "plan.png", cfg.n_grasps, cfg.precision)
@@ -30,7 +30,7 @@ def main(cfg: DictConfig) -> None:
                               "force_n": g.force}))
         print(f"drawing: {out_dir / 'plan.png'}")
         return
-    from tvgd.evaluating import evaluate_checkpoint
+    from tvgd.pipelines.evaluate import evaluate_checkpoint
     m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision)
     print(m["table"])
     print(f"metrics: {out_dir / 'metrics.json'}\npredictions: {out_dir / 'predictions.png'}")

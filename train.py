@@ -9,8 +9,8 @@
 import hydra
 from omegaconf import DictConfig
 
-from tvgd.cli import clear_errors
-from tvgd.training import train
+from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.train import train
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")

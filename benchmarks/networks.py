@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader, Dataset
 from _machine import machine
 from tvgd.lit import GraspDetectionModule
 from tvgd.models import GGCNN, GRConvNet, UGNet
-from tvgd.planner import GraspPlanner
+from tvgd.planning import GraspPlanner
 
 MODELS = {"ugnet_force": (lambda: UGNet(force_channels=1), 336),
           "ggcnn_force": (lambda: GGCNN(inputs="depth", force_channels=1), 300),

@@ -14,9 +14,9 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.cli import clear_errors
+from tvgd.pipelines.cli import clear_errors
 from tvgd.datasets import BuildSettings, build_grasp_dataset
-from tvgd.io import FSRModel
+from tvgd.tactile import FSRModel
 
 log = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.cli import clear_errors
+from tvgd.pipelines.cli import clear_errors
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
 
 log = logging.getLogger(__name__)

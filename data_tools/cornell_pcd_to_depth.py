@@ -8,17 +8,15 @@ are inpainted. Existing TIFFs are kept unless overwrite=true, so an interrupted 
 
 from __future__ import annotations
 
-import multiprocessing
 import re
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
-from tqdm.auto import tqdm
 
-from tvgd.cli import clear_errors
 from tvgd.io import DataFormatError, pcd_to_depth, write_depth
+from tvgd.parallel import ordered_map
+from tvgd.pipelines.cli import clear_errors
 
 
 def convert(args) -> Path:
@@ -38,14 +36,8 @@ def main(cfg: DictConfig) -> None:
     todo = [p for p in clouds if cfg.overwrite or not p.with_name(p.stem + "d.tiff").exists()]
     print(f"{len(clouds)} point clouds, {len(todo)} to convert")
     tasks = [(p, cfg.height, cfg.width) for p in todo]
-    workers = cfg.workers or multiprocessing.cpu_count()
-    if workers > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for _ in tqdm(pool.map(convert, tasks), total=len(tasks), unit="cloud"):
-                pass
-    else:
-        for t in tqdm(tasks, unit="cloud"):
-            convert(t)
+    for _ in ordered_map(convert, tasks, cfg.workers, desc="convert", unit="cloud"):
+        pass
 
 
 if __name__ == "__main__":

@@ -1,3 +1,9 @@
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -5,10 +11,11 @@ import torch
 
 import tvgd.datasets.build as build_module
 from tvgd.datasets import (BuildSettings, GraspDataModule, GraspH5Dataset, build_grasp_dataset, open_grasp_file,
-                           save_dataset_preview, split_images)
+                           save_dataset_preview, split_images, write_synthetic_cornell)
 from tvgd.grasp import GraspRectangles, angle_difference
 from tvgd.io import DataFormatError, find_cornell_samples, load_cornell_sample
 
+REPO = Path(__file__).resolve().parents[1]
 SMALL = BuildSettings(output_size=96, crop_size=320, width_scale=100.0, augment_copies=1)
 
 
@@ -65,22 +72,97 @@ def test_augmented_copy_rotates_maps_with_the_image(cornell_root, tmp_path):
     assert np.median(np.degrees(angle_difference(angle[on], aug.angles[0]))) < 15
 
 
-def test_same_seed_same_file_and_workers_do_not_matter(cornell_root, tmp_path):
-    a = file_content(build(cornell_root, tmp_path / "a.h5"))
-    b = file_content(build_grasp_dataset(cornell_root, tmp_path / "b.h5", SMALL, progress=False, workers=2))
-    for k in a[0]:
-        np.testing.assert_array_equal(a[0][k], b[0][k], err_msg=k)
-    c = file_content(build(cornell_root, tmp_path / "c.h5", BuildSettings(**{**SMALL.__dict__, "seed": 5})))
-    assert not np.array_equal(a[0]["affine"], c[0]["affine"])
+@pytest.fixture(scope="module")
+def many_root(tmp_path_factory):
+    """Enough images (40) for the builder to use its process pool, in 5 chunks."""
+    n = build_module.POOL_MIN_IMAGES + build_module.CHUNK_IMAGES
+    return write_synthetic_cornell(tmp_path_factory.mktemp("many") / "cornell", n_images=n, seed=2)
+
+
+TINY = BuildSettings(output_size=32, crop_size=320, width_scale=100.0, augment_copies=1)
+
+
+def assert_same_file(a, b):
+    (data_a, attrs_a), (data_b, attrs_b) = file_content(a), file_content(b)
+    assert sorted(data_a) == sorted(data_b) and attrs_a == attrs_b
+    for k in data_a:
+        np.testing.assert_array_equal(data_a[k], data_b[k], err_msg=k)
+
+
+def test_same_seed_same_file_and_workers_do_not_matter(many_root, tmp_path):
+    one = build_grasp_dataset(many_root, tmp_path / "a.h5", TINY, progress=False, workers=1)
+    pool = build_grasp_dataset(many_root, tmp_path / "b.h5", TINY, progress=False, workers=2)
+    assert_same_file(one, pool)
+    c = file_content(build_grasp_dataset(many_root, tmp_path / "c.h5", BuildSettings(**{**TINY.__dict__, "seed": 5}),
+                                         progress=False, workers=1))
+    assert not np.array_equal(file_content(one)[0]["affine"], c[0]["affine"])
+
+
+KILLED = BuildSettings(output_size=96, crop_size=320, width_scale=100.0, augment_copies=3)
+BUILD_SCRIPT = ("import sys; from tvgd.datasets import BuildSettings, build_grasp_dataset; "
+                "build_grasp_dataset(sys.argv[1], sys.argv[2], BuildSettings(output_size=96, crop_size=320, "
+                "width_scale=100.0, augment_copies=3), workers=2, progress=False)")
+
+
+def children_of(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.fixture(scope="module")
+def many_reference(many_root, tmp_path_factory):
+    return build_grasp_dataset(many_root, tmp_path_factory.mktemp("ref") / "ref.h5", KILLED, progress=False, workers=1)
+
+
+@pytest.mark.parametrize("moment", ["chunks:0", "chunks:2", "chunks:4", "join"])
+def test_a_build_killed_at_any_moment_resumes_to_the_same_file(many_root, many_reference, tmp_path, moment):
+    # SIGKILL at a moment of the build (after the n-th chunk is written, or while the chunks are
+    # joined into the output), a few random milliseconds late, with the process pool running
+    out = tmp_path / "killed.h5"
+    parts = out.with_name(out.name + ".parts")
+    proc = subprocess.Popen([sys.executable, "-c", BUILD_SCRIPT, str(many_root), str(out)], cwd=REPO)
+    kind, _, count = moment.partition(":")
+    deadline = time.time() + 60
+    while proc.poll() is None and time.time() < deadline:
+        if kind == "chunks" and parts.is_dir() and len(list(parts.glob("chunk-*.h5"))) >= int(count):
+            break
+        if kind == "join" and list(tmp_path.glob(".killed.h5.*")):
+            break
+        time.sleep(0.002)
+    time.sleep(np.random.default_rng(len(moment) + int(count or 0)).uniform(0, 0.02))
+    workers = children_of(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    if kind == "chunks" and int(count) > 0:
+        assert len(workers) >= 2          # the process pool was running
+    # the output is absent or whole; no worker outlives its parent
+    if out.exists():
+        assert_same_file(many_reference, out)
+    elif kind == "chunks":
+        assert parts.is_dir()
+    deadline = time.time() + 5
+    while time.time() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if Path(f"/proc/{w}").exists()], "workers survived their parent"
+    build_grasp_dataset(many_root, out, KILLED, progress=False, workers=1)
+    assert_same_file(many_reference, out)
+    assert not parts.exists()
 
 
 def test_interrupted_build_leaves_no_output_and_resumes(cornell_root, tmp_path, monkeypatch):
-    clean = file_content(build(cornell_root, tmp_path / "clean.h5"))
+    clean = build(cornell_root, tmp_path / "clean.h5", TINY)
     real_find = build_module._find
     calls = {"n": 0}
 
-    def failing_find(source, root):
-        samples, loader = real_find(source, root)
+    def failing_find(settings, root):
+        samples, loader = real_find(settings, root)
 
         def loader_that_dies(sample):
             calls["n"] += 1
@@ -89,27 +171,61 @@ def test_interrupted_build_leaves_no_output_and_resumes(cornell_root, tmp_path, 
             return loader(sample)
         return samples, loader_that_dies
 
+    monkeypatch.setattr(build_module, "CHUNK_IMAGES", 2)
     out = tmp_path / "d.h5"
     monkeypatch.setattr(build_module, "_find", failing_find)
     with pytest.raises(KeyboardInterrupt):
-        build(cornell_root, out)
+        build(cornell_root, out, TINY)
     assert not out.exists()
-    with h5py.File(tmp_path / "d.h5.partial") as f:
-        assert f.attrs["images_done"] == 3
+    parts = tmp_path / "d.h5.parts"
+    assert sorted(p.name for p in parts.iterdir()) == ["chunk-000000.h5", "manifest.json"]   # images 1-2 kept
     monkeypatch.setattr(build_module, "_find", real_find)
-    with pytest.raises(DataFormatError, match="interrupted build left .partial"):
+    with pytest.raises(DataFormatError, match="interrupted build"):
         GraspH5Dataset(out)
-    build(cornell_root, out)
-    resumed = file_content(out)
-    assert not (tmp_path / "d.h5.partial").exists()
-    for k in clean[0]:
-        np.testing.assert_array_equal(clean[0][k], resumed[0][k], err_msg=k)
+    (parts / ".chunk-000001.h5.junk.h5").write_bytes(b"half a file")          # a killed write's temporary
+    build(cornell_root, out, TINY)
+    assert not parts.exists()
+    monkeypatch.setattr(build_module, "CHUNK_IMAGES", 8)
+    assert_same_file(clean, out)
 
 
-def test_corrupt_partial_is_discarded(cornell_root, tmp_path):
-    (tmp_path / "d.h5.partial").write_bytes(b"\x89HDF\r\n garbage")
-    out = build(cornell_root, tmp_path / "d.h5")
-    assert len(GraspH5Dataset(out)) == 12
+def test_a_partial_build_of_other_data_is_not_resumed(cornell_root, tmp_path, monkeypatch, caplog):
+    other = write_synthetic_cornell(tmp_path / "other", n_images=6, seed=9)
+    out = tmp_path / "d.h5"
+    monkeypatch.setattr(build_module, "CHUNK_IMAGES", 2)
+    real_find = build_module._find
+
+    def first_chunk_only(settings, root):
+        samples, loader = real_find(settings, root)
+        calls = iter(range(100))
+
+        def loader_that_dies(sample):
+            if next(calls) == 2:
+                raise KeyboardInterrupt
+            return loader(sample)
+        return samples, loader_that_dies
+
+    monkeypatch.setattr(build_module, "_find", first_chunk_only)
+    with pytest.raises(KeyboardInterrupt):
+        build(other, out, TINY)
+    monkeypatch.setattr(build_module, "_find", real_find)
+    with caplog.at_level("WARNING"):
+        build(cornell_root, out, TINY)
+    assert "another root" in caplog.text
+    assert_same_file(build(cornell_root, tmp_path / "clean.h5", TINY), out)
+
+
+def test_bad_settings_stop_before_any_work(cornell_root, tmp_path):
+    for bad, message in [(dict(augment_copies=-2), "augment.copies must be"), (dict(output_size=0), "output_size"),
+                         (dict(zoom_range=(0.0, 0.0)), "zoom_range"), (dict(rotations_deg=()), "rotations_deg"),
+                         (dict(source="cornel"), "source")]:
+        with pytest.raises(ValueError, match=message):
+            BuildSettings(**{**TINY.__dict__, **bad})
+    with pytest.raises(ValueError, match="is a folder"):
+        build(cornell_root, tmp_path, TINY)
+    with pytest.raises(ValueError, match="shard must look like"):
+        build(cornell_root, tmp_path / "d.h5", TINY, shard="3/2")
+    assert list(tmp_path.iterdir()) == [tmp_path / "cornell"]          # nothing was started
 
 
 def test_bad_dataset_files(tmp_path):
@@ -151,9 +267,10 @@ def test_kfold_covers_every_image_once(objects):
     tests = [split_images(objects, mode, folds=5, fold=k, seed=0).test for k in range(5)]
     assert sorted(np.concatenate(tests).tolist()) == list(range(30))
     if mode == "object" and (objects >= 0).all():
-        for t in tests:
-            s = split_images(objects, mode, folds=5, fold=0, seed=0)
-            assert not set(objects[s.test]) & set(objects[s.train])
+        for k, t in enumerate(tests):
+            s = split_images(objects, mode, folds=5, fold=k, seed=0)
+            np.testing.assert_array_equal(s.test, t)
+            assert not set(objects[s.test]) & set(objects[s.train]) and not set(objects[s.test]) & set(objects[s.val])
     with pytest.raises(ValueError, match="fold must be in 0..4"):
         split_images(objects, mode, folds=5, fold=5)
 
@@ -216,7 +333,7 @@ def test_real_cornell_build(shared_data, tmp_path):
 
 def test_batch_normalisation_matches_the_planner_functions(cornell_root, tmp_path):
     from tvgd.datasets import normalise_batch
-    from tvgd.datasets.transforms import normalise_depth, normalise_rgb
+    from tvgd.grasp.transforms import normalise_depth, normalise_rgb
 
     out = build(cornell_root, tmp_path / "d.h5")
     ds = GraspH5Dataset(out)

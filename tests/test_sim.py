@@ -105,7 +105,7 @@ def test_contact_stiffness_is_a_material_property_not_a_matter_of_mass():
 
 
 def test_no_object_sinks_through_the_pad_and_the_fsr_reads_the_whole_load():
-    from tvgd.io.force import FSRModel
+    from tvgd.tactile import FSRModel
     soft = MATERIALS["soft_fruit"].stiffness * 0.8        # the softest object random_object makes
     g = GripperConfig()
     for mass in (0.02, 0.4):
@@ -164,7 +164,7 @@ def test_position_controlled_close_and_fsr_read_out():
     effort = rec.series["finger_effort"][k]
     assert rec.outcome == "held" and 0.5 < effort.min() < bench.config.gripper.max_force
     np.testing.assert_allclose(rec.series["pad_force"][k], effort, rtol=0.05)
-    from tvgd.io.force import FSRModel
+    from tvgd.tactile import FSRModel
     bench.reset()
     np.testing.assert_allclose(bench.fsr_voltages(), FSRModel().b)      # nothing touches the pads: U = b
 
@@ -384,7 +384,7 @@ def sim_root(tmp_path_factory):
 
 def test_simulated_dataset_round_trips_through_the_cornell_reader(sim_root):
     from tvgd.io.cornell import find_cornell_samples, load_cornell_sample
-    from tvgd.io.force import FSRModel
+    from tvgd.tactile import FSRModel
     samples = find_cornell_samples(sim_root)
     assert [s.name for s in samples] == ["01/pcd0100", "01/pcd0101"]
     for sample in samples:

@@ -10,10 +10,10 @@ from hydra import compose, initialize_config_dir
 
 from tvgd import GraspPlanner
 from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
-from tvgd.evaluating import evaluate_checkpoint
+from tvgd.pipelines.evaluate import evaluate_checkpoint
 from tvgd.lit import GraspDetectionModule
 from tvgd.models import GGCNN
-from tvgd.training import train
+from tvgd.pipelines.train import train
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 EXPERIMENTS = ["ugnet_force", "ugnet_rgbd", "ggcnn", "ggcnn_force", "grconvnet", "grconvnet_force"]
@@ -150,7 +150,7 @@ def test_compare_writes_one_combined_table(tiny_h5, tmp_path, monkeypatch):
     import sys
     monkeypatch.setattr(sys, "argv", ["compare.py"])
     from hydra import initialize_config_dir
-    from tvgd.compare import compare
+    from tvgd.pipelines.compare import compare
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         cfg = compose("compare", overrides=[f"data.path={tiny_h5}", "experiments=[ggcnn,ggcnn_force]",
                                             "train_overrides=['trainer.max_epochs=1','trainer.accelerator=cpu',"
@@ -163,7 +163,7 @@ def test_compare_writes_one_combined_table(tiny_h5, tmp_path, monkeypatch):
 
 
 def test_safetensors_export_round_trip(checkpoint, tmp_path, rng):
-    from tvgd.planner import export_safetensors
+    from tvgd.planning import export_safetensors
     weights, config = export_safetensors(checkpoint, tmp_path / "ggcnn_force")
     assert weights.suffix == ".safetensors" and config.is_file()
     a = GraspPlanner.from_checkpoint(checkpoint)

@@ -10,7 +10,7 @@ from .build import BuildSettings, build_grasp_dataset, read_object_map
 from .synthetic import synthetic_box_scene, write_synthetic_cornell
 
 _LAZY = {"GraspDataModule": ".datamodule", "GraspH5Dataset": ".hdf5", "open_grasp_file": ".hdf5", "normalise_batch": ".hdf5",
-         "save_dataset_preview": ".preview", "Split": ".splits", "default_grasp_dataset": ".default", "collate_grasps": ".hdf5", "split_images": ".splits"}
+         "save_dataset_preview": ".preview", "Split": ".splits", "collate_grasps": ".hdf5", "split_images": ".splits"}
 
 __all__ = ["BuildSettings", "build_grasp_dataset", "read_object_map",
            "synthetic_box_scene", "write_synthetic_cornell", *_LAZY]

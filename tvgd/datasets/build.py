@@ -21,31 +21,36 @@ its augmented copies), all at ``output_size`` x ``output_size``:
 ``rect_volts``      (R, 2) float32      fingertip voltages (left, right), NaN = no label
 ==================  ==================  ==================================================
 
-The build writes ``OUT.partial`` and renames it to ``OUT`` when complete; an interrupted build
-started again with the same settings resumes where it stopped.
+The build is crash-safe by construction. Images are processed in chunks of ``CHUNK_IMAGES``;
+each chunk is written to its own file in ``OUT.parts/`` under a temporary name and renamed when
+complete (after an fsync), and ``OUT`` itself appears only when the chunks are joined, the same
+way. Whatever kills a build at whatever moment, ``OUT`` holds nothing or a complete file, and a
+rerun with the same settings, root and image list (``OUT.parts/manifest.json``) reuses the
+finished chunks; a ``.parts`` folder made otherwise is discarded, with the reason in the log.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
-import multiprocessing
-import os
 import re
+import shutil
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import cv2
 import h5py
 import numpy as np
-from tqdm.auto import tqdm
 
 from ..grasp import render_grasp_maps
-from ..io import (DataFormatError, FSRModel, find_cornell_samples, find_jacquard_samples,
-                  load_cornell_sample, load_jacquard_sample)
-from .transforms import clamped_center, crop_matrix, warp_rgbd
+from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
+from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
+                  load_jacquard_sample)
+from ..io.atomic import atomic_path, write_text_atomic
+from ..parallel import ordered_map, shard_slice
+from ..tactile import FSRModel
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +59,9 @@ FORMAT_VERSION = 1
 # datasets with one row per sample (rects / rect_volts are indexed through rect_offsets)
 ROW_KEYS = ("rgb", "depth", "q", "cos2", "sin2", "width", "force", "force_mask", "affine",
             "image_index", "copy", "object_id", "name")
+RECT_KEYS = ("rects", "rect_volts")
+CHUNK_IMAGES = 8          # images per chunk file: what a killed build can lose at most
+POOL_MIN_IMAGES = 32      # worker start-up (~1 s each) only pays off on more than a few dozen images
 
 
 @dataclass(frozen=True)
@@ -70,16 +78,33 @@ class BuildSettings:
     seed: int = 0
     fsr: FSRModel = field(default_factory=FSRModel)
 
+    def __post_init__(self):
+        zoom = tuple(self.zoom_range)
+        checks = [
+            (self.source in ("cornell", "jacquard"), "source", "'cornell' or 'jacquard'"),
+            (isinstance(self.output_size, int) and self.output_size >= 16, "output_size", "an integer of at least 16"),
+            (self.crop_size is None or self.crop_size > 0, "crop_size", "positive (source pixels) or null"),
+            (self.width_scale > 0, "width_scale", "positive"),
+            (isinstance(self.augment_copies, int) and self.augment_copies >= 0, "augment.copies",
+             "an integer, 0 or more"),
+            (len(self.rotations_deg) > 0 and np.isfinite(self.rotations_deg).all(), "augment.rotations_deg",
+             "a non-empty list of angles"),
+            (len(zoom) == 2 and 0 < zoom[0] <= zoom[1] <= 1, "augment.zoom_range", "[lo, hi] with 0 < lo <= hi <= 1"),
+        ]
+        for ok, name, expected in checks:
+            if not ok:
+                value = getattr(self, name.split(".")[-1].replace("copies", "augment_copies"))
+                raise ValueError(f"{name} must be {expected}, got {value!r}")
+
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
 
 
-def _find(source: str, root):
-    if source == "cornell":
-        return find_cornell_samples(root), load_cornell_sample
-    if source == "jacquard":
-        return find_jacquard_samples(root), load_jacquard_sample
-    raise ValueError(f"source must be 'cornell' or 'jacquard', got {source!r}")
+def _find(settings: BuildSettings, root):
+    if settings.source == "cornell":
+        # the accepted fingertip voltages follow from the FSR model of these settings
+        return find_cornell_samples(root), functools.partial(load_cornell_sample, fsr=settings.fsr)
+    return find_jacquard_samples(root), load_jacquard_sample
 
 
 def read_object_map(path) -> dict[int, int]:
@@ -121,6 +146,7 @@ def object_ids_for(samples, source: str, root, object_map=None) -> tuple[np.ndar
 def _process_image(task):
     """Worker: load one image and produce its samples (original + augmented copies)."""
     image_index, sample, loader, settings = task
+    cv2.setNumThreads(1)      # one process per core already
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         data = loader(sample)
@@ -147,74 +173,44 @@ def _process_image(task):
     return image_index, data["name"], data["nan_skipped"], messages, out
 
 
-def _worker_init():
-    cv2.setNumThreads(1)
+def _create_layout(f: h5py.File, size: int) -> None:
+    """The empty datasets of the file layout (see the module docstring)."""
+    s = size
+    img = dict(chunks=(1, s, s), maxshape=(None, s, s))  # one sample per chunk
+    f.create_dataset("rgb", (0, s, s, 3), np.uint8, chunks=(1, s, s, 3), maxshape=(None, s, s, 3))
+    f.create_dataset("depth", (0, s, s), np.float32, **img)
+    f.create_dataset("q", (0, s, s), np.uint8, compression="lzf", **img)
+    for name in ("cos2", "sin2", "width"):
+        f.create_dataset(name, (0, s, s), np.float16, compression="lzf", **img)
+    f.create_dataset("force", (0, 2, s, s), np.float16, compression="lzf", chunks=(1, 2, s, s),
+                     maxshape=(None, 2, s, s))
+    f.create_dataset("force_mask", (0, s, s), np.uint8, compression="lzf", **img)
+    f.create_dataset("affine", (0, 2, 3), np.float32, maxshape=(None, 2, 3))
+    for name, dt in (("image_index", np.int32), ("copy", np.int16), ("object_id", np.int64)):
+        f.create_dataset(name, (0,), dt, maxshape=(None,))
+    f.create_dataset("name", (0,), h5py.string_dtype(), maxshape=(None,))
+    f.create_dataset("rect_offsets", data=np.zeros(1, np.int64), maxshape=(None,))
+    f.create_dataset("rects", (0, 4, 2), np.float32, maxshape=(None, 4, 2))
+    f.create_dataset("rect_volts", (0, 2), np.float32, maxshape=(None, 2))
 
 
-class _Writer:
-    """Appends samples to the partial HDF5 file; each image is committed as a whole."""
+def _grow(f: h5py.File, rows: int, rects: int) -> tuple[int, int]:
+    """Make room for ``rows`` more samples and ``rects`` more rectangles; returns the old sizes."""
+    n0, r0 = len(f["rgb"]), int(f["rect_offsets"][-1])
+    for key in ROW_KEYS:
+        f[key].resize(n0 + rows, axis=0)
+    f["rect_offsets"].resize(n0 + rows + 1, axis=0)
+    for key in RECT_KEYS:
+        f[key].resize(r0 + rects, axis=0)
+    return n0, r0
 
-    def __init__(self, path: Path, settings: BuildSettings, n_images: int, meta: dict):
-        s = settings.output_size
-        fresh = not path.exists()
-        if not fresh:
-            try:
-                self.f = h5py.File(path, "a")
-                same = self.f.attrs.get("settings") == settings.to_json()
-            except OSError:  # killed in the middle of a write: the file cannot be trusted
-                same, self.f = False, None
-            if not same:
-                if self.f is not None:
-                    self.f.close()
-                path.unlink()
-                log.warning("discarding %s: unreadable or started with other settings", path)
-                fresh = True
-        if fresh:
-            self.f = h5py.File(path, "w")
-            f = self.f
-            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(),
-                           images_done=0, n_images=n_images, **meta)
-            img = dict(chunks=(1, s, s), maxshape=(None, s, s))  # one sample per chunk
-            f.create_dataset("rgb", (0, s, s, 3), np.uint8, chunks=(1, s, s, 3), maxshape=(None, s, s, 3))
-            f.create_dataset("depth", (0, s, s), np.float32, **img)
-            f.create_dataset("q", (0, s, s), np.uint8, compression="lzf", **img)
-            for name in ("cos2", "sin2", "width"):
-                f.create_dataset(name, (0, s, s), np.float16, compression="lzf", **img)
-            f.create_dataset("force", (0, 2, s, s), np.float16, compression="lzf", chunks=(1, 2, s, s),
-                             maxshape=(None, 2, s, s))
-            f.create_dataset("force_mask", (0, s, s), np.uint8, compression="lzf", **img)
-            f.create_dataset("affine", (0, 2, 3), np.float32, maxshape=(None, 2, 3))
-            for name, dt in (("image_index", np.int32), ("copy", np.int16), ("object_id", np.int64)):
-                f.create_dataset(name, (0,), dt, maxshape=(None,))
-            f.create_dataset("name", (0,), h5py.string_dtype(), maxshape=(None,))
-            f.create_dataset("rect_offsets", data=np.zeros(1, np.int64), maxshape=(None,))
-            f.create_dataset("rects", (0, 4, 2), np.float32, maxshape=(None, 4, 2))
-            f.create_dataset("rect_volts", (0, 2), np.float32, maxshape=(None, 2))
-        self.images_done = int(self.f.attrs["images_done"])
-        self._truncate_to_committed()
 
-    def _truncate_to_committed(self):
-        # rows written after the last committed image (an interrupted append) are dropped
-        f = self.f
-        n = int(np.searchsorted(f["image_index"][:], self.images_done)) if len(f["image_index"]) else 0
-        for name in ROW_KEYS:
-            f[name].resize(n, axis=0)
-        off = f["rect_offsets"]
-        off.resize(n + 1, axis=0)
-        for name in ("rects", "rect_volts"):
-            f[name].resize(int(off[n]), axis=0)
-
-    def append(self, image_index: int, name: str, object_id: int, samples: list[dict]):
-        f = self.f
-        n0, k = len(f["rgb"]), len(samples)
-        for key in ROW_KEYS:
-            f[key].resize(n0 + k, axis=0)
-        r0 = int(f["rect_offsets"][n0])
+def _write_images(f: h5py.File, results: list) -> None:
+    """Append the samples of processed images (``_process_image`` results, in order)."""
+    for image_index, name, object_id, samples in results:
         n_rects = [len(s["rects"]) for s in samples]
-        f["rect_offsets"].resize(n0 + k + 1, axis=0)
+        n0, r0 = _grow(f, len(samples), sum(n_rects))
         f["rect_offsets"][n0 + 1:] = r0 + np.cumsum(n_rects)
-        for key in ("rects", "rect_volts"):
-            f[key].resize(r0 + sum(n_rects), axis=0)
         for i, s in enumerate(samples):
             j = n0 + i
             f["rgb"][j], f["depth"][j], f["affine"][j] = s["rgb"], s["depth"], s["affine"]
@@ -223,23 +219,62 @@ class _Writer:
             f["image_index"][j], f["copy"][j], f["object_id"][j], f["name"][j] = image_index, s["copy"], object_id, name
             a, b = int(f["rect_offsets"][j]), int(f["rect_offsets"][j + 1])
             f["rects"][a:b], f["rect_volts"][a:b] = s["rects"], s["volts"]
-        self.images_done = image_index + 1
-        f.attrs["images_done"] = self.images_done
-        f.flush()
-
-    def close(self):
-        self.f.close()
 
 
-def shard_slice(n: int, shard: str | None) -> slice:
-    """``"i/n"``: the i-th of n contiguous parts (0-based), for builds spread over machines."""
-    if shard is None:
-        return slice(0, n)
-    m = re.fullmatch(r"(\d+)/(\d+)", str(shard))
-    if not m or not 0 <= int(m.group(1)) < int(m.group(2)):
-        raise ValueError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
-    i, k = int(m.group(1)), int(m.group(2))
-    return slice(i * n // k, (i + 1) * n // k)
+def _join(chunks: list[Path], f: h5py.File, block: int = 32) -> int:
+    """Copy the chunk files, in order, into the empty layout of ``f``; returns NaN groups skipped."""
+    nan_skipped = 0
+    for path in chunks:
+        with h5py.File(path, "r") as c:
+            rows, rects = len(c["rgb"]), len(c["rects"])
+            n0, r0 = _grow(f, rows, rects)
+            for key in ROW_KEYS:
+                for a in range(0, rows, block):          # a few rows at a time: chunks can be large
+                    b = min(a + block, rows)
+                    f[key][n0 + a:n0 + b] = c[key][a:b]
+            f["rect_offsets"][n0 + 1:] = r0 + c["rect_offsets"][1:]
+            for key in RECT_KEYS:
+                f[key][r0:] = c[key][:]
+            nan_skipped += int(c.attrs["nan_groups_skipped"])
+    return nan_skipped
+
+
+def _parts_folder(parts: Path, manifest: dict) -> None:
+    """Reuse ``parts`` if it was made for exactly this build, else start it afresh (saying why)."""
+    file = parts / "manifest.json"
+    if file.is_file():
+        try:
+            old = json.loads(file.read_text())
+        except ValueError:
+            old = {}
+        if old == manifest:
+            for stale in parts.glob(".*"):              # temporaries of a killed write
+                stale.unlink()
+            return
+        why = [k for k in manifest if old.get(k) != manifest[k]] or ["unreadable manifest"]
+        log.warning("discarding %s: it was made with another %s; starting afresh", parts, ", ".join(why))
+    if parts.exists():
+        shutil.rmtree(parts)
+    parts.mkdir(parents=True)
+    write_text_atomic(file, json.dumps(manifest, indent=1))
+
+
+def _write_chunk(path: Path, settings: BuildSettings, results: list, nan_skipped: int) -> None:
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            _create_layout(f, settings.output_size)
+            _write_images(f, results)
+            f.attrs["nan_groups_skipped"] = nan_skipped
+
+
+def check_output_path(out) -> Path:
+    """The dataset file to write: not a folder, in a folder that can be made."""
+    out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"out={out} is a folder; give the path of the .h5 file to write")
+    if out.parent.exists() and not out.parent.is_dir():
+        raise ValueError(f"out={out}: {out.parent} is not a folder")
+    return out
 
 
 def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), object_map=None,
@@ -247,48 +282,45 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
     """Build ``out`` (HDF5) from the dataset at ``root``; returns the output path.
 
     Images are processed in parallel (``workers`` processes, default: all cores) and written in
-    order, so the file is identical whatever the number of workers.
+    order, so the file is identical whatever the number of workers; a killed build resumes.
     """
-    out = Path(out)
-    samples, loader = _find(settings.source, root)
+    out = check_output_path(out)
+    samples, loader = _find(settings, root)
     object_ids, object_note = object_ids_for(samples, settings.source, root, object_map)
-    part = shard_slice(len(samples), shard)
-    indices = list(range(len(samples)))[part]
-    partial = out.with_name(out.name + ".partial")
-    meta = {"root": str(Path(root).resolve()), "object_ids_from": object_note, "shard": shard or "0/1"}
+    indices = list(range(len(samples)))[shard_slice(len(samples), shard)]
+    root_path = str(Path(root).resolve())
+    manifest = {"format_version": FORMAT_VERSION, "settings": settings.to_json(), "root": root_path,
+                "images": [samples[j].name for j in indices], "object_ids": [int(object_ids[j]) for j in indices],
+                "shard": shard or "0/1", "chunk_images": CHUNK_IMAGES}
+    parts = out.with_name(out.name + ".parts")
     out.parent.mkdir(parents=True, exist_ok=True)
-    writer = _Writer(partial, settings, len(indices), meta)
-    # images are numbered within the shard so that splits of one file see 0..n-1
-    todo = [(i, samples[j], loader, settings) for i, j in enumerate(indices) if i >= writer.images_done]
-    if writer.images_done:
-        log.info("resuming %s after %d of %d images", partial, writer.images_done, len(indices))
-    workers = workers or os.cpu_count() or 1
-    nan_skipped = 0
-    try:
-        bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=f"build {out.name}",
-                   unit="img", disable=not progress)
-        # worker start-up (~1 s each, spawned) only pays off on more than a few dozen images
-        if workers > 1 and len(todo) >= 32:
-            # spawn, not fork: a forked child can inherit locks held by the parent's threads
-            pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_worker_init)
-            results = pool.map(_process_image, todo, chunksize=2)
-        else:
-            pool, results = None, map(_process_image, todo)
-        try:
-            for image_index, name, skipped, messages, samples_out in results:
-                for m in messages:
-                    log.warning(m)
-                nan_skipped += skipped
-                writer.append(image_index, name, int(object_ids[indices[image_index]]), samples_out)
-                bar.update(1)
-        finally:
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-            bar.close()
-        writer.f.attrs["nan_groups_skipped"] = int(writer.f.attrs.get("nan_groups_skipped", 0)) + nan_skipped
-    finally:
-        writer.close()
-    os.replace(partial, out)
+    _parts_folder(parts, manifest)
+    # images are numbered within the shard, so that splits of one file see 0..n-1
+    chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
+    chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
+    todo = [k for k, path in enumerate(chunk_files) if not path.is_file()]
+    if len(todo) < len(chunk_files):
+        log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))
+    tasks = [(i, samples[indices[i]], loader, settings) for k in todo for i in chunk_of[k]]
+    pending: dict[int, list] = {}
+    skipped: dict[int, int] = {}
+    results = ordered_map(_process_image, tasks, workers if len(tasks) >= POOL_MIN_IMAGES else 1,
+                          desc=f"build {out.name}", unit="img", progress=progress, total=len(indices),
+                          done=len(indices) - len(tasks))
+    for image_index, name, nan_skipped, messages, samples_out in results:
+        for m in messages:
+            log.warning(m)
+        k = image_index // CHUNK_IMAGES
+        pending.setdefault(k, []).append((image_index, name, int(object_ids[indices[image_index]]), samples_out))
+        skipped[k] = skipped.get(k, 0) + nan_skipped
+        if len(pending[k]) == len(chunk_of[k]):
+            _write_chunk(chunk_files[k], settings, pending.pop(k), skipped.pop(k))
+    with atomic_path(out) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(), n_images=len(indices),
+                           root=root_path, object_ids_from=object_note, shard=shard or "0/1")
+            _create_layout(f, settings.output_size)
+            f.attrs["nan_groups_skipped"] = _join(chunk_files, f)
+    shutil.rmtree(parts)
     log.info("wrote %s: %d images (%s)", out, len(indices), object_note)
     return out

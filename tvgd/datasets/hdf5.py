@@ -13,7 +13,7 @@ from torch.utils.data import Dataset, default_collate
 from ..grasp import GraspRectangles, render_grasp_maps
 from ..io import DataFormatError, FSRModel
 from .build import FORMAT, FORMAT_VERSION
-from .transforms import crop_matrix, warp_rgbd
+from ..grasp.transforms import crop_matrix, warp_rgbd
 
 MAP_KEYS = ("q", "cos2", "sin2", "width")
 
@@ -22,8 +22,8 @@ def open_grasp_file(path) -> h5py.File:
     """Open a dataset file and check that it is one (and of a version this code reads)."""
     path = Path(path)
     if not path.is_file():
-        hint = " (an interrupted build left .partial: run the build again to resume)" \
-            if path.with_name(path.name + ".partial").exists() else ""
+        hint = " (an interrupted build left its finished chunks in .parts: run the build again to resume)" \
+            if path.with_name(path.name + ".parts").exists() else ""
         raise DataFormatError(path, f"grasp dataset file not found{hint}")
     try:
         f = h5py.File(path, "r")

@@ -12,22 +12,30 @@ from .errors import DataFormatError
 def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[int, list[float]]]:
     """Non-blank lines of ``path`` as (line number, floats); every line must have ``columns`` values.
 
-    ``NaN`` parses (Cornell files contain it); anything else unparsable is an error naming the line.
+    ``NaN`` parses (Cornell files contain it); infinities and anything else unparsable are errors
+    naming the line. A UTF-8 byte-order mark and Windows line ends are accepted.
     """
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, "label file not found")
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise DataFormatError(path, "not a text file (not UTF-8)") from None
+    for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         parts = line.replace(",", " ").split() if sep is None else [p for p in line.strip().split(sep) if p.strip()]
         if len(parts) != columns:
             raise DataFormatError(path, f"expected {columns} numbers, got {len(parts)}: {line.strip()!r}", lineno)
         try:
-            rows.append((lineno, [float(p) for p in parts]))
+            values = [float(p) for p in parts]
         except ValueError:
             raise DataFormatError(path, f"not a number in {line.strip()!r}", lineno) from None
+        if any(np.isinf(v) for v in values):
+            raise DataFormatError(path, f"infinite value in {line.strip()!r}", lineno)
+        rows.append((lineno, values))
     return rows
 
 

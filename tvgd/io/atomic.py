@@ -8,12 +8,22 @@ import tempfile
 from pathlib import Path
 
 
+def fsync_path(path) -> None:
+    """Push a file's (or folder's) contents to the disk, so that a rename after it survives a power loss."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
-    The temporary file keeps the target's suffix, so writers that pick a format by extension
-    (OpenCV, h5py) behave the same.
+    The temporary file is hidden (its name starts with a dot) and keeps the target's suffix, so
+    writers that pick a format by extension (OpenCV, h5py) behave the same. It is synced to disk
+    before the rename, so ``path`` holds the old content or the whole new one, even after a crash.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -23,6 +33,7 @@ def atomic_path(path, suffix: str | None = None):
     tmp = Path(tmp)
     try:
         yield tmp
+        fsync_path(tmp)
         os.replace(tmp, path)
     finally:
         if tmp.exists():

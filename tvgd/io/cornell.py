@@ -17,27 +17,32 @@ from ..grasp import GraspRectangles
 from ._text import group_rows, read_number_rows
 from .atomic import write_text_atomic
 from .errors import DataFormatError
+from ..tactile.fsr import FSRModel
 from .force import attach_forces, force_label_path, read_force_labels, write_force_labels
 from .images import check_same_size, read_depth, read_rgb, write_depth, write_rgb
 
 _CPOS = re.compile(r"^(pcd\d+)cpos\.txt$")
 
 
-def read_cornell_rectangles(path, allow_empty: bool = False) -> tuple[GraspRectangles, int]:
+def read_cornell_rectangles(path, allow_empty: bool = False,
+                            image_shape: tuple | None = None) -> tuple[GraspRectangles, int]:
     """Rectangles of a ``cpos`` / ``cneg`` file and the number of groups skipped for NaN.
 
     A group with a NaN is dropped as a whole, so the following rectangles keep their corners.
+    With ``image_shape`` (rows, cols), a rectangle that lies entirely outside the image is an error.
     """
     path = Path(path)
     rows = read_number_rows(path, 2)
     if not rows and not allow_empty:
         raise DataFormatError(path, "empty rectangle file")
     kept, skipped = [], 0
-    for _, block, has_nan in group_rows(path, rows, 4, "4 corner lines per rectangle"):
+    for lineno, block, has_nan in group_rows(path, rows, 4, "4 corner lines per rectangle"):
         if has_nan:
             skipped += 1
-        else:
-            kept.append(block)
+            continue
+        if image_shape is not None:
+            check_inside_image(block, image_shape, path, lineno)
+        kept.append(block)
     if skipped:
         warnings.warn(f"{path}: skipped {skipped} rectangle(s) containing NaN", stacklevel=2)
     return GraspRectangles(np.array(kept).reshape(-1, 4, 2)), skipped
@@ -46,6 +51,15 @@ def read_cornell_rectangles(path, allow_empty: bool = False) -> tuple[GraspRecta
 def write_cornell_rectangles(path, rectangles: GraspRectangles) -> None:
     text = "".join(f"{x:.3f} {y:.3f}\n" for c in rectangles.corners for x, y in c)
     write_text_atomic(path, text)
+
+
+def check_inside_image(corners: np.ndarray, image_shape, path, lineno: int) -> None:
+    """A rectangle must overlap its image (pixel centres at integer coordinates)."""
+    h, w = image_shape[:2]
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    if hi[0] < -0.5 or hi[1] < -0.5 or lo[0] > w - 0.5 or lo[1] > h - 0.5:
+        raise DataFormatError(path, f"rectangle lies entirely outside the {w}x{h} image "
+                                    f"(x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g})", lineno)
 
 
 @dataclass(frozen=True)
@@ -95,20 +109,21 @@ def find_cornell_samples(root) -> list[CornellSample]:
     return samples
 
 
-def load_cornell_sample(sample: CornellSample, with_negatives: bool = False) -> dict:
-    """Images and rectangles of one sample: ``rgb``, ``depth``, ``positives`` (+ forces), ``negatives``."""
+def load_cornell_sample(sample: CornellSample, with_negatives: bool = False, fsr: FSRModel = FSRModel()) -> dict:
+    """Images and rectangles of one sample: ``rgb``, ``depth``, ``positives`` (+ fingertip
+    voltages, checked against the range of ``fsr``), ``negatives``."""
     rgb = read_rgb(sample.rgb)
     depth = read_depth(sample.depth)
     check_same_size(rgb, depth, sample.rgb, sample.depth)
-    positives, skipped = read_cornell_rectangles(sample.cpos)
+    positives, skipped = read_cornell_rectangles(sample.cpos, image_shape=rgb.shape)
     if len(positives) == 0:
         raise DataFormatError(sample.cpos, f"all {skipped} rectangles contain NaN")
     if sample.force is not None:
-        corners, volts, _ = read_force_labels(sample.force)
+        corners, volts, _ = read_force_labels(sample.force, fsr.voltage_range())
         positives = attach_forces(positives, corners, volts, sample.force)
     out = {"name": sample.name, "rgb": rgb, "depth": depth, "positives": positives, "nan_skipped": skipped}
     if with_negatives:
-        out["negatives"] = (read_cornell_rectangles(sample.cneg, allow_empty=True)[0]
+        out["negatives"] = (read_cornell_rectangles(sample.cneg, allow_empty=True, image_shape=rgb.shape)[0]
                             if sample.cneg.is_file() else GraspRectangles())
     return out
 

@@ -7,44 +7,15 @@ positive rectangle, then ``left right``, the two fingertip sensor voltages.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..grasp import GraspRectangles
+from ..tactile.fsr import FSRModel
 from ._text import group_rows, read_number_rows
 from .atomic import write_text_atomic
 from .errors import DataFormatError
-
-
-@dataclass(frozen=True)
-class FSRModel:
-    """Force-sensing resistor read-out U = k * F + b, and the network target (U - offset) / scale.
-
-    Defaults are the TVGD paper's calibration (k = -0.126 V/N, b = 5.084 V); pass your own
-    sensor's constants through the config.
-    """
-
-    k: float = -0.126
-    b: float = 5.084
-    target_offset: float = 2.5
-    target_scale: float = 2.5
-
-    def volts_to_newtons(self, u):
-        return (np.asarray(u, dtype=np.float64) - self.b) / self.k
-
-    def newtons_to_volts(self, f):
-        return self.k * np.asarray(f, dtype=np.float64) + self.b
-
-    def volts_to_target(self, u):
-        return (np.asarray(u, dtype=np.float64) - self.target_offset) / self.target_scale
-
-    def target_to_volts(self, t):
-        return np.asarray(t, dtype=np.float64) * self.target_scale + self.target_offset
-
-    def target_to_newtons(self, t):
-        return self.volts_to_newtons(self.target_to_volts(t))
 
 
 def force_label_path(cpos_path) -> Path:
@@ -53,11 +24,13 @@ def force_label_path(cpos_path) -> Path:
     return p.parent / "tactile" / f"{p.stem}_force.txt"
 
 
-def read_force_labels(path, volt_range: tuple[float, float] = (0.0, 6.0)):
+def read_force_labels(path, volt_range: tuple[float, float] | None = None):
     """Force-labelled grasps: corners ``(N, 4, 2)`` and voltages ``(N, 2)``; NaN groups skipped.
 
-    Returns ``(corners, volts, n_skipped)``.
+    Voltages outside ``volt_range`` (default: ``FSRModel().voltage_range()``, the read-outs of 0 N
+    to the sensor's maximum force) are an error. Returns ``(corners, volts, n_skipped)``.
     """
+    volt_range = FSRModel().voltage_range() if volt_range is None else volt_range
     path = Path(path)
     rows = read_number_rows(path, 2)
     if not rows:
@@ -70,7 +43,8 @@ def read_force_labels(path, volt_range: tuple[float, float] = (0.0, 6.0)):
         u = block[4]
         if not (volt_range[0] <= u.min() and u.max() <= volt_range[1]):
             raise DataFormatError(path, f"fingertip voltages {u[0]:g} {u[1]:g} outside the sensor's "
-                                        f"range [{volt_range[0]:g}, {volt_range[1]:g}] V", lineno + 4)
+                                        f"range [{volt_range[0]:.4g}, {volt_range[1]:.4g}] V (the fsr.* "
+                                        "settings: 0 N to fsr.max_force)", lineno + 4)
         corners.append(block[:4])
         volts.append(u)
     if skipped:
@@ -82,14 +56,21 @@ def attach_forces(rectangles: GraspRectangles, corners, volts, path, tolerance: 
     """Copy each labelled grasp's voltages onto the positive rectangle with the same corners.
 
     A labelled grasp that matches no rectangle means the two files do not belong together: error.
+    Two labels for one rectangle keep the later one, with a warning naming both.
     """
     forces = rectangles.forces.copy()
+    labelled_by: dict[int, int] = {}
     for i, (c, u) in enumerate(zip(corners, volts)):
         dist = np.abs(rectangles.corners - c).max(axis=(1, 2)) if len(rectangles) else np.array([])
         if len(dist) == 0 or dist.min() > tolerance:
             raise DataFormatError(path, f"force-labelled grasp {i + 1} (corners starting {c[0].tolist()}) "
                                         "matches no rectangle of the cpos file")
-        forces[int(dist.argmin())] = u
+        j = int(dist.argmin())
+        if j in labelled_by:
+            warnings.warn(f"{path}: force-labelled grasps {labelled_by[j] + 1} and {i + 1} both label rectangle "
+                          f"{j + 1}; grasp {i + 1}'s voltages are used", stacklevel=2)
+        labelled_by[j] = i
+        forces[j] = u
     return GraspRectangles(rectangles.corners, forces)
 
 

@@ -52,7 +52,23 @@ def read_depth(path, allow_invalid: bool = False) -> np.ndarray:
     if not allow_invalid and not np.isfinite(img).all():
         raise DataFormatError(path, f"{int((~np.isfinite(img)).sum())} non-finite depth pixels; "
                                     "inpaint them first (data_tools/cornell_pcd_to_depth.py does)")
+    problem = depth_unit_problem(img)
+    if problem:
+        raise DataFormatError(path, f"{problem}; convert the file to metres")
     return img
+
+
+# a depth camera over a table sees it from well under this; a larger median means other units
+MAX_PLAUSIBLE_DEPTH = 20.0
+
+
+def depth_unit_problem(depth: np.ndarray) -> str | None:
+    """Why ``depth`` does not look like metres (its median over 20 m, as millimetres give), or None."""
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if valid.size and float(np.median(valid)) > MAX_PLAUSIBLE_DEPTH:
+        return (f"median depth {float(np.median(valid)):.4g} looks like millimetres, not metres "
+                f"(depth is expected in metres)")
+    return None
 
 
 def check_same_size(rgb: np.ndarray, depth: np.ndarray, rgb_path, depth_path) -> None:

@@ -21,7 +21,8 @@ from .images import check_same_size, read_depth, read_rgb
 _GRASPS = re.compile(r"^(\d+)_(.+)_grasps\.txt$")
 
 
-def read_jacquard_grasps(path) -> GraspRectangles:
+def read_jacquard_grasps(path, image_shape: tuple | None = None) -> GraspRectangles:
+    """Grasps of a ``_grasps.txt`` file; with ``image_shape``, one entirely outside the image is an error."""
     path = Path(path)
     rows = read_number_rows(path, 5, sep=";")
     if not rows:
@@ -31,7 +32,12 @@ def read_jacquard_grasps(path) -> GraspRectangles:
     if bad.any():
         lineno = rows[int(np.argmax(bad))][0]
         raise DataFormatError(path, "grasp with a non-finite value or a non-positive opening / jaw", lineno)
-    return GraspRectangles.from_params(arr[:, :2], -np.radians(arr[:, 2]), arr[:, 3], arr[:, 4])
+    rects = GraspRectangles.from_params(arr[:, :2], -np.radians(arr[:, 2]), arr[:, 3], arr[:, 4])
+    if image_shape is not None:
+        from .cornell import check_inside_image
+        for (lineno, _), corners in zip(rows, rects.corners):
+            check_inside_image(corners, image_shape, path, lineno)
+    return rects
 
 
 def write_jacquard_grasps(path, rectangles: GraspRectangles) -> None:
@@ -74,4 +80,4 @@ def load_jacquard_sample(sample: JacquardSample) -> dict:
     depth = read_depth(sample.depth)
     check_same_size(rgb, depth, sample.rgb, sample.depth)
     return {"name": sample.name, "rgb": rgb, "depth": depth,
-            "positives": read_jacquard_grasps(sample.grasps), "nan_skipped": 0}
+            "positives": read_jacquard_grasps(sample.grasps, image_shape=rgb.shape), "nan_skipped": 0}

@@ -528,7 +528,7 @@ class Bench:
     def fsr_voltages(self, fsr=None) -> np.ndarray:
         """The two fingertip force sensors' read-outs (V), U = k F + b (the TVGD paper's FSR model
         by default)."""
-        from ..io.force import FSRModel
+        from ..tactile import FSRModel
         return (fsr or FSRModel()).newtons_to_volts(self.pad_normal_forces())
 
     def pressure_maps(self, depth: np.ndarray | None = None, forces: np.ndarray | None = None) -> np.ndarray:

@@ -24,21 +24,17 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
-from ..datasets.build import shard_slice
 from ..grasp import GraspRectangles, wrap_angle
 from ..io.atomic import write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError
-from ..io.force import FSRModel
+from ..parallel import ordered_map, shard_slice
+from ..tactile import FSRModel
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .objects import random_object
@@ -261,25 +257,11 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
     if len(todo) < len(indices):
         log.info("resuming %s: %d of %d scenes done", out, len(indices) - len(todo), len(indices))
-    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     tasks = [(str(out), i, asdict(settings)) for i in todo]
     counts = np.zeros(2, dtype=int)
-    bar = tqdm(total=len(indices), initial=len(indices) - len(todo), desc=f"simulate {out.name}", unit="scene",
-               disable=not progress)
-    pool = None
-    try:
-        if workers > 1:
-            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-            results = pool.map(build_scene, tasks, chunksize=1)
-        else:
-            results = map(build_scene, tasks)
-        for _, n_pos, n_neg in results:
-            counts += (n_pos, n_neg)
-            bar.update(1)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-        bar.close()
+    for _, n_pos, n_neg in ordered_map(build_scene, tasks, workers, desc=f"simulate {out.name}", unit="scene",
+                                       progress=progress, total=len(indices), done=len(indices) - len(todo)):
+        counts += (n_pos, n_neg)
     _write_object_ids(out, settings)
     log.info("simulated %d scenes into %s (%d positive, %d negative grasps this run)", len(todo), out, *counts)
     return out

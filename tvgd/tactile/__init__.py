@@ -1,6 +1,6 @@
 """Tactile sensor models: the FSR fingertip read-out and a DIGIT-like optical tactile image."""
 
-from ..io.force import FSRModel
+from .fsr import FSRModel
 from .optical import optical_tactile_image
 
 __all__ = ["FSRModel", "optical_tactile_image"]

@@ -10,7 +10,8 @@ import hydra
 import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
-from .datasets import default_grasp_dataset, open_grasp_file
+from ..datasets import open_grasp_file
+from .default_data import default_grasp_dataset
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +70,6 @@ def train(cfg: DictConfig) -> dict:
         result["best_checkpoint"] = ckpts[0].best_model_path or result["last_checkpoint"]
         log.info("best checkpoint: %s", result["best_checkpoint"])
         if cfg.get("test") and result["best_checkpoint"]:
-            from .evaluating import evaluate_checkpoint
+            from .evaluate import evaluate_checkpoint
             result["metrics"] = evaluate_checkpoint(result["best_checkpoint"], Path(cfg.paths.output_dir) / "test")
     return result

@@ -16,9 +16,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .datasets import BuildSettings, build_grasp_dataset, save_dataset_preview
+from ..datasets import BuildSettings, build_grasp_dataset, save_dataset_preview
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def real_cornell() -> tuple[Path | None, str]:
@@ -41,7 +41,7 @@ def main(out_dir: str | Path = REPO / "outputs" / "demo") -> int:
         png = save_dataset_preview(h5, out_dir / "cornell_preview.png", n=4)
         print(f"[demo]     dataset {h5}\n[demo]     preview {png}")
     else:
-        from .datasets import default_grasp_dataset
+        from .default_data import default_grasp_dataset
         print(f"[demo] 1/2 {what}: previewing the simulated default dataset instead")
         h5 = default_grasp_dataset(336, REPO / "data" / "cache")
         png = save_dataset_preview(h5, out_dir / "sim_preview.png", n=4)

@@ -6,7 +6,7 @@ import functools
 import logging
 import sys
 
-from .io import DataFormatError
+from ..io import DataFormatError
 
 log = logging.getLogger("tvgd")
 

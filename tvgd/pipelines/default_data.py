@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from .build import BuildSettings, build_grasp_dataset
+from ..datasets.build import BuildSettings, build_grasp_dataset
 
 log = logging.getLogger(__name__)
 

@@ -15,12 +15,12 @@ import cv2
 import numpy as np
 import torch
 
-from .datasets import GraspDataModule, normalise_batch
-from .evaluation import evaluate_prediction, summarise
-from .grasp import GraspRectangles
-from .io import FSRModel, atomic_path, write_text_atomic
-from .lit.grasp_module import maps_to_numpy
-from .planner import GraspPlanner, load_checkpoint, network_from_checkpoint
+from ..datasets import GraspDataModule, normalise_batch
+from ..evaluation import evaluate_prediction, summarise
+from ..grasp import GraspRectangles
+from ..io import FSRModel, atomic_path, write_text_atomic
+from ..lit.grasp_module import maps_to_numpy
+from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def _median_ms(fn, repeat: int) -> float:
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
                         n_figures: int = 8, precision: str = "32", timing_images: int = 10) -> dict:
-    from .evaluation.figures import figure_sample, prediction_figure   # matplotlib: only when evaluating
+    from ..evaluation.figures import figure_sample, prediction_figure   # matplotlib: only when evaluating
 
     ckpt = load_checkpoint(ckpt_path)
     hp = ckpt["hyper_parameters"]
@@ -125,7 +125,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
 
 def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "32") -> list:
     """Run the planner on one RGB-D pair and draw its grasps (force in N) to ``out_png``."""
-    from .io import read_depth, read_rgb
+    from ..io import read_depth, read_rgb
     rgb, d = read_rgb(image), read_depth(depth)
     planner = GraspPlanner.from_checkpoint(ckpt_path, precision=precision)
     grasps = planner.plan(rgb, d, n_grasps=n_grasps)

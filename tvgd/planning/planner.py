@@ -14,9 +14,9 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
-from .datasets.transforms import clamped_center, crop_matrix, normalise_depth, normalise_rgb, warp_rgbd
-from .grasp import Grasp, GraspRectangles, detect_grasps
-from .io import FSRModel
+from ..grasp import Grasp, GraspRectangles, detect_grasps
+from ..grasp.transforms import clamped_center, crop_matrix, normalise_depth, normalise_rgb, warp_rgbd
+from ..io import FSRModel
 
 
 def load_checkpoint(path) -> dict:
@@ -42,7 +42,7 @@ def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
 
     from safetensors.torch import save_file
 
-    from .io import atomic_path, write_text_atomic
+    from ..io import atomic_path, write_text_atomic
 
     ckpt = load_checkpoint(ckpt_path)
     hp = ckpt["hyper_parameters"]

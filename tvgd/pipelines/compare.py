@@ -13,9 +13,9 @@ from pathlib import Path
 from hydra import compose
 from omegaconf import DictConfig
 
-from .evaluating import markdown_table
-from .io import write_text_atomic
-from .training import train
+from ..io import write_text_atomic
+from .evaluate import markdown_table
+from .train import train
 
 log = logging.getLogger(__name__)
 
