@@ -45,7 +45,7 @@ def test_build_and_reload(cornell_root, tmp_path):
     for row in (2, 3):
         m = ds.file["affine"][row]
         np.testing.assert_allclose(ds.rectangles(row).corners, src.transformed(m).corners, atol=1e-3)
-        np.testing.assert_allclose(ds.rectangles(row).forces, src.forces, atol=1e-5)
+        np.testing.assert_allclose(ds.rectangles(row).volts, src.volts, atol=1e-5)
     # an un-augmented sample is a pure crop at scale 96/320 with no rotation
     m0 = ds.file["affine"][2]
     np.testing.assert_allclose(m0[:, :2], np.eye(2) * 96 / 320, atol=1e-6)
@@ -53,7 +53,7 @@ def test_build_and_reload(cornell_root, tmp_path):
     assert item["rgb"].shape == (3, 96, 96) and item["depth"].shape == (1, 96, 96)
     assert item["q"].sum() > 0 and item["force_mask"].sum() == item["q"].sum()
     # force target on grasp pixels equals (U - 2.5) / 2.5 of some rectangle
-    targets = (src.forces - 2.5) / 2.5
+    targets = (src.volts - 2.5) / 2.5
     vals = item["force"][0][item["q"][0] > 0].numpy()
     assert np.isclose(vals[:, None], targets[None, :, 0], atol=2e-3).any(axis=1).all()
     np.testing.assert_array_equal(item["depth"][0].numpy(), ds.file["depth"][2])   # raw metres, as stored
@@ -331,17 +331,29 @@ def test_real_cornell_build(shared_data, tmp_path):
         assert ds.file["q"][row].sum() > 0
 
 
-def test_batch_normalisation_matches_the_planner_functions(cornell_root, tmp_path):
+class RecordingNet(torch.nn.Module):
+    """Returns empty maps and keeps what it was fed."""
+
+    def forward(self, rgb, depth):
+        self.seen = (rgb.clone(), depth.clone())
+        zeros = torch.zeros(len(rgb), 1, *rgb.shape[-2:])
+        return {"q": zeros, "cos2": zeros, "sin2": zeros, "width": zeros}
+
+
+def test_training_batches_and_the_planner_feed_the_network_alike(cornell_root, tmp_path):
     from tvgd.datasets import normalise_batch
-    from tvgd.grasp.transforms import normalise_depth, normalise_rgb
+    from tvgd.planning import GraspPlanner
 
     out = build(cornell_root, tmp_path / "d.h5")
     ds = GraspH5Dataset(out)
     item = ds[3]
-    assert item["rgb"].dtype == torch.uint8 and item["q"].dtype == torch.float16
+    assert item["rgb"].dtype == torch.uint8 and item["q"].dtype == torch.float16   # compact until on the device
     batch = normalise_batch({k: v[None] for k, v in item.items()})
+    assert batch["q"].dtype == torch.float32 and normalise_batch(batch) is batch    # idempotent
+    # the planner on the stored sample itself (a crop of its own size is the identity warp)
+    net = RecordingNet()
+    planner = GraspPlanner(net, output_size=96, crop_size=96, width_scale=100.0, device="cpu")
     row = int(item["index"])
-    np.testing.assert_allclose(batch["rgb"][0].numpy(), normalise_rgb(ds.file["rgb"][row]), atol=1e-5)
-    np.testing.assert_allclose(batch["depth"][0].numpy(), normalise_depth(ds.file["depth"][row]), atol=1e-5)
-    assert batch["q"].dtype == torch.float32
-    assert normalise_batch(batch) is batch    # idempotent
+    planner.plan(ds.file["rgb"][row], ds.file["depth"][row])
+    np.testing.assert_allclose(net.seen[0].numpy(), batch["rgb"].numpy(), atol=1e-6)
+    np.testing.assert_allclose(net.seen[1].numpy(), batch["depth"].numpy(), atol=1e-6)

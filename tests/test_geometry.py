@@ -42,7 +42,7 @@ def test_transform_moves_corners_and_keeps_forces():
     m = np.array([[0, 1, 5], [-1, 0, 7]], float)   # rotate 90 deg counter-clockwise, shift
     out = rects.transformed(m)
     np.testing.assert_allclose(out.corners[0, 1], [5, -3])
-    np.testing.assert_allclose(out.forces, [[1.0, 2.0]])
+    np.testing.assert_allclose(out.volts, [[1.0, 2.0]])
     assert angle_difference(out.angles[0], rects.angles[0] + np.pi / 2) < 1e-9
 
 

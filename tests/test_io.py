@@ -48,7 +48,7 @@ def test_cornell_sample_round_trip_with_forces(tmp_path, rng):
     np.testing.assert_array_equal(data["rgb"], rgb)
     np.testing.assert_allclose(data["depth"], depth)
     np.testing.assert_allclose(data["positives"].corners, pos.corners, atol=1e-3)
-    np.testing.assert_allclose(data["positives"].forces, pos.forces, atol=1e-4)
+    np.testing.assert_allclose(data["positives"].volts, pos.volts, atol=1e-4)
     np.testing.assert_allclose(data["negatives"].corners, neg.corners, atol=1e-3)
     assert not list(tmp_path.glob(".*"))  # atomic writes leave no temporary files
 

@@ -2,11 +2,12 @@ import numpy as np
 import pytest
 
 from tvgd.grasp import GraspRectangles, angle_difference, detect_grasps, render_grasp_maps
+from tvgd.tactile import FSRModel
 
 
-def one_rect(angle=0.4, opening=60.0, jaw=24.0, center=(50.0, 60.0), forces=None):
+def one_rect(angle=0.4, opening=60.0, jaw=24.0, center=(50.0, 60.0), volts=None):
     return GraspRectangles.from_params(np.array([center]), np.array([angle]), np.array([opening]),
-                                       np.array([jaw]), forces)
+                                       np.array([jaw]), volts)
 
 
 def test_maps_cover_the_centre_third_with_the_grasp_values():
@@ -39,7 +40,7 @@ def test_width_is_clipped():
 
 def test_detect_grasps_recovers_rendered_grasp():
     angle = -1.2
-    m = render_grasp_maps(one_rect(angle=angle, opening=72, jaw=30, forces=np.array([[3.0, 3.0]])),
+    m = render_grasp_maps(one_rect(angle=angle, opening=72, jaw=30, volts=np.array([[3.0, 3.0]])),
                           (120, 120), 150.0, np.array([[0.3, 0.1]]))
     grasps = detect_grasps(m["q"], m["cos2"], m["sin2"], m["width"], m["force"], width_scale=150.0, n_grasps=3)
     assert len(grasps) == 1
@@ -49,7 +50,9 @@ def test_detect_grasps_recovers_rendered_grasp():
     assert m["q"][cy, cx] == 1 and np.hypot(cx - 50, cy - 60) <= 15
     assert np.degrees(angle_difference(g.angle, angle)) < 2
     assert g.opening == pytest.approx(72, abs=2)        # de-normalised with the training scale
-    assert g.force == pytest.approx((0.3, 0.1), abs=0.02)
+    # the force comes out in newtons: target 0.3 is 2.5 * 1.3 = 3.25 V, (3.25 - 5.084) / -0.126 N
+    assert g.force == pytest.approx(tuple(FSRModel().target_to_newtons(np.array([0.3, 0.1]))), abs=0.2)
+    assert g.force == pytest.approx(((3.25 - 5.084) / -0.126, (2.75 - 5.084) / -0.126), abs=0.2)
 
 
 def test_detect_grasps_threshold_and_min_distance():
@@ -86,4 +89,5 @@ def test_peak_values_equal_the_fully_blurred_maps(rng):
         assert g.quality == pytest.approx(float(q_s[r, c]), abs=1e-6)
         assert g.angle == pytest.approx(float(angle[r, c]), abs=1e-4)
         assert g.opening == pytest.approx(float(width_s[r, c]) * 100, abs=1e-3)
-        assert g.force == pytest.approx((float(force_s[0, r, c]), float(force_s[1, r, c])), abs=1e-5)
+        newtons = FSRModel().target_to_newtons(force_s[:, r, c].astype(np.float64))
+        assert g.force == pytest.approx(tuple(newtons), abs=1e-3)

@@ -396,7 +396,7 @@ def test_simulated_dataset_round_trips_through_the_cornell_reader(sim_root):
         assert data["rgb"].shape == (336, 336, 3) and data["depth"].dtype == np.float32
         # every positive carries its measured voltages, which convert back to the measured grip force
         measured = np.array([g["grip_force"] for g in executed if g["outcome"] in ("held", "slipped")])
-        newtons = FSRModel().volts_to_newtons(data["positives"].forces)
+        newtons = FSRModel().volts_to_newtons(data["positives"].volts)
         np.testing.assert_allclose(newtons, measured, atol=0.2)
     assert (sim_root / "object_ids.txt").read_text().split() == ["0100", "0", "0101", "0"]
 

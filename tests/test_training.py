@@ -10,10 +10,12 @@ from hydra import compose, initialize_config_dir
 
 from tvgd import GraspPlanner
 from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
-from tvgd.pipelines.evaluate import evaluate_checkpoint
+from tvgd.io import DataFormatError
 from tvgd.lit import GraspDetectionModule
 from tvgd.models import GGCNN
+from tvgd.pipelines.evaluate import evaluate_checkpoint
 from tvgd.pipelines.train import train
+from tvgd.tactile import FSRModel
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 EXPERIMENTS = ["ugnet_force", "ugnet_rgbd", "ggcnn", "ggcnn_force", "grconvnet", "grconvnet_force"]
@@ -49,7 +51,7 @@ def test_train_checkpoint_evaluate_round_trip(tiny_h5, tmp_path):
     assert ckpt.is_file() and ckpt.parent == tmp_path / "checkpoints"
     # loads without running code, holds tensors + plain config
     raw = torch.load(ckpt, map_location="cpu", weights_only=True)
-    assert raw["hyper_parameters"]["net_config"]["_target_"] == "tvgd.models.GGCNN"
+    assert raw["hyper_parameters"]["net_config"]["name"] == "ggcnn"
     assert raw["hyper_parameters"]["width_scale"] == 40.0          # taken from the dataset
     m = json.loads((tmp_path / "test" / "metrics.json").read_text())
     for key in ("iou_accuracy", "force_accuracy", "joint_accuracy", "planning_time_ms", "forward_time_ms",
@@ -95,6 +97,34 @@ def checkpoint(tiny_h5, tmp_path_factory):
     return train(cfg)["last_checkpoint"]
 
 
+class FixedMapsNet(torch.nn.Module):
+    """A network whose answer is known: one grasp at sample pixel (col 40, row 20), angle 30 deg,
+    width 0.5 (x width_scale px), force target 0.2 for both fingers."""
+
+    def forward(self, rgb, depth):
+        b, _, h, w = rgb.shape
+        q = torch.zeros(b, 1, h, w)
+        q[:, :, 17:24, 37:44] = 1.0
+        full = torch.ones(b, 1, h, w)
+        return {"q": q, "cos2": full * float(np.cos(np.pi / 3)), "sin2": full * float(np.sin(np.pi / 3)),
+                "width": full * 0.5, "force": full * 0.2}
+
+
+def test_planner_maps_a_known_grasp_back_to_the_camera_image(rng):
+    planner = GraspPlanner(FixedMapsNet(), output_size=64, crop_size=320, width_scale=40.0, device="cpu")
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.7, (480, 640)).astype(np.float32)
+    (g,) = planner.plan(rgb, depth)
+    # the 320 px crop around the image centre (319.5, 239.5) is scaled by 64 / 320 = 1 / 5
+    assert g.center == pytest.approx((319.5 + (40 - 31.5) * 5, 239.5 + (20 - 31.5) * 5), abs=0.01)
+    assert np.degrees(g.angle) == pytest.approx(30.0, abs=0.01)
+    assert g.opening == pytest.approx(0.5 * 40 * 5, rel=1e-4)      # de-normalised, then back to image pixels
+    assert g.force == pytest.approx((float(FSRModel().target_to_newtons(0.2)),) * 2)   # newtons
+    # around another centre the same grasp comes back shifted by the crop's offset
+    (h,) = planner.plan(rgb, depth, center=(200.0, 300.0))
+    assert h.center == pytest.approx((200.0 + (40 - 31.5) * 5, 300.0 + (20 - 31.5) * 5), abs=0.01)
+
+
 def test_planner_on_raw_size_inputs(checkpoint, rng):
     planner = GraspPlanner.from_checkpoint(checkpoint, n_grasps=3)
     assert planner.output_size == 64 and planner.crop_size == 320
@@ -102,19 +132,44 @@ def test_planner_on_raw_size_inputs(checkpoint, rng):
     depth = rng.uniform(0.5, 0.7, (480, 640)).astype(np.float32)
     maps, m = planner.predict_maps(rgb, depth)
     assert maps["q"].shape == (64, 64) and maps["force"].shape == (1, 64, 64)
-    # the crop is centred on the image: its centre maps to the sample centre
-    np.testing.assert_allclose(m @ [319.5, 239.5, 1], [31.5, 31.5], atol=1e-6)
-    # a grasp found in the sample comes back in image pixels, scaled by crop / output size
-    maps["q"][:] = 0
-    maps["q"][20, 40] = 1
-    from tvgd.grasp import detect_grasps
-    g = detect_grasps(maps["q"], maps["cos2"], maps["sin2"], maps["width"], maps["force"],
-                      width_scale=planner.width_scale, smooth=False)[0]
-    inverse = np.linalg.inv(np.vstack([m, [0, 0, 1]]))[:2]
-    np.testing.assert_allclose(inverse @ [g.center[0], g.center[1], 1], [319.5 + (40 - 31.5) * 5, 239.5 + (20 - 31.5) * 5])
     for grasp in planner.plan(rgb, depth):
         assert 0 <= grasp.center[0] < 640 and 0 <= grasp.center[1] < 480
         assert grasp.force is not None and len(grasp.force) == 2
+
+
+def test_files_cannot_make_the_loader_run_code(checkpoint, tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    hostile = {"_target_": "builtins.open", "file": str(victim), "mode": "w"}
+    raw = torch.load(checkpoint, weights_only=True)
+    raw["hyper_parameters"]["net_config"] = hostile
+    torch.save(raw, tmp_path / "hostile.ckpt")
+    with pytest.raises(DataFormatError, match="hostile.ckpt: .*refusing _target_ 'builtins.open'"):
+        GraspPlanner.from_checkpoint(tmp_path / "hostile.ckpt")
+    with pytest.raises(DataFormatError, match="refusing _target_"):
+        evaluate_checkpoint(tmp_path / "hostile.ckpt", tmp_path / "eval")
+    raw["hyper_parameters"]["net_config"] = {"name": "ggcnn", "force_channels": 1, "inputs": "rgbd",
+                                             "filters": {"_target_": "os.system"}}
+    torch.save(raw, tmp_path / "nested.ckpt")
+    with pytest.raises(DataFormatError, match="argument 'filters' of network 'ggcnn' must be a number"):
+        GraspPlanner.from_checkpoint(tmp_path / "nested.ckpt")
+    from tvgd.planning import export_safetensors
+    weights, config = export_safetensors(checkpoint, tmp_path / "shared")
+    meta = json.loads(config.read_text())
+    config.write_text(json.dumps({**meta, "net_config": hostile}))
+    with pytest.raises(DataFormatError, match="shared.json: .*refusing _target_"):
+        GraspPlanner.from_safetensors(weights)
+    config.write_text(json.dumps({**meta, "net_config": {**meta["net_config"], "evil": 1}}))
+    with pytest.raises(DataFormatError, match="takes no argument 'evil'"):
+        GraspPlanner.from_safetensors(weights)
+    assert victim.read_text() == "precious"
+    # files that are not checkpoints at all get one line, not torch's advice to unpickle them
+    (tmp_path / "image.ckpt").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    with pytest.raises(DataFormatError, match="image.ckpt: not a checkpoint torch can read"):
+        GraspPlanner.from_checkpoint(tmp_path / "image.ckpt")
+    torch.save({"state_dict": {"net.x": torch.zeros(1)}, "net": GGCNN}, tmp_path / "module.ckpt")
+    with pytest.raises(DataFormatError, match="module.ckpt: holds objects other than tensors"):
+        GraspPlanner.from_checkpoint(tmp_path / "module.ckpt")
 
 
 def test_planner_rejects_bad_input(checkpoint):
@@ -130,8 +185,17 @@ def test_planner_rejects_bad_input(checkpoint):
         planner.plan(rgb.astype(np.float32), np.ones((100, 120), np.float32))
     with pytest.raises(ValueError, match="float array in metres"):
         planner.plan(rgb, np.ones((100, 120), np.uint16))
-    with pytest.raises(FileNotFoundError, match="checkpoint not found"):
+    with pytest.raises(DataFormatError, match="nope.ckpt: checkpoint not found"):
         GraspPlanner.from_checkpoint("nope.ckpt")
+    depth = np.full((100, 120), 0.6, np.float32)
+    for center in [(np.nan, 10), (10,), (500, 10)]:
+        with pytest.raises(ValueError, match="center must be an"):
+            planner.plan(rgb, depth, center=center)
+    with pytest.raises(ValueError, match="looks like millimetres.*depth_scale=0.001"):
+        planner.plan(rgb, depth * 1000)
+    in_mm = GraspPlanner.from_checkpoint(checkpoint, depth_scale=0.001)
+    np.testing.assert_allclose(in_mm.predict_maps(rgb, depth * 1000)[0]["q"], planner.predict_maps(rgb, depth)[0]["q"],
+                               atol=1e-5)
 
 
 def test_robot_frame_conversion():
@@ -144,6 +208,18 @@ def test_robot_frame_conversion():
     x, y, z, phi, w, f = GraspPlanner.to_robot([g], depth, k, t)[0]
     assert (x, y, z) == pytest.approx((0.1 + 50 / 500 * 0.5, 0.2, 0.5))
     assert phi == pytest.approx(0.0) and w == pytest.approx(100 / 500 * 0.5) and f == pytest.approx(5.0)
+    # a hole (0 or NaN) at the grasp centre: the valid depth around it places the grasp
+    holed = depth.copy()
+    holed[238:243, 368:373] = 0.0
+    holed[240, 370] = np.nan
+    np.testing.assert_allclose(GraspPlanner.to_robot([g], holed, k, t)[0], [x, y, z, phi, w, f])
+    holed[200:280, 330:410] = 0.0
+    with pytest.raises(ValueError, match=r"grasp 0 at pixel \(370, 240\) has no valid depth"):
+        GraspPlanner.to_robot([g], holed, k, t)
+    with pytest.raises(ValueError, match="millimetres"):
+        GraspPlanner.to_robot([g], depth * 1000, k, t)
+    np.testing.assert_allclose(GraspPlanner.to_robot([g], depth * 1000, k, t, depth_scale=0.001)[0],
+                               [x, y, z, phi, w, f])
 
 
 def test_compare_writes_one_combined_table(tiny_h5, tmp_path, monkeypatch):

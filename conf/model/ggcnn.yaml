@@ -1,7 +1,7 @@
 # GG-CNN; published defaults: depth input, Adam lr 1e-3, batch 8
 _target_: tvgd.lit.GraspDetectionModule
 net:
-  _target_: tvgd.models.GGCNN
+  name: ggcnn          # a key of tvgd.models.NETWORKS
   inputs: depth
   force_channels: 0
 lr: 1.0e-3

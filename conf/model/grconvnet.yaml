@@ -1,7 +1,7 @@
 # GR-ConvNet; published defaults: RGB-D input, 32 channels, Adam lr 1e-3, batch 8, 50 epochs
 _target_: tvgd.lit.GraspDetectionModule
 net:
-  _target_: tvgd.models.GRConvNet
+  name: grconvnet          # a key of tvgd.models.NETWORKS
   inputs: rgbd
   force_channels: 0
   channels: 32

@@ -1,7 +1,7 @@
 # UG-Net with its force block (TVGD); defaults of the paper: Adam, lr 1e-4, batch 8, 30 epochs
 _target_: tvgd.lit.GraspDetectionModule
 net:
-  _target_: tvgd.models.UGNet
+  name: ugnet          # a key of tvgd.models.NETWORKS
   force_channels: 1
   checkpointing: true    # recompute activations in backward: 3.6 GB instead of 11 GB at 336 px, batch 8, +10% time
 lr: 1.0e-4

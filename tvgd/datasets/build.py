@@ -167,9 +167,9 @@ def _process_image(task):
         rgb_s, depth_s = warp_rgbd(rgb, depth, m, size)
         rects_s = rects.transformed(m)
         maps = render_grasp_maps(rects_s, (size, size), settings.width_scale,
-                                 settings.fsr.volts_to_target(rects_s.forces))
+                                 settings.fsr.volts_to_target(rects_s.volts))
         out.append({"rgb": rgb_s, "depth": depth_s, "maps": maps, "affine": m, "copy": copy,
-                    "rects": rects_s.corners, "volts": rects_s.forces})
+                    "rects": rects_s.corners, "volts": rects_s.volts})
     return image_index, data["name"], data["nan_skipped"], messages, out
 
 

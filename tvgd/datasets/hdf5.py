@@ -11,7 +11,9 @@ import torch
 from torch.utils.data import Dataset, default_collate
 
 from ..grasp import GraspRectangles, render_grasp_maps
-from ..io import DataFormatError, FSRModel
+from ..models.inputs import normalise_inputs
+from ..io import DataFormatError
+from ..tactile import FSRModel
 from .build import FORMAT, FORMAT_VERSION
 from ..grasp.transforms import crop_matrix, warp_rgbd
 
@@ -103,7 +105,7 @@ class GraspH5Dataset(Dataset):
             m = crop_matrix(((s - 1) / 2.0, (s - 1) / 2.0), s, s, rot, zoom)
             rgb, depth = warp_rgbd(rgb, depth, m, s)
             rects = self.rectangles(row).transformed(m)
-            maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.forces),
+            maps = render_grasp_maps(rects, (s, s), self.width_scale, self.fsr.volts_to_target(rects.volts),
                                      dtype=np.float16)
         else:
             maps = {k: f[k][row] for k in (*MAP_KEYS, "force", "force_mask")}
@@ -115,7 +117,7 @@ class GraspH5Dataset(Dataset):
         item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float16))
         if self.with_rectangles:
             r = rects if self.augment else self.rectangles(row)
-            item["rects"], item["volts"] = r.corners, r.forces
+            item["rects"], item["volts"] = r.corners, r.volts
         return item
 
 
@@ -130,17 +132,13 @@ def collate_grasps(items: list[dict]) -> dict:
 def normalise_batch(batch: dict) -> dict:
     """Network inputs from a batch of ``GraspH5Dataset`` items, on whatever device it is.
 
-    RGB -> [0, 1] minus its per-image mean; depth minus its per-image mean, clipped to [-1, 1]
-    (the same as ``normalise_rgb`` / ``normalise_depth`` used by the planner); targets -> float32.
-    Already-normalised batches (float RGB) pass through unchanged.
+    RGB and depth go through ``tvgd.models.inputs.normalise_inputs`` (the planner's own
+    normalisation); targets become float32. Already-normalised batches (float RGB) pass through.
     """
     if not batch["rgb"].dtype == torch.uint8:
         return batch
     out = dict(batch)
-    rgb = batch["rgb"].float().div_(255.0)
-    out["rgb"] = rgb.sub_(rgb.mean(dim=(1, 2, 3), keepdim=True))
-    depth = batch["depth"].float()
-    out["depth"] = depth.sub(depth.mean(dim=(1, 2, 3), keepdim=True)).clamp_(-1.0, 1.0)
+    out["rgb"], out["depth"] = normalise_inputs(batch["rgb"], batch["depth"])
     for k in (*MAP_KEYS, "force", "force_mask"):
         out[k] = batch[k].float()
     return out

@@ -41,7 +41,7 @@ def synthetic_box_scene(rng: np.random.Generator, shape=(480, 640), box=None):
     newtons = 3.0 + 60.0 * box["height"] + rng.uniform(-0.5, 0.5, (n, 2))
     volts = FSRModel().newtons_to_volts(newtons)
     positives = GraspRectangles.from_params(centers, pos_angle, box["breadth"] * rng.uniform(1.3, 1.6, n),
-                                            rng.uniform(15, 25, n), forces=volts)
+                                            rng.uniform(15, 25, n), volts=volts)
     # negatives: opening along the long side, which the gripper cannot span
     negatives = GraspRectangles.from_params(centers[:2], np.full(2, axis), np.full(2, box["length"] * 0.6),
                                             np.full(2, 20.0))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grasp import GraspRectangles, detect_grasps, match_grasps
-from ..io import FSRModel
+from ..tactile import FSRModel
 
 
 def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, width_scale: float,
@@ -20,7 +20,7 @@ def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, wid
     """``maps``: numpy (H, W) ``q``, ``cos2``, ``sin2``, ``width`` and optional (C, H, W) ``force``."""
     force = maps.get("force")
     grasps = detect_grasps(maps["q"], maps["cos2"], maps["sin2"], maps["width"], force,
-                           width_scale=width_scale, n_grasps=1)
+                           width_scale=width_scale, fsr=fsr, n_grasps=1)
     labelled = bool(gt.has_force.any())
     rec = {"iou_ok": False, "force_ok": None, "force_error_n": None, "labelled": labelled, "grasp": None}
     if not grasps:
@@ -30,8 +30,8 @@ def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, wid
     match = int(match_grasps(g.corners[None], gt)[0])
     rec["iou_ok"] = match >= 0
     if force is not None and match >= 0 and gt.has_force[match]:
-        gt_n = fsr.volts_to_newtons(gt.forces[match])
-        pred_n = fsr.target_to_newtons(np.asarray(g.force))
+        gt_n = fsr.volts_to_newtons(gt.volts[match])
+        pred_n = np.asarray(g.force)
         if np.asarray(force).reshape(-1, *maps["q"].shape).shape[0] == 1:
             gt_n = np.full(2, gt_n.mean())
         err = np.abs(pred_n - gt_n)

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 from skimage.draw import polygon
 
+from ..tactile.fsr import FSRModel
 from .rectangles import Grasp, GraspRectangles
 
 
@@ -100,14 +101,15 @@ def _blurred_at(img: np.ndarray, r: int, c: int, sigma: float) -> float:
     return float(k @ img[r - h:r + h + 1, c - h:c + h + 1].astype(np.float32) @ k)
 
 
-def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, n_grasps: int = 1,
-                  min_distance: int = 20, threshold: float = 0.2, jaw_ratio: float = 0.5,
+def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, fsr: FSRModel = FSRModel(),
+                  n_grasps: int = 1, min_distance: int = 20, threshold: float = 0.2, jaw_ratio: float = 0.5,
                   smooth: bool = True) -> list[Grasp]:
     """Predicted maps (H, W) -> up to ``n_grasps`` grasps at the local peaks of quality.
 
     ``width`` is de-normalised with the same ``width_scale`` used to render the training maps.
-    ``force`` (C, H, W) is read at the peak and returned as it is (network units); the caller
-    converts it. The jaw width is not predicted: it is ``jaw_ratio * opening``.
+    ``force`` (C, H, W, network targets) is read at the peak and turned into newtons by ``fsr``,
+    the sensor model the targets were made with. The jaw width is not predicted: it is
+    ``jaw_ratio * opening``.
 
     Only Q is blurred whole (the peaks come from it); the angle, width and force are the same
     Gaussian blur evaluated at each peak, which is much cheaper than blurring four more maps.
@@ -132,7 +134,8 @@ def detect_grasps(q, cos2, sin2, width, force=None, *, width_scale: float, n_gra
     for (r, c), (angle, w, f) in zip(peaks, values):
         opening = float(w) * width_scale
         if f is not None:
-            f = (float(f[0]), float(f[-1]))  # one channel: the same value for both fingers
+            newtons = fsr.target_to_newtons(np.asarray(f, dtype=np.float64))
+            f = (float(newtons[0]), float(newtons[-1]))  # one channel: the same value for both fingers
         grasps.append(Grasp((float(c), float(r)), float(angle), opening, opening * jaw_ratio,
                             quality=float(q_s[r, c]), force=f))
     return grasps

@@ -51,9 +51,8 @@ def _params_from_corners(corners: np.ndarray):
 class Grasp:
     """A grasp: centre ``(x, y)`` in pixels, angle (rad), opening and jaw width in pixels.
 
-    ``quality`` is the network's score at the grasp centre; ``force`` is optional per-finger
-    data (left, right) in whatever unit the producer states (volts in datasets, newtons from
-    the planner).
+    ``quality`` is the network's score at the grasp centre; ``force`` is the optional (left,
+    right) fingertip force in newtons.
     """
 
     center: tuple[float, float]
@@ -107,35 +106,35 @@ class GraspRectangle:
 
 
 class GraspRectangles:
-    """A set of rectangles held as one ``(N, 4, 2)`` array, with optional per-rectangle forces.
+    """A set of rectangles held as one ``(N, 4, 2)`` array, with optional per-rectangle force labels.
 
-    ``forces`` is ``(N, 2)`` (left, right fingertip sensor voltages); NaN where a rectangle
-    has no force label.
+    ``volts`` is ``(N, 2)``: the (left, right) fingertip sensor read-outs of a label file, as
+    recorded (NaN where a rectangle has no force label). ``tvgd.tactile.FSRModel`` turns them
+    into newtons.
     """
 
-    def __init__(self, corners=None, forces=None):
+    def __init__(self, corners=None, volts=None):
         corners = np.zeros((0, 4, 2)) if corners is None else np.asarray(corners, dtype=np.float64)
         if corners.ndim != 3 or corners.shape[1:] != (4, 2):
             raise ValueError(f"rectangles need shape (N, 4, 2), got {corners.shape}")
-        if forces is None:
-            forces = np.full((len(corners), 2), np.nan)
-        forces = np.asarray(forces, dtype=np.float64)
-        if forces.shape != (len(corners), 2):
-            raise ValueError(f"forces need shape ({len(corners)}, 2), got {forces.shape}")
+        if volts is None:
+            volts = np.full((len(corners), 2), np.nan)
+        volts = np.asarray(volts, dtype=np.float64)
+        if volts.shape != (len(corners), 2):
+            raise ValueError(f"volts need shape ({len(corners)}, 2), got {volts.shape}")
         self.corners = corners
-        self.forces = forces
+        self.volts = volts
 
     @classmethod
     def from_grasps(cls, grasps: list[Grasp]) -> "GraspRectangles":
+        """The grasps' rectangles (geometry only: a grasp's force is newtons, not a label)."""
         if not grasps:
             return cls()
-        corners = np.stack([g.corners for g in grasps])
-        forces = np.array([g.force if g.force is not None else (np.nan, np.nan) for g in grasps])
-        return cls(corners, forces)
+        return cls(np.stack([g.corners for g in grasps]))
 
     @classmethod
-    def from_params(cls, center, angle, opening, jaw, forces=None) -> "GraspRectangles":
-        return cls(corners_from_params(center, angle, opening, jaw), forces)
+    def from_params(cls, center, angle, opening, jaw, volts=None) -> "GraspRectangles":
+        return cls(corners_from_params(center, angle, opening, jaw), volts)
 
     def __len__(self) -> int:
         return len(self.corners)
@@ -146,7 +145,7 @@ class GraspRectangles:
     def __getitem__(self, item) -> "GraspRectangles | GraspRectangle":
         if isinstance(item, (int, np.integer)):
             return GraspRectangle(self.corners[item])
-        return GraspRectangles(self.corners[item], self.forces[item])
+        return GraspRectangles(self.corners[item], self.volts[item])
 
     def __repr__(self) -> str:
         return f"GraspRectangles(n={len(self)}, with_force={int(self.has_force.sum())})"
@@ -169,20 +168,22 @@ class GraspRectangles:
 
     @property
     def has_force(self) -> np.ndarray:
-        return np.isfinite(self.forces).all(axis=1)
+        return np.isfinite(self.volts).all(axis=1)
 
-    def as_grasps(self) -> list[Grasp]:
+    def as_grasps(self, fsr=None) -> list[Grasp]:
+        """One ``Grasp`` per rectangle; with an ``FSRModel``, labelled ones carry their force in newtons."""
         c, a, o, j = _params_from_corners(self.corners)
-        return [Grasp((float(ci[0]), float(ci[1])), float(ai), float(oi), float(ji),
-                      force=None if not np.isfinite(f).all() else (float(f[0]), float(f[1])))
-                for ci, ai, oi, ji, f in zip(c, a, o, j, self.forces)]
+        forces = [None if fsr is None or not np.isfinite(u).all() else tuple(float(f) for f in fsr.volts_to_newtons(u))
+                  for u in self.volts]
+        return [Grasp((float(ci[0]), float(ci[1])), float(ai), float(oi), float(ji), force=f)
+                for ci, ai, oi, ji, f in zip(c, a, o, j, forces)]
 
     def transformed(self, matrix: np.ndarray) -> "GraspRectangles":
         """Apply a 2x3 affine pixel transform (the one given to ``cv2.warpAffine``)."""
         m = np.asarray(matrix, dtype=np.float64)
-        return GraspRectangles(self.corners @ m[:, :2].T + m[:, 2], self.forces.copy())
+        return GraspRectangles(self.corners @ m[:, :2].T + m[:, 2], self.volts.copy())
 
     def scaled_opening(self, factor: float) -> "GraspRectangles":
         """Same grasps with the opening scaled (``1/3`` gives the centre third drawn in maps)."""
         c, a, o, j = _params_from_corners(self.corners)
-        return GraspRectangles(corners_from_params(c, a, o * factor, j), self.forces.copy())
+        return GraspRectangles(corners_from_params(c, a, o * factor, j), self.volts.copy())

@@ -1,5 +1,7 @@
 """Image-space transforms shared by the dataset builder, online augmentation and the planner.
 
+(The normalisation of network inputs is ``tvgd.models.inputs.normalise_inputs``.)
+
 Everything is one 2x3 affine matrix from source pixels to output pixels, so the images and the
 rectangles move together exactly.
 """
@@ -26,12 +28,14 @@ def crop_matrix(center, crop_size: float, output_size: int, rotation_deg: float 
 
 
 def clamped_center(center, image_shape, crop_size: float) -> np.ndarray:
-    """Move a crop centre so that the (unrotated) crop stays inside the image where it fits."""
+    """Move a crop centre so that the (unrotated) crop stays inside the image where it fits, and
+    centre it on the image where it does not. Pixel centres sit at integer coordinates, so an
+    image of width W spans [-0.5, W - 0.5] and its centre is (W - 1) / 2."""
     h, w = image_shape[:2]
     out = []
     for v, extent in ((center[0], w), (center[1], h)):
         half = crop_size / 2.0
-        out.append(extent / 2.0 if crop_size >= extent else min(max(v, half), extent - half))
+        out.append((extent - 1) / 2.0 if crop_size >= extent else min(max(v, half - 0.5), extent - 0.5 - half))
     return np.array(out)
 
 
@@ -42,16 +46,3 @@ def warp_rgbd(rgb: np.ndarray, depth: np.ndarray, matrix: np.ndarray, output_siz
     rgb_out = cv2.warpAffine(rgb, matrix, size, flags=flags, borderMode=cv2.BORDER_REPLICATE)
     depth_out = cv2.warpAffine(depth, matrix, size, flags=flags, borderMode=cv2.BORDER_REPLICATE)
     return rgb_out, depth_out
-
-
-def normalise_rgb(rgb: np.ndarray) -> np.ndarray:
-    """``(H, W, 3) uint8`` -> ``(3, H, W) float32``, scaled to [0, 1] and mean-centred per image."""
-    x = rgb.astype(np.float32) / 255.0
-    x -= x.mean()
-    return np.ascontiguousarray(x.transpose(2, 0, 1))
-
-
-def normalise_depth(depth: np.ndarray) -> np.ndarray:
-    """``(H, W)`` metres -> ``(1, H, W)``, mean-centred per image and clipped to [-1, 1]."""
-    d = depth.astype(np.float32)
-    return np.clip(d - d.mean(), -1.0, 1.0)[None]

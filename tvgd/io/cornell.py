@@ -130,7 +130,7 @@ def load_cornell_sample(sample: CornellSample, with_negatives: bool = False, fsr
 
 def write_cornell_sample(root, stem: str, rgb, depth, positives: GraspRectangles,
                          negatives: GraspRectangles | None = None) -> None:
-    """Write one image in the Cornell + TVGD force layout (forces from ``positives.forces``)."""
+    """Write one image in the Cornell + TVGD force layout (voltages from ``positives.volts``)."""
     if not re.fullmatch(r"pcd\d+", stem):
         raise ValueError(f"Cornell file stems look like 'pcd0100', got {stem!r}")
     root = Path(root)

@@ -58,7 +58,7 @@ def attach_forces(rectangles: GraspRectangles, corners, volts, path, tolerance: 
     A labelled grasp that matches no rectangle means the two files do not belong together: error.
     Two labels for one rectangle keep the later one, with a warning naming both.
     """
-    forces = rectangles.forces.copy()
+    labels = rectangles.volts.copy()
     labelled_by: dict[int, int] = {}
     for i, (c, u) in enumerate(zip(corners, volts)):
         dist = np.abs(rectangles.corners - c).max(axis=(1, 2)) if len(rectangles) else np.array([])
@@ -70,14 +70,14 @@ def attach_forces(rectangles: GraspRectangles, corners, volts, path, tolerance: 
             warnings.warn(f"{path}: force-labelled grasps {labelled_by[j] + 1} and {i + 1} both label rectangle "
                           f"{j + 1}; grasp {i + 1}'s voltages are used", stacklevel=2)
         labelled_by[j] = i
-        forces[j] = u
-    return GraspRectangles(rectangles.corners, forces)
+        labels[j] = u
+    return GraspRectangles(rectangles.corners, labels)
 
 
 def write_force_labels(path, rectangles: GraspRectangles) -> None:
     """Write the rectangles that carry a force label in the TVGD 5-lines-per-grasp layout."""
     lines = []
-    for corners, u in zip(rectangles.corners, rectangles.forces):
+    for corners, u in zip(rectangles.corners, rectangles.volts):
         if not np.isfinite(u).all():
             continue
         lines += [f"{x:.3f} {y:.3f}" for x, y in corners]

@@ -26,7 +26,7 @@ def maps_to_numpy(pred: dict[str, torch.Tensor], i: int) -> dict[str, np.ndarray
 class GraspDetectionModule(L.LightningModule):
     """Sum of Smooth-L1 losses over the heads; the force loss only counts force-labelled pixels.
 
-    ``net_config`` is the network's resolved Hydra config and ``data_settings`` the dataset's
+    ``net_config`` is the network's spec (a ``tvgd.models.NETWORKS`` key and its arguments) and ``data_settings`` the dataset's
     build settings (input size, crop, width scale, FSR model), both plain data. They are stored
     in the checkpoint's hyper-parameters so that ``GraspPlanner.from_checkpoint`` can rebuild the
     network and its pre- / post-processing without unpickling any code.

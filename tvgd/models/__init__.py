@@ -4,6 +4,7 @@ LightningModule: ``forward(rgb, depth) -> {"q", "cos2", "sin2", "width"[, "force
 from .ggcnn import GGCNN
 from .grconvnet import GRConvNet
 from .heads import HEADS, GraspNet
+from .registry import NETWORKS, build_network
 from .ugnet import UGNet
 
-__all__ = ["GGCNN", "GRConvNet", "UGNet", "GraspNet", "HEADS"]
+__all__ = ["GGCNN", "GRConvNet", "UGNet", "GraspNet", "HEADS", "NETWORKS", "build_network"]

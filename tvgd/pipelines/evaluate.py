@@ -20,6 +20,7 @@ from ..evaluation import evaluate_prediction, summarise
 from ..grasp import GraspRectangles
 from ..io import FSRModel, atomic_path, write_text_atomic
 from ..lit.grasp_module import maps_to_numpy
+from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 
 log = logging.getLogger(__name__)
@@ -69,7 +70,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     test = dm.datasets["test"]
     if len(test) == 0:
         raise ValueError(f"{dm_hp['path']}: the test split is empty")
-    net = network_from_checkpoint(ckpt)
+    net = network_from_checkpoint(ckpt, ckpt_path)
     fsr = FSRModel(**hp["fsr"])
     planner = GraspPlanner(net, output_size=test.output_size, crop_size=test.output_size,
                            width_scale=hp["width_scale"], fsr=fsr, precision=precision, device="cpu")
@@ -100,7 +101,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     metrics = summarise(records)
     net_cfg = hp["net_config"]
     metrics.update({
-        "model": net_cfg["_target_"].rsplit(".", 1)[-1] + ("+F" if net_cfg.get("force_channels") else ""),
+        "model": network_display_name(net_cfg),
         "input": INPUT_NAMES.get(getattr(net, "inputs", "rgbd"), "RGB-D"),
         "params": int(sum(p.numel() for p in net.parameters())),
         "planning_time_ms": float(np.median(plan_times)),

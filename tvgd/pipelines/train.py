@@ -11,6 +11,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
 from ..datasets import open_grasp_file
+from ..models import build_network
 from .default_data import default_grasp_dataset
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,7 @@ def build_module(cfg: DictConfig, settings: dict):
     """The LightningModule with its network; pre/post-processing constants come from the dataset,
     so the width is de-normalised with the same scale it was normalised with."""
     net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
-    net = hydra.utils.instantiate(net_config)
+    net = build_network(net_config, source="model.net")
     kwargs = OmegaConf.to_container(cfg.model, resolve=True)
     kwargs.pop("net")
     module_cls = hydra.utils.get_class(kwargs.pop("_target_"))

@@ -4,6 +4,7 @@
     planner = GraspPlanner.from_checkpoint("outputs/train/.../checkpoints/last.ckpt")
 """
 
-from .planner import GraspPlanner, export_safetensors, load_checkpoint, network_from_checkpoint
+from ..models.checkpoints import export_safetensors, load_checkpoint, network_from_checkpoint
+from .planner import GraspPlanner
 
 __all__ = ["GraspPlanner", "export_safetensors", "load_checkpoint", "network_from_checkpoint"]

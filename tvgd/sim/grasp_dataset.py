@@ -225,7 +225,7 @@ def build_scene(task) -> tuple[int, int, int]:
         if not rects:
             return GraspRectangles()
         c, a, o, j = (np.array(v) for v in zip(*rects))
-        return GraspRectangles.from_params(c, a, o, j, forces=None if volts is None else np.array(volts))
+        return GraspRectangles.from_params(c, a, o, j, volts=None if volts is None else np.array(volts))
 
     cam = bench.config.camera
     meta = {"image": stem, "set": index // s.views_per_set, "renderer": _renderer(s.image_size).name,

@@ -1,0 +1,105 @@
+"""Reading and writing trained networks without ever running code from the file.
+
+A training checkpoint holds tensors and plain data only (the state dict, the network spec of
+``tvgd.models.registry``, the dataset's pre-/post-processing constants) and is read with
+``torch.load(..., weights_only=True)``. Weights for sharing are a ``.safetensors`` file with a
+``.json`` config beside it. In both, the network is named by a registry key; anything else is
+refused with a one-line ``DataFormatError``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from ..io import DataFormatError, atomic_path, write_text_atomic
+from .registry import build_network, check_network_spec
+
+SHARED_KEYS = ("net_config", "data_settings", "width_scale", "fsr")
+
+
+def _checked_spec(meta: dict, path: Path) -> dict:
+    if not isinstance(meta, dict) or "net_config" not in meta:
+        raise DataFormatError(path, "no network config (net_config) in it: not a tvgd checkpoint")
+    try:
+        check_network_spec(meta["net_config"], source="net_config")
+    except ValueError as e:
+        raise DataFormatError(path, str(e)) from None
+    return meta["net_config"]
+
+
+def load_checkpoint(path) -> dict:
+    """A training checkpoint, loaded as tensors and plain data (no code runs), with its network
+    spec checked."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(path, "checkpoint not found")
+    with open(path, "rb") as f:
+        if f.read(4) != b"PK\x03\x04":         # torch.save writes a zip archive
+            raise DataFormatError(path, "not a checkpoint torch can read (not a torch.save archive)")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises several kinds here, with multi-line advice
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        if "Weights only load failed" in first or "weights_only" in str(e):
+            raise DataFormatError(path, "holds objects other than tensors and plain data (a pickled model?); "
+                                        "refused without running any of it") from None
+        raise DataFormatError(path, f"not a checkpoint torch can read ({first})") from None
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
+        raise DataFormatError(path, "no state_dict in it: not a tvgd training checkpoint")
+    _checked_spec(ckpt.get("hyper_parameters"), path)
+    return ckpt
+
+
+def _load_weights(net: torch.nn.Module, state: dict, path: Path) -> torch.nn.Module:
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as e:
+        raise DataFormatError(path, f"its weights do not fit the network it names ({str(e).splitlines()[0]})") from None
+    return net.eval()
+
+
+def network_from_checkpoint(ckpt: dict, path="checkpoint") -> torch.nn.Module:
+    """The trained network of a checkpoint returned by ``load_checkpoint``."""
+    state = {k[len("net."):]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
+    return _load_weights(build_network(ckpt["hyper_parameters"]["net_config"]), state, Path(path))
+
+
+def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
+    """Weights for sharing: ``OUT.safetensors`` (the network's tensors) and ``OUT.json`` beside it
+    (the network spec and pre-/post-processing constants). Loading them runs no code."""
+    from safetensors.torch import save_file
+
+    ckpt = load_checkpoint(ckpt_path)
+    net = network_from_checkpoint(ckpt, ckpt_path)
+    out = Path(out_path).with_suffix(".safetensors")
+    with atomic_path(out) as tmp:
+        save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(tmp))
+    hp = ckpt["hyper_parameters"]
+    config = out.with_suffix(".json")
+    write_text_atomic(config, json.dumps({k: hp.get(k) for k in SHARED_KEYS}, indent=2) + "\n")
+    return out, config
+
+
+def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
+    """The network and its config from ``export_safetensors``'s pair of files."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    config = path.with_suffix(".json")
+    for p in (path, config):
+        if not p.is_file():
+            raise DataFormatError(p, "not found (export_safetensors writes both the .safetensors and the .json)")
+    try:
+        meta = json.loads(config.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise DataFormatError(config, f"not valid JSON ({e})") from None
+    spec = _checked_spec(meta, config)
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError) as e:
+        raise DataFormatError(path, f"not a safetensors file ({e})") from None
+    return _load_weights(build_network(spec), state, path), meta

@@ -1,0 +1,69 @@
+"""The project's own list of networks. Files name a network by a short key from it, never by an
+import path: a checkpoint or exported config can therefore not make the loader import or call
+anything else (a ``_target_`` read from a file would reach any importable callable).
+
+A network spec is plain data: ``{"name": "ugnet", "force_channels": 1, ...}``, the key plus
+constructor arguments, checked against the constructor's signature and restricted to numbers,
+strings, booleans and lists of them.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Mapping
+
+from torch import nn
+
+from .ggcnn import GGCNN
+from .grconvnet import GRConvNet
+from .ugnet import UGNet
+
+NETWORKS: dict[str, type[nn.Module]] = {"ugnet": UGNet, "ggcnn": GGCNN, "grconvnet": GRConvNet}
+# checkpoints written before the registry named their class by its import path; these strings
+# are looked up, never imported
+_FORMER_TARGETS = {f"tvgd.models.{cls.__name__}": name for name, cls in NETWORKS.items()}
+DISPLAY_NAMES = {"ugnet": "UGNet", "ggcnn": "GGCNN", "grconvnet": "GRConvNet"}
+
+
+def _plain(value) -> bool:
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return True
+    return isinstance(value, (list, tuple)) and all(_plain(v) for v in value)
+
+
+def check_network_spec(spec, source: str = "network config") -> tuple[str, dict]:
+    """``(name, constructor arguments)`` of a spec, or a ValueError that names ``source`` and the
+    offending entry."""
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"{source}: the network config must be a mapping, got {type(spec).__name__}")
+    kwargs = dict(spec)
+    name = kwargs.pop("name", None)
+    if name is None and "_target_" in kwargs:
+        target = kwargs.pop("_target_")
+        name = _FORMER_TARGETS.get(target) if isinstance(target, str) else None
+        if name is None:
+            raise ValueError(f"{source}: refusing _target_ {target!r}: networks are named by a key "
+                             f"({', '.join(NETWORKS)}), never by an import path")
+    if name not in NETWORKS:
+        raise ValueError(f"{source}: unknown network {name!r}; known: {', '.join(NETWORKS)}")
+    params = inspect.signature(NETWORKS[name]).parameters
+    for key, value in kwargs.items():
+        if key not in params:
+            raise ValueError(f"{source}: network {name!r} takes no argument {key!r} "
+                             f"(it takes {', '.join(params)})")
+        if not _plain(value):
+            raise ValueError(f"{source}: argument {key!r} of network {name!r} must be a number, string, "
+                             f"boolean or list of them, got {type(value).__name__}")
+    return name, kwargs
+
+
+def build_network(spec, source: str = "network config") -> nn.Module:
+    """The network a spec describes (see the module docstring)."""
+    name, kwargs = check_network_spec(spec, source)
+    return NETWORKS[name](**kwargs)
+
+
+def network_display_name(spec) -> str:
+    """``GGCNN+F`` for a GG-CNN with a force head, as in the paper's tables."""
+    name, kwargs = check_network_spec(spec)
+    return DISPLAY_NAMES[name] + ("+F" if kwargs.get("force_channels") else "")
