@@ -22,7 +22,7 @@ def main(cfg: DictConfig) -> None:
         if result.get(key):
             print(f"{key.replace('_', ' ')}: {result[key]}")
     print(f"tensorboard: tensorboard --logdir {result['output_dir']}/tensorboard")
-    if "metrics" in result:
+    if result.get("metrics", {}).get("table"):      # written by the first process
         print(result["metrics"]["table"])
 
 

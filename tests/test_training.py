@@ -273,3 +273,59 @@ def test_evaluate_cli_test_and_plan_modes(checkpoint, tmp_path, rng):
     r = run("+experiment=plan", f"ckpt_path={checkpoint}", f"image={tmp_path / 'missing.png'}",
             f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan2'}")
     assert r.returncode == 2 and "missing.png: RGB image not found" in r.stderr + r.stdout
+
+
+def _count_on_two_processes(rank: int, port: int, out) -> None:
+    import torch.distributed as dist
+    from tvgd.evaluation import EvaluationCounts
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=2)
+    records = [{"iou_ok": ok, "force_ok": None, "force_error_n": None, "labelled": False}
+               for ok in ([True, True, False] if rank == 0 else [False, False])]
+    counts = EvaluationCounts()
+    counts.update(records)
+
+    def gather(t):
+        out = [torch.zeros_like(t) for _ in range(2)]
+        dist.all_gather(out, t)
+        return torch.stack(out)
+    summary = counts.compute(gather)            # pooled over both processes
+    if rank == 0:
+        out.put(summary)
+    dist.destroy_process_group()
+
+
+def test_accuracies_are_pooled_over_processes_not_averaged():
+    import socket
+    import torch.multiprocessing as mp
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ctx = mp.get_context("spawn")
+    out = ctx.Queue()
+    mp.start_processes(_count_on_two_processes, args=(port, out), nprocs=2, start_method="spawn")
+    summary = out.get(timeout=60)
+    # 2 of 5 images: 0.4 (a mean of the per-process means would say (2/3 + 0/2) / 2 = 0.33)
+    assert summary["n_images"] == 5 and summary["iou_accuracy"] == pytest.approx(0.4)
+
+
+def test_validation_on_two_processes_sees_every_image_once(checkpoint, tiny_h5):
+    import lightning as L
+    from tvgd.datasets import GraspDataModule
+    from tvgd.pipelines.evaluate import module_from_checkpoint
+    from tvgd.planning import load_checkpoint
+
+    def run(devices):
+        module = module_from_checkpoint(load_checkpoint(checkpoint), checkpoint)
+        dm = GraspDataModule(str(tiny_h5), batch_size=2, val_fraction=0.5, test_fraction=0.1)
+        trainer = L.Trainer(accelerator="cpu", devices=devices, strategy="ddp_spawn" if devices > 1 else "auto",
+                            logger=False, enable_progress_bar=False, enable_model_summary=False,
+                            enable_checkpointing=False)
+        trainer.validate(module, datamodule=dm, verbose=False)
+        return {k: float(v) for k, v in trainer.callback_metrics.items()}
+
+    one, two = run(1), run(2)
+    assert one["val/n_images"] == two["val/n_images"] == 5     # an odd count: no image repeated to pad a process
+    assert one["val/iou_accuracy"] == pytest.approx(two["val/iou_accuracy"])
+    # the loss is a per-batch mean (the force term over the batch's labelled pixels), so how the
+    # images fall into batches moves it a little
+    assert one["val/loss"] == pytest.approx(two["val/loss"], rel=0.05)

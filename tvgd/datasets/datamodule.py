@@ -7,6 +7,7 @@ import logging
 import lightning as L
 import numpy as np
 import torch
+from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
 from torch.utils.data import DataLoader
 
 from .hdf5 import GraspH5Dataset, collate_grasps, normalise_batch, open_grasp_file
@@ -68,8 +69,14 @@ class GraspDataModule(L.LightningDataModule):
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
         hp = self.hparams
         pin = torch.cuda.is_available() if hp.pin_memory is None else hp.pin_memory
-        return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle, collate_fn=collate_grasps,
-                          num_workers=hp.num_workers, pin_memory=pin,
+        sampler = None
+        trainer = getattr(self, "trainer", None)
+        if name != "train" and trainer is not None and trainer.world_size > 1:
+            # every image exactly once over the processes (the default sampler pads with repeats)
+            sampler = UnrepeatedDistributedSampler(self.datasets[name], num_replicas=trainer.world_size,
+                                                   rank=trainer.global_rank, shuffle=False)
+        return DataLoader(self.datasets[name], batch_size=hp.batch_size, shuffle=shuffle and sampler is None,
+                          sampler=sampler, collate_fn=collate_grasps, num_workers=hp.num_workers, pin_memory=pin,
                           persistent_workers=hp.persistent_workers and hp.num_workers > 0)
 
     def on_after_batch_transfer(self, batch, dataloader_idx: int):

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..io import atomic_path  # noqa: E402
+from ..io.figures import save_figure  # noqa: E402
 from .hdf5 import GraspH5Dataset  # noqa: E402
 
 
@@ -43,8 +43,4 @@ def save_dataset_preview(h5_path, out_png, n: int = 4, rows=None) -> Path:
         draw_rectangles(axes[r, 0], ds.rectangles(row))
         axes[r, 0].set_ylabel(f"{f['name'][row].decode()} #{int(f['copy'][row])}", fontsize=8)
     fig.tight_layout()
-    out_png = Path(out_png)
-    with atomic_path(out_png) as tmp:
-        fig.savefig(tmp, dpi=80)
-    plt.close(fig)
-    return out_png
+    return save_figure(fig, out_png, dpi=80)

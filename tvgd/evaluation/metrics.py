@@ -10,6 +10,7 @@ A one-channel force head is compared with the mean of the two fingers' labels.
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from ..grasp import GraspRectangles, detect_grasps, match_grasps
 from ..tactile import FSRModel
@@ -52,3 +53,49 @@ def summarise(records: list[dict]) -> dict:
     errs = [r["force_error_n"] for r in forced]
     out["force_error_n_median"] = float(np.median(errs)) if errs else None
     return out
+
+
+class EvaluationCounts:
+    """The counts behind ``summarise``, kept as sums (and the force errors as a list) so that
+    several processes' counts add up: under DDP the accuracies are those of all images together,
+    not a mean of per-process means. ``gather`` is the process group's all-gather (Lightning's
+    ``LightningModule.all_gather``); without one the counts are this process's."""
+
+    KEYS = ("images", "iou_ok", "force_judged", "force_ok", "labelled", "joint_ok")
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        self.counts = dict.fromkeys(self.KEYS, 0)
+        self.force_errors: list[float] = []
+
+    def update(self, records: list[dict]) -> None:
+        c = self.counts
+        for r in records:
+            c["images"] += 1
+            c["iou_ok"] += int(r["iou_ok"])
+            c["labelled"] += int(r["labelled"])
+            if r["force_ok"] is not None:
+                c["force_judged"] += 1
+                c["force_ok"] += int(r["force_ok"])
+                self.force_errors.append(float(r["force_error_n"]))
+            c["joint_ok"] += int(bool(r["iou_ok"] and r["force_ok"]))
+
+    def compute(self, gather=None) -> dict:
+        counts = torch.tensor([self.counts[k] for k in self.KEYS], dtype=torch.float64)
+        errors = torch.tensor(self.force_errors, dtype=torch.float64)
+        if gather is not None:
+            counts = gather(counts).reshape(-1, len(self.KEYS)).sum(0)
+            # ragged lists: pad every process's errors to the longest with NaN, gather, drop the pads
+            longest = int(gather(torch.tensor([len(errors)])).max())
+            padded = torch.full((longest,), float("nan"), dtype=torch.float64)
+            padded[:len(errors)] = errors
+            errors = gather(padded).reshape(-1)
+            errors = errors[~torch.isnan(errors)]
+        c = dict(zip(self.KEYS, (int(v) for v in counts.cpu())))
+        return {"n_images": c["images"],
+                "iou_accuracy": c["iou_ok"] / c["images"] if c["images"] else float("nan"),
+                "force_accuracy": c["force_ok"] / c["force_judged"] if c["force_judged"] else None,
+                "joint_accuracy": c["joint_ok"] / c["labelled"] if c["labelled"] and c["force_judged"] else None,
+                "force_error_n_median": float(errors.median()) if errors.numel() else None}

@@ -8,12 +8,13 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
+import torchmetrics
 from torch import nn
 
-from ..evaluation import evaluate_prediction, summarise
+from ..evaluation import EvaluationCounts, evaluate_prediction
 from ..grasp import GraspRectangles
-from ..io import FSRModel
 from ..models import HEADS
+from ..tactile import FSRModel
 
 
 def maps_to_numpy(pred: dict[str, torch.Tensor], i: int) -> dict[str, np.ndarray]:
@@ -40,7 +41,10 @@ class GraspDetectionModule(L.LightningModule):
         self.save_hyperparameters(ignore=["net"])
         self.net = net.to(memory_format=torch.channels_last) if channels_last else net
         self.fsr = FSRModel(**(fsr or {}))
-        self._val_records: list[dict] = []
+        self.counts = {"val": EvaluationCounts(), "test": EvaluationCounts()}
+        self.mean_loss = nn.ModuleDict({"val": torchmetrics.MeanMetric(), "test": torchmetrics.MeanMetric()})
+        self.test_figures: list[dict] = []
+        self.test_summary: dict | None = None
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.hparams.channels_last:
@@ -74,40 +78,66 @@ class GraspDetectionModule(L.LightningModule):
                                                fsr=self.fsr, force_tolerance_n=self.hparams.force_tolerance_n))
         return records
 
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
+    def _evaluation_step(self, batch: dict, stage: str) -> tuple[dict, list[dict]]:
+        """The one evaluation of a batch, for validation and test alike: loss, then per-image
+        grasp and force decisions counted into metrics that sum over processes."""
         pred = self(batch["rgb"], batch["depth"])
         loss = self.losses(pred, batch)
-        self.log("val/loss", loss["total"], prog_bar=True, batch_size=len(batch["rgb"]), sync_dist=True)
+        # a mean over images weighted by batch size, pooled over processes by torchmetrics
+        self.mean_loss[stage].update(loss["total"].detach(), weight=len(batch["rgb"]))
+        self.log(f"{stage}/loss", self.mean_loss[stage], prog_bar=stage == "val", batch_size=len(batch["rgb"]))
         records = self._evaluate_batch(pred, batch)
-        self._val_records.extend(records)
+        self.counts[stage].update(records)
+        return pred, records
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        pred, records = self._evaluation_step(batch, "val")
         if batch_idx == 0 and self.hparams.log_images:
             self._log_image_grid(batch, pred, records)
 
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        pred, records = self._evaluation_step(batch, "test")
+        for i in range(len(batch["rgb"])):        # the first images of this process, for the report's figure
+            if len(self.test_figures) < self.hparams.log_images:
+                self.test_figures.append(self._figure_row(batch, pred, records, i))
+
     def on_validation_epoch_end(self) -> None:
-        # metric over this process's images; under DDP the logged value is the mean over processes
-        s = summarise(self._val_records)
-        self._val_records = []
-        self.log("val/iou_accuracy", s["iou_accuracy"], prog_bar=True, sync_dist=True)
-        if s["force_accuracy"] is not None:
-            self.log("val/force_accuracy", s["force_accuracy"], sync_dist=True)
-        if s["joint_accuracy"] is not None:
-            self.log("val/joint_accuracy", s["joint_accuracy"], sync_dist=True)
+        self._log_summary("val")
+
+    def on_test_epoch_start(self) -> None:
+        self.test_figures = []
+
+    def on_test_epoch_end(self) -> None:
+        self.test_summary = self._log_summary("test")
+
+    def _log_summary(self, stage: str) -> dict:
+        # the counts are summed over all processes before the ratios are taken
+        gather = self.all_gather if self.trainer.world_size > 1 else None
+        summary = self.counts[stage].compute(gather)
+        self.counts[stage].reset()
+        self.log(f"{stage}/n_images", float(summary["n_images"]), sync_dist=True)
+        for key in ("iou_accuracy", "force_accuracy", "joint_accuracy"):
+            if summary[key] is not None:     # already the same on every process
+                self.log(f"{stage}/{key}", summary[key], prog_bar=key == "iou_accuracy", sync_dist=True)
+        return summary
+
+    def _figure_row(self, batch, pred, records, i) -> dict:
+        from ..evaluation.figures import figure_sample
+        gt = {k: batch[k][i, 0].float().cpu().numpy() for k in HEADS}
+        gt["force"] = batch["force"][i].float().cpu().numpy()
+        return figure_sample(batch["rgb"][i].float().cpu().numpy().transpose(1, 2, 0),
+                             batch["depth"][i, 0].float().cpu().numpy(), maps_to_numpy(pred, i), gt,
+                             batch["rects"][i], records[i]["grasp"])
 
     def _log_image_grid(self, batch, pred, records) -> None:
         logger = self.logger
         if logger is None or not hasattr(logger.experiment, "add_figure") or self.trainer.sanity_checking:
             return
-        from ..evaluation.figures import figure_sample, prediction_figure
         import matplotlib.pyplot as plt
 
-        samples = []
-        for i in range(min(self.hparams.log_images, len(batch["rgb"]))):
-            gt = {k: batch[k][i, 0].float().cpu().numpy() for k in HEADS}
-            gt["force"] = batch["force"][i].float().cpu().numpy()
-            samples.append(figure_sample(batch["rgb"][i].float().cpu().numpy().transpose(1, 2, 0),
-                                         batch["depth"][i, 0].float().cpu().numpy(), maps_to_numpy(pred, i), gt,
-                                         batch["rects"][i], records[i]["grasp"]))
-        fig = prediction_figure(samples)
+        from ..evaluation.figures import prediction_figure
+        fig = prediction_figure([self._figure_row(batch, pred, records, i)
+                                 for i in range(min(self.hparams.log_images, len(batch["rgb"])))])
         logger.experiment.add_figure("val/predictions", fig, global_step=self.global_step)
         plt.close(fig)
 

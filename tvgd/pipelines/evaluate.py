@@ -6,20 +6,22 @@ Table 2) and ``predictions.png``.
 
 from __future__ import annotations
 
+import inspect
 import json
 import logging
 import time
 from pathlib import Path
 
 import cv2
+import lightning as L
 import numpy as np
 import torch
 
-from ..datasets import GraspDataModule, normalise_batch
-from ..evaluation import evaluate_prediction, summarise
-from ..grasp import GraspRectangles
-from ..io import FSRModel, atomic_path, write_text_atomic
-from ..lit.grasp_module import maps_to_numpy
+from ..datasets import GraspDataModule
+from ..io import atomic_path, write_text_atomic
+from ..io.figures import save_figure
+from ..lit import GraspDetectionModule
+from ..models.inputs import normalise_inputs
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 
@@ -51,12 +53,76 @@ def _median_ms(fn, repeat: int) -> float:
     return float(np.median(times))
 
 
-def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
-                        n_figures: int = 8, precision: str = "32", timing_images: int = 10) -> dict:
-    from ..evaluation.figures import figure_sample, prediction_figure   # matplotlib: only when evaluating
-
-    ckpt = load_checkpoint(ckpt_path)
+def module_from_checkpoint(ckpt: dict, path) -> GraspDetectionModule:
+    """The LightningModule of a checkpoint, rebuilt from its registry-named network and plain
+    hyper-parameters (no code from the file runs)."""
     hp = ckpt["hyper_parameters"]
+    accepted = inspect.signature(GraspDetectionModule).parameters
+    module = GraspDetectionModule(net=network_from_checkpoint(ckpt, path),
+                                  **{k: v for k, v in hp.items() if k in accepted and k != "net"})
+    module.load_state_dict(ckpt["state_dict"])
+    return module
+
+
+def timings(module: GraspDetectionModule, test, n_images: int, precision: str, device) -> dict:
+    """Forward and end-to-end planning time (ms, median) on the first test images: raw uint8 RGB
+    and metres in, grasps with newtons out, one image at a time, as a robot would call it."""
+    planner = GraspPlanner(module.net, output_size=test.output_size, crop_size=test.output_size,
+                           width_scale=module.hparams.width_scale, fsr=module.fsr, precision=precision,
+                           device=str(device))
+    fwd, plan = [], []
+    for i in range(min(n_images, len(test))):
+        item = test[i]
+        rgb, depth = item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy()
+        x = normalise_inputs(item["rgb"][None].to(planner.device), item["depth"][None].to(planner.device))
+        x = [t.contiguous(memory_format=planner.memory_format) for t in x]
+        with torch.inference_mode(), planner._autocast():
+            fwd.append(_median_ms(lambda: planner.net(*x), 3))
+        plan.append(_median_ms(lambda: planner.plan(rgb, depth), 3))
+    return {"planning_time_ms": float(np.median(plan)), "forward_time_ms": float(np.median(fwd))}
+
+
+def write_report(metrics: dict, figures: list[dict], out_dir) -> str:
+    """``metrics.json``, ``table.md`` (the layout of the TVGD paper's Table 2) and ``predictions.png``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = markdown_table([metrics])
+    write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    write_text_atomic(out_dir / "table.md", table)
+    if figures:
+        from ..evaluation.figures import prediction_figure
+        save_figure(prediction_figure(figures), out_dir / "predictions.png", dpi=90)
+    log.info("metrics: %s", out_dir / "metrics.json")
+    return table
+
+
+def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: GraspDataModule, out_dir,
+                precision: str = "32", timing_images: int = 10) -> dict:
+    """After ``trainer.test``: the metrics of all processes' images, timings, and the files, written
+    by the first process only. Returns the metrics (with ``table``) on every process."""
+    test = datamodule.datasets["test"]
+    metrics = dict(module.test_summary)
+    net_cfg = module.hparams.net_config
+    metrics.update({
+        "model": network_display_name(net_cfg), "input": INPUT_NAMES.get(getattr(module.net, "inputs", "rgbd"), "RGB-D"),
+        "params": int(sum(p.numel() for p in module.net.parameters())),
+        "split": datamodule.split_info.note, "data": str(datamodule.hparams.path),
+        "precision": precision, "device": str(module.device), "processes": trainer.world_size,
+    })
+    if trainer.is_global_zero:
+        metrics.update(timings(module, test, timing_images, precision, module.device))
+        metrics["table"] = write_report(metrics, module.test_figures, out_dir)
+    return {**metrics, "out_dir": str(out_dir)}
+
+
+def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
+                        n_figures: int = 8, precision: str = "32", timing_images: int = 10,
+                        accelerator: str = "auto", devices=1) -> dict:
+    """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
+    validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
+    if precision not in ("32", "bf16"):
+        raise ValueError(f"precision must be '32' or 'bf16', got {precision!r}")
+    ckpt = load_checkpoint(ckpt_path)
     dm_hp = dict(ckpt.get("datamodule_hyper_parameters") or {})
     if data_path:
         dm_hp["path"] = str(data_path)
@@ -67,61 +133,17 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     dm_hp.update(online_augment=False, num_workers=0)
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
-    test = dm.datasets["test"]
-    if len(test) == 0:
+    if len(dm.datasets["test"]) == 0:
         raise ValueError(f"{dm_hp['path']}: the test split is empty")
-    net = network_from_checkpoint(ckpt, ckpt_path)
-    fsr = FSRModel(**hp["fsr"])
-    planner = GraspPlanner(net, output_size=test.output_size, crop_size=test.output_size,
-                           width_scale=hp["width_scale"], fsr=fsr, precision=precision, device="cpu")
-    records, figures, fwd_times, plan_times = [], [], [], []
-    for i in range(len(test)):
-        item = test[i]
-        batch = normalise_batch({k: (v[None] if torch.is_tensor(v) else [v]) for k, v in item.items()})
-        fmt = planner.memory_format   # the same layout the planner feeds the network
-        rgb_in, depth_in = (batch[k].contiguous(memory_format=fmt) for k in ("rgb", "depth"))
-        with torch.inference_mode(), planner._autocast():
-            t0 = time.perf_counter()
-            pred = net(rgb_in, depth_in)
-            fwd_times.append((time.perf_counter() - t0) * 1000)
-        maps = maps_to_numpy(pred, 0)
-        gt = GraspRectangles(item["rects"], item["volts"])
-        rec = evaluate_prediction(maps, gt, width_scale=hp["width_scale"], fsr=fsr,
-                                  force_tolerance_n=hp.get("force_tolerance_n", 2.0))
-        records.append(rec)
-        if i < timing_images:   # raw uint8 RGB + metres in, grasps with newtons out
-            rgb = item["rgb"].permute(1, 2, 0).numpy()
-            depth = item["depth"][0].numpy()
-            plan_times.append(_median_ms(lambda: planner.plan(rgb, depth), 3))
-        if len(figures) < n_figures:
-            gt_maps = {k: item[k][0].float().numpy() for k in ("q", "cos2", "sin2", "width")}
-            gt_maps["force"] = item["force"].float().numpy()
-            figures.append(figure_sample(item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy(), maps,
-                                         gt_maps, item["rects"], rec["grasp"]))
-    metrics = summarise(records)
-    net_cfg = hp["net_config"]
-    metrics.update({
-        "model": network_display_name(net_cfg),
-        "input": INPUT_NAMES.get(getattr(net, "inputs", "rgbd"), "RGB-D"),
-        "params": int(sum(p.numel() for p in net.parameters())),
-        "planning_time_ms": float(np.median(plan_times)),
-        "forward_time_ms": float(np.median(fwd_times[1:] or fwd_times)),   # first call warms up
-        "split": dm.split_info.note, "data": dm_hp["path"], "checkpoint": str(ckpt_path),
-        "precision": precision, "device": "cpu",
-    })
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    table = markdown_table([metrics])
-    write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
-    write_text_atomic(out_dir / "table.md", table)
-    if figures:
-        import matplotlib.pyplot as plt
-        fig = prediction_figure(figures)
-        with atomic_path(out_dir / "predictions.png") as tmp:
-            fig.savefig(tmp, dpi=90)
-        plt.close(fig)
-    log.info("metrics: %s", out_dir / "metrics.json")
-    return {**metrics, "table": table, "out_dir": str(out_dir)}
+    module = module_from_checkpoint(ckpt, ckpt_path)
+    module.hparams.log_images = n_figures
+    trainer = L.Trainer(accelerator=accelerator, devices=devices, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False,
+                        precision="bf16-mixed" if precision == "bf16" else "32-true")
+    trainer.test(module, datamodule=dm, verbose=False)
+    out = test_report(trainer, module, dm, out_dir, precision, timing_images)
+    out["checkpoint"] = str(ckpt_path)
+    return out
 
 
 def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "32") -> list:

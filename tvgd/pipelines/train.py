@@ -71,6 +71,9 @@ def train(cfg: DictConfig) -> dict:
         result["best_checkpoint"] = ckpts[0].best_model_path or result["last_checkpoint"]
         log.info("best checkpoint: %s", result["best_checkpoint"])
         if cfg.get("test") and result["best_checkpoint"]:
-            from .evaluate import evaluate_checkpoint
-            result["metrics"] = evaluate_checkpoint(result["best_checkpoint"], Path(cfg.paths.output_dir) / "test")
+            # the same test_step as evaluate.py, on the training devices, once over all processes
+            from .evaluate import test_report
+            trainer.test(module, datamodule=datamodule, ckpt_path=result["best_checkpoint"], verbose=False)
+            precision = "bf16" if str(cfg.trainer.precision).startswith("bf16") else "32"
+            result["metrics"] = test_report(trainer, module, datamodule, Path(cfg.paths.output_dir) / "test", precision)
     return result

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
-from ..io.atomic import atomic_path  # noqa: E402
+from ..io.figures import save_figure  # noqa: E402
 from ..io.cornell import find_cornell_samples, load_cornell_sample  # noqa: E402
 from .episodes import PHASES, EpisodeRecord  # noqa: E402
 
@@ -39,7 +39,7 @@ def dataset_preview(root, out_png, n: int = 4) -> Path:
         for ax in axes[:, k]:
             ax.axis("off")
     fig.tight_layout()
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def episode_figure(record: EpisodeRecord, out_png) -> Path:
@@ -79,12 +79,4 @@ def episode_figure(record: EpisodeRecord, out_png) -> Path:
         a.set_yticks([])
         fig.colorbar(im, ax=a, fraction=0.046)
     fig.tight_layout()
-    return _save(fig, out_png)
-
-
-def _save(fig, out_png) -> Path:
-    out_png = Path(out_png)
-    with atomic_path(out_png) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return out_png
+    return save_figure(fig, out_png)
