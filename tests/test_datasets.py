@@ -357,3 +357,18 @@ def test_training_batches_and_the_planner_feed_the_network_alike(cornell_root, t
     planner.plan(ds.file["rgb"][row], ds.file["depth"][row])
     np.testing.assert_allclose(net.seen[0].numpy(), batch["rgb"].numpy(), atol=1e-6)
     np.testing.assert_allclose(net.seen[1].numpy(), batch["depth"].numpy(), atol=1e-6)
+
+
+def test_training_items_carry_exactly_one_draw_of_the_augmentation(cornell_root, tmp_path):
+    settings = BuildSettings(**{**SMALL.__dict__, "augment_copies": 2, "zoom_range": (0.5, 0.5),
+                                "rotations_deg": (90.0,)})
+    out = build(cornell_root, tmp_path / "d.h5", settings)
+    ds = GraspH5Dataset(out, augment=True, rotations_deg=(90.0,), zoom_range=(0.5, 0.5))
+    torch.manual_seed(0)
+    for row in range(len(ds)):
+        item, stored = ds[row], ds.file["q"][row]
+        if ds.copy[row] == 0:      # an original gets a fresh quarter turn at zoom 0.5
+            assert not np.array_equal(item["q"][0].numpy(), stored)
+        else:                      # a stored copy is served as stored: the zoom does not compound
+            np.testing.assert_array_equal(item["q"][0].numpy(), stored)
+            np.testing.assert_array_equal(item["rgb"].numpy().transpose(1, 2, 0), ds.file["rgb"][row])

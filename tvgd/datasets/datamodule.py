@@ -19,10 +19,15 @@ log = logging.getLogger(__name__)
 class GraspDataModule(L.LightningDataModule):
     """Train / val / test loaders over one dataset file.
 
-    The split is made on source images (``split="image"`` or ``"object"``, optionally k-fold);
-    training uses every stored copy of its images (``use_stored_copies``) and, with
-    ``online_augment``, fresh random rotations and zooms; validation and test use only the
-    un-augmented copy and are never augmented.
+    The split is made on source images (``split="image"`` or ``"object"``, optionally k-fold).
+    Training uses every stored copy of its images (``use_stored_copies``) as stored and, with
+    ``online_augment``, gives each un-augmented image a fresh random rotation and zoom every time
+    it is drawn: every training item carries exactly one draw of the augmentation. Validation and
+    test use only the un-augmented copy and are never augmented.
+
+    A batch leaves the loaders compact (uint8 RGB, float16 maps) and is normalised on the device
+    it was moved to, in ``on_after_batch_transfer``; ``datasets[name].rectangles(row)`` are the
+    un-augmented rectangles of a stored row.
     """
 
     def __init__(self, path: str, batch_size: int = 8, split: str = "image", test_fraction: float = 0.1,
@@ -31,6 +36,10 @@ class GraspDataModule(L.LightningDataModule):
                  rotations_deg=(0.0, 90.0, 180.0, 270.0), zoom_range=(0.5, 1.0),
                  num_workers: int = 0, pin_memory: bool | None = None, persistent_workers: bool = True):
         super().__init__()
+        if split not in ("image", "object"):
+            raise ValueError(f"split must be 'image' or 'object', got {split!r}")
+        if batch_size < 1:
+            raise ValueError(f"data.batch_size must be at least 1, got {batch_size!r}")
         self.save_hyperparameters()
         self.split_info: Split | None = None
         self.datasets: dict[str, GraspH5Dataset] = {}

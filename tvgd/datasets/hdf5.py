@@ -49,9 +49,12 @@ class GraspH5Dataset(Dataset):
     Items stay compact (a third of float32) so that worker processes and the host-to-GPU copy
     move less; ``normalise_batch`` turns a batch into network inputs on its device.
 
-    With ``augment=True`` every item is rotated by one of ``rotations_deg`` and zoomed by a factor
-    in ``zoom_range`` about its centre, and its maps are re-rendered from the rectangles. The
-    random draws use torch's generator, so ``seed_everything`` makes them repeatable.
+    With ``augment=True`` every un-augmented row (``copy == 0``) is rotated by one of
+    ``rotations_deg`` and zoomed by a factor in ``zoom_range`` about its centre, fresh for each
+    item, and its maps are re-rendered from the rectangles. A stored augmented copy is served as
+    stored: it already is one draw of the build's augmentation, and augmenting it again would
+    compound the zooms (0.25-1.0) and stack the rotations. So every item carries exactly one draw.
+    The random draws use torch's generator, so ``seed_everything`` makes them repeatable.
     """
 
     def __init__(self, path, rows=None, augment: bool = False,
@@ -97,7 +100,8 @@ class GraspH5Dataset(Dataset):
         row = int(self.rows[i])
         f = self.file
         rgb, depth = f["rgb"][row], f["depth"][row]
-        if self.augment:
+        augment = self.augment and self.copy[row] == 0      # stored copies are already augmented
+        if augment:
             s = self.output_size
             draw = torch.rand(2)
             rot = self.rotations_deg[int(draw[0] * len(self.rotations_deg)) % len(self.rotations_deg)]
@@ -116,7 +120,7 @@ class GraspH5Dataset(Dataset):
             item[k] = torch.from_numpy(np.asarray(maps[k], dtype=np.float16))[None]
         item["force"] = torch.from_numpy(np.asarray(maps["force"], dtype=np.float16))
         if self.with_rectangles:
-            r = rects if self.augment else self.rectangles(row)
+            r = rects if augment else self.rectangles(row)
             item["rects"], item["volts"] = r.corners, r.volts
         return item
 
