@@ -17,6 +17,7 @@ fsr:                 # fingertip FSR model U = k F + b, and the network target (
   b: 5.084
   target_offset: 2.5
   target_scale: 2.5
+  max_force: 50.0    # N: label voltages outside the read-outs of 0 N .. max_force are refused
 workers: null        # processes; null = all cores
 shard: null          # "i/n": build only the i-th of n contiguous parts of the sorted image list
 seed: 0

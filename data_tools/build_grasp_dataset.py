@@ -14,7 +14,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import clear_errors, setting
 from tvgd.datasets import BuildSettings, build_grasp_dataset
 from tvgd.tactile import FSRModel
 
@@ -22,18 +22,21 @@ log = logging.getLogger(__name__)
 
 
 def settings_from_config(cfg: DictConfig) -> BuildSettings:
-    return BuildSettings(source=cfg.source.name, output_size=int(cfg.output_size),
-                         crop_size=cfg.source.crop_size, width_scale=float(cfg.width_scale),
-                         augment_copies=int(cfg.augment.copies),
-                         rotations_deg=tuple(float(r) for r in cfg.augment.rotations_deg),
-                         zoom_range=tuple(float(z) for z in cfg.augment.zoom_range),
-                         seed=int(cfg.seed), fsr=FSRModel(**cfg.fsr))
+    crop = None if cfg.source.crop_size is None else setting(cfg, "source.crop_size", float)
+    return BuildSettings(source=cfg.source.name, output_size=setting(cfg, "output_size", int),
+                         crop_size=crop, width_scale=setting(cfg, "width_scale", float),
+                         augment_copies=setting(cfg, "augment.copies", int),
+                         rotations_deg=setting(cfg, "augment.rotations_deg", (tuple, float)),
+                         zoom_range=setting(cfg, "augment.zoom_range", (tuple, float)),
+                         seed=setting(cfg, "seed", int),
+                         fsr=FSRModel(**{k: setting(cfg, f"fsr.{k}", float) for k in cfg.fsr}))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_grasp_dataset")
 @clear_errors
 def main(cfg: DictConfig) -> None:
-    out = build_grasp_dataset(cfg.root, cfg.out, settings_from_config(cfg), object_map=cfg.object_map,
+    settings = settings_from_config(cfg)                 # every setting checked before any work
+    out = build_grasp_dataset(cfg.root, cfg.out, settings, object_map=cfg.object_map,
                               workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
     print(f"dataset: {Path(out).resolve()}")
     if cfg.preview:

@@ -54,3 +54,58 @@ def test_pcd_to_depth_cli(tmp_path):
     r = run("data_tools/cornell_pcd_to_depth.py", f"root={tmp_path}", "height=6", "width=8",
             f"hydra.run.dir={tmp_path / 'run'}")
     assert "1 point clouds, 0 to convert" in r.stdout       # resumes: done files are kept
+
+
+def test_bad_settings_are_one_line_before_any_work(cornell_root, tmp_path):
+    from hydra import compose, initialize_config_dir
+    sys.path.insert(0, str(REPO / "data_tools"))
+    from build_grasp_dataset import settings_from_config
+
+    cases = {"augment.copies=-2": "augment.copies must be an integer, 0 or more",
+             "output_size=0": "output_size must be an integer of at least 16",
+             "output_size=abc": "output_size must be an integer, got 'abc'",
+             "augment.zoom_range=[0,0]": "augment.zoom_range must be [lo, hi] with 0 < lo <= hi <= 1",
+             "augment.rotations_deg=[]": "augment.rotations_deg must be a non-empty list"}
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        for override, message in cases.items():
+            cfg = compose("build_grasp_dataset", overrides=[f"root={cornell_root}", f"out={tmp_path / 'd.h5'}",
+                                                            override])
+            try:
+                settings_from_config(cfg)
+            except ValueError as e:
+                assert message in str(e), (override, str(e))
+            else:
+                raise AssertionError(f"{override} was accepted")
+    # as a user runs it: exit 2, one line, no traceback, nothing written
+    for override, message in [("augment.copies=-2", "augment.copies must be"), ("shard=3/2", "shard must look like"),
+                              (f"out={tmp_path}", "is a folder")]:
+        args = [f"root={cornell_root}", f"out={tmp_path / 'd.h5'}", override, f"hydra.run.dir={tmp_path / 'run'}"]
+        r = run("data_tools/build_grasp_dataset.py", *args)
+        assert r.returncode == 2 and message in r.stderr + r.stdout and "Traceback" not in r.stderr, override
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cornell", "run"]
+
+
+def test_training_and_evaluation_settings_are_checked_before_any_work(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from tvgd.pipelines.train import train
+    cache = tmp_path / "cache"
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        for override, message in [("split=objekt", "split must be 'image' or 'object'"),
+                                  ("trainer.max_steps=abc", "trainer.max_steps must be an integer"),
+                                  ("model.net.name=resnet", "unknown network 'resnet'")]:
+            cfg = compose("train", overrides=[f"paths.output_dir={tmp_path}", f"paths.cache_dir={cache}",
+                                              "trainer.accelerator=cpu", override])
+            try:
+                train(cfg)
+            except ValueError as e:
+                assert message in str(e), (override, str(e))
+            else:
+                raise AssertionError(f"{override} was accepted")
+    assert not cache.exists()            # the default dataset was not simulated first
+    r = run("train.py", "trainer.precision=16", "trainer.accelerator=cpu", f"paths.cache_dir={cache}",
+            f"hydra.run.dir={tmp_path / 'run'}")
+    assert r.returncode == 2 and "trainer.precision=16 on a CPU" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr and not cache.exists()
+    r = run("evaluate.py", "ckpt_path=nothing.ckpt", "precision=16", f"hydra.run.dir={tmp_path / 'eval'}")
+    assert r.returncode == 2 and "precision must be '32' or 'bf16'" in r.stderr + r.stdout

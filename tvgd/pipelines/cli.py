@@ -12,7 +12,9 @@ log = logging.getLogger("tvgd")
 
 
 def clear_errors(fn):
-    """Bad input ends the program with one line naming the file and the problem, not a traceback."""
+    """Bad input ends the program with one line naming the file, field or value and what was
+    expected (exit status 2), not a traceback. ``ValueError`` is how the project's functions
+    refuse a bad argument or setting, before any work starts."""
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
@@ -20,4 +22,26 @@ def clear_errors(fn):
         except (DataFormatError, FileNotFoundError) as e:
             log.error("%s", e)
             sys.exit(2)
+        except ValueError as e:
+            log.error("bad setting: %s", e)
+            sys.exit(2)
     return wrapper
+
+
+def setting(cfg, key: str, kind: type):
+    """``cfg.<key>`` (dotted) converted to ``kind`` (int, float, or a tuple of them as
+    ``(tuple, int)``), or a ValueError that names the key."""
+    value = cfg
+    for part in key.split("."):
+        value = value[part]
+    element = kind[1] if isinstance(kind, tuple) else kind
+    try:
+        if isinstance(kind, tuple):
+            return tuple(element(v) for v in value)
+        if element is int and isinstance(value, float) and not value.is_integer():
+            raise ValueError
+        return element(value)
+    except (TypeError, ValueError):
+        noun = {int: "integer", float: "number"}.get(element, element.__name__)
+        what = f"a list of {noun}s" if isinstance(kind, tuple) else f"an {noun}" if noun[0] in "aeiou" else f"a {noun}"
+        raise ValueError(f"{key} must be {what}, got {value!r}") from None

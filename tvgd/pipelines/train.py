@@ -8,10 +8,12 @@ from pathlib import Path
 
 import hydra
 import lightning as L
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ..datasets import open_grasp_file
 from ..models import build_network
+from ..models.registry import check_network_spec
 from .default_data import default_grasp_dataset
 
 log = logging.getLogger(__name__)
@@ -47,8 +49,35 @@ def instantiate_all(group: DictConfig | None) -> list:
     return [hydra.utils.instantiate(c) for c in (group or {}).values() if c is not None and "_target_" in c]
 
 
+_TRAINER_INTS = ("max_epochs", "max_steps", "min_epochs", "num_nodes", "log_every_n_steps",
+                 "accumulate_grad_batches", "check_val_every_n_epoch", "num_sanity_val_steps")
+_TRAINER_NUMBERS = ("limit_train_batches", "limit_val_batches", "limit_test_batches", "val_check_interval",
+                    "gradient_clip_val")
+
+
+def check_config(cfg: DictConfig) -> None:
+    """One-line errors for settings that would otherwise fail after the work has started (or
+    deep inside Lightning): run before the default dataset is simulated or anything is written."""
+    if cfg.split not in ("image", "object"):
+        raise ValueError(f"split must be 'image' or 'object', got {cfg.split!r}")
+    t = cfg.trainer
+    for key in _TRAINER_INTS + _TRAINER_NUMBERS:
+        value = t.get(key)
+        ok = value is None or (isinstance(value, int) and not isinstance(value, bool)) or \
+            (key in _TRAINER_NUMBERS and isinstance(value, float))
+        if not ok:
+            kind = "an integer" if key in _TRAINER_INTS else "a number"
+            raise ValueError(f"trainer.{key} must be {kind} or null, got {value!r}")
+    precision = str(t.get("precision"))
+    if precision in ("16", "16-mixed") and t.get("accelerator") in ("cpu", "auto") and not torch.cuda.is_available():
+        raise ValueError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
+                         "instead; choose trainer.precision=bf16-mixed or 32-true")
+    check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")
+
+
 def train(cfg: DictConfig) -> dict:
     """Fit, then (``cfg.test``) evaluate the best checkpoint; returns paths and test metrics."""
+    check_config(cfg)
     L.seed_everything(cfg.seed, workers=True)
     path = dataset_path(cfg)
     settings = dataset_settings(path)
