@@ -35,12 +35,17 @@ def config(tmp_path, *overrides):
                                            "trainer.devices=1", "trainer.enable_progress_bar=false", *overrides])
 
 
+NETWORKS = {"ugnet_force": "UGNet+F", "ugnet_rgbd": "UGNet", "ggcnn": "GGCNN", "ggcnn_force": "GGCNN+F",
+            "grconvnet": "GRConvNet", "grconvnet_force": "GRConvNet+F"}
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_fast_dev_run_of_every_experiment(experiment, tiny_h5, tmp_path):
     cfg = config(tmp_path, f"+experiment={experiment}", f"data.path={tiny_h5}", "trainer.fast_dev_run=true",
                  "data.batch_size=2")
     result = train(cfg)
-    assert result["data"] == str(tiny_h5)
+    # the experiment's network (with its force head or without) took one optimiser step
+    assert result["network"] == NETWORKS[experiment] and result["global_step"] == 1
 
 
 def test_train_checkpoint_evaluate_round_trip(tiny_h5, tmp_path):
@@ -57,7 +62,7 @@ def test_train_checkpoint_evaluate_round_trip(tiny_h5, tmp_path):
     for key in ("iou_accuracy", "force_accuracy", "joint_accuracy", "planning_time_ms", "forward_time_ms",
                 "params", "n_images", "split"):
         assert key in m
-    assert 0.0 <= m["iou_accuracy"] <= 1.0 and m["n_images"] == 2 and m["params"] == GGCNN(force_channels=1).n_params
+    assert m["n_images"] == 2 and m["params"] == GGCNN(force_channels=1).n_params
     assert m["planning_time_ms"] > 0 and m["forward_time_ms"] > 0
     assert (tmp_path / "test" / "table.md").read_text().startswith("| Method |")
     assert (tmp_path / "test" / "predictions.png").is_file()
@@ -329,3 +334,36 @@ def test_validation_on_two_processes_sees_every_image_once(checkpoint, tiny_h5):
     # the loss is a per-batch mean (the force term over the batch's labelled pixels), so how the
     # images fall into batches moves it a little
     assert one["val/loss"] == pytest.approx(two["val/loss"], rel=0.05)
+
+
+def test_the_test_step_scores_known_predictions(tmp_path):
+    """FixedMapsNet always predicts one grasp (sample pixel (40, 20), 30 deg, 100 px, force target
+    0.2 = 14.6 N): images whose label is that grasp (with that force) count, the others do not."""
+    import lightning as L
+    from torch.utils.data import DataLoader
+
+    from tvgd.datasets import GraspH5Dataset, collate_grasps, normalise_batch
+    from tvgd.grasp import GraspRectangles
+    from tvgd.io import write_cornell_sample, write_text_atomic
+    fsr = FSRModel()
+    right_volts = fsr.newtons_to_volts([14.6, 14.6])
+    rgb, depth = np.full((64, 64, 3), 128, np.uint8), np.full((64, 64), 0.6, np.float32)
+    cases = [((40, 20), 30, right_volts), ((40, 20), 30, fsr.newtons_to_volts([2.0, 2.0])),   # grasp ok, force off
+             ((15, 45), -60, right_volts), ((40, 20), 30, right_volts), ((50, 50), 0, right_volts)]
+    for i, (centre, angle, volts) in enumerate(cases):
+        rect = GraspRectangles.from_params(np.array([centre], float), np.radians([angle]), np.array([20.0]),
+                                           np.array([20.0]), volts=np.array([volts]))
+        write_cornell_sample(tmp_path / "src" / "01", f"pcd{100 + i:04d}", rgb, depth, rect)
+    write_text_atomic(tmp_path / "src" / "object_ids.txt", "".join(f"{100 + i:04d} {i}\n" for i in range(5)))
+    h5 = build_grasp_dataset(tmp_path / "src", tmp_path / "known.h5",
+                             BuildSettings(output_size=64, width_scale=40.0), progress=False, workers=1)
+    module = GraspDetectionModule(FixedMapsNet(), net_config={"name": "ggcnn"}, width_scale=40.0)
+    loader = DataLoader(GraspH5Dataset(h5, with_rectangles=True), batch_size=2,
+                        collate_fn=lambda items: normalise_batch(collate_grasps(items)))
+    trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.test(module, dataloaders=loader, verbose=False)
+    s = module.test_summary
+    assert s["n_images"] == 5
+    assert s["iou_accuracy"] == pytest.approx(3 / 5)             # images 0, 1 and 3 have the predicted grasp
+    assert s["force_accuracy"] == pytest.approx(2 / 3)           # of those, image 1's label is 2 N, not 14.6
+    assert s["joint_accuracy"] == pytest.approx(2 / 5)

@@ -13,7 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..datasets import open_grasp_file
 from ..models import build_network
-from ..models.registry import check_network_spec
+from ..models.registry import check_network_spec, network_display_name
 from .default_data import default_grasp_dataset
 
 log = logging.getLogger(__name__)
@@ -92,7 +92,8 @@ def train(cfg: DictConfig) -> dict:
     trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks,
                                                  logger=instantiate_all(cfg.get("logger")) or False)
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
-    result = {"output_dir": cfg.paths.output_dir, "data": path}
+    result = {"output_dir": cfg.paths.output_dir, "data": path, "global_step": trainer.global_step,
+              "network": network_display_name(module.hparams.net_config)}
     ckpts = [c for c in trainer.checkpoint_callbacks if c.monitor is not None]
     last = [c for c in trainer.checkpoint_callbacks if c.monitor is None]
     if ckpts and not cfg.trainer.get("fast_dev_run"):
