@@ -115,7 +115,7 @@ def _volume(shape: str, size: np.ndarray, vertices=None) -> float:
         return np.pi * size[0] ** 2 * 2 * size[1]
     if shape == "capsule":
         return np.pi * size[0] ** 2 * 2 * size[1] + 4 / 3 * np.pi * size[0] ** 3
-    from scipy.spatial import ConvexHull  # scipy comes with scikit-learn / scikit-image
+    from scipy.spatial import ConvexHull
     return float(ConvexHull(np.asarray(vertices)).volume)
 
 
