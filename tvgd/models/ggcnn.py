@@ -6,7 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from .heads import HEADS, GraspNet, match_head_input
+from .heads import GraspNet, match_head_input
 
 
 class GGCNN(GraspNet):
@@ -24,14 +24,9 @@ class GGCNN(GraspNet):
             nn.ConvTranspose2d(f[3], f[4], k[4], stride=s[4], padding=2, output_padding=1), nn.ReLU(inplace=True),
             nn.ConvTranspose2d(f[4], f[5], k[5], stride=s[5], padding=3, output_padding=1), nn.ReLU(inplace=True),
         )
-        self.heads = nn.ModuleDict({h: nn.Conv2d(f[5], 1, kernel_size=2) for h in HEADS})
-        if self.force_channels:
-            self.heads["force"] = nn.Conv2d(f[5], self.force_channels, kernel_size=2)
-        for m in self.modules():
-            if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
-                nn.init.xavier_uniform_(m.weight, gain=1)
+        self.make_heads(f[5])
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
         inp = self.select_input(rgb, depth)
         x = match_head_input(self.features(inp), inp.shape[-2:])
-        return {name: head(x) for name, head in self.heads.items()}
+        return self.run_heads(x)

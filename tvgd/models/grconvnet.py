@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .heads import HEADS, GraspNet, match_head_input
+from .heads import GraspNet, match_head_input
 
 
 class ResidualBlock(nn.Module):
@@ -46,14 +46,9 @@ class GRConvNet(GraspNet):
             nn.ConvTranspose2d(c, c, 9, stride=1, padding=4),
         )
         self.dropout = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
-        self.heads = nn.ModuleDict({h: nn.Conv2d(c, 1, kernel_size=2) for h in HEADS})
-        if self.force_channels:
-            self.heads["force"] = nn.Conv2d(c, self.force_channels, kernel_size=2)
-        for m in self.modules():
-            if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
-                nn.init.xavier_uniform_(m.weight, gain=1)
+        self.make_heads(c)
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
         inp = self.select_input(rgb, depth)
         x = self.dropout(match_head_input(self.decoder(self.residual(self.encoder(inp))), inp.shape[-2:]))
-        return {name: head(x) for name, head in self.heads.items()}
+        return self.run_heads(x)

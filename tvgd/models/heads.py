@@ -38,6 +38,20 @@ class GraspNet(nn.Module):
     def n_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
 
+    def make_heads(self, channels: int) -> None:
+        """The 2x2 convolution heads of GG-CNN and GR-ConvNet: one map per head in ``HEADS`` and,
+        with ``force_channels``, the force map; then Xavier-uniform weights on every convolution,
+        as both papers initialise them."""
+        self.heads = nn.ModuleDict({h: nn.Conv2d(channels, 1, kernel_size=2) for h in HEADS})
+        if self.force_channels:
+            self.heads["force"] = nn.Conv2d(channels, self.force_channels, kernel_size=2)
+        for m in self.modules():
+            if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
+                nn.init.xavier_uniform_(m.weight, gain=1)
+
+    def run_heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {name: head(features) for name, head in self.heads.items()}
+
 
 def match_head_input(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     """Features for the 2x2 heads must be one pixel larger than the input. The published layer
