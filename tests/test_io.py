@@ -184,3 +184,59 @@ def test_real_jacquard_sample(shared_data):
     mask = cv2.imread(str(samples[0].rgb).replace("_RGB.png", "_mask.png"), cv2.IMREAD_GRAYSCALE)
     on_object = [mask[int(y), int(x)] > 0 for x, y in rects.centers]
     assert np.mean(on_object) > 0.9
+
+
+@pytest.mark.parametrize("text, match", [
+    ("inf 20\n50 20\n50 40\n-inf 40\n", r"pcd0100cpos.txt:1: infinite value"),
+    ("10 20\n50 20\n50 inf\n10 40\n", r"pcd0100cpos.txt:3: infinite value"),      # a single one is enough
+])
+def test_infinite_corners_are_refused_before_they_reach_opencv(tmp_path, text, match):
+    p = tmp_path / "pcd0100cpos.txt"
+    p.write_text(text)
+    with pytest.raises(DataFormatError, match=match):
+        read_cornell_rectangles(p)
+
+
+def test_a_byte_order_mark_and_windows_line_ends_are_read(tmp_path):
+    p = tmp_path / "pcd0100cpos.txt"
+    p.write_bytes(b"\xef\xbb\xbf" + RECT_A.replace("\n", "\r\n").encode())
+    rects, _ = read_cornell_rectangles(p)
+    np.testing.assert_allclose(rects.corners[0], [[10, 20], [50, 20], [50, 40], [10, 40]])
+
+
+def test_rectangles_outside_their_image_are_refused(tmp_path):
+    p = tmp_path / "pcd0100cpos.txt"
+    p.write_text(RECT_A + "700 20\n750 20\n750 40\n700 40\n")
+    with pytest.raises(DataFormatError, match=r"pcd0100cpos.txt:5: rectangle lies entirely outside the 640x480 image"):
+        read_cornell_rectangles(p, image_shape=(480, 640))
+    p.write_text(RECT_A + "630 20\n680 20\n680 40\n630 40\n")          # partly inside: kept
+    assert len(read_cornell_rectangles(p, image_shape=(480, 640))[0]) == 2
+
+
+def test_force_voltages_must_be_readings_of_the_configured_sensor(tmp_path):
+    p = tmp_path / "pcd0100cpos_force.txt"
+    p.write_text(RECT_A + "5.9 4.0\n")                   # 5.9 V would be -6.5 N under U = -0.126 F + 5.084
+    with pytest.raises(DataFormatError, match=r"pcd0100cpos_force.txt:5: fingertip voltages 5.9 4 outside"):
+        read_force_labels(p)
+    # another sensor's constants: the same reading is a force
+    other = FSRModel(k=-0.1, b=6.5)
+    corners, volts, _ = read_force_labels(p, other.voltage_range())
+    np.testing.assert_allclose(other.volts_to_newtons(volts[0]), [6.0, 25.0])
+    assert FSRModel().voltage_range() == pytest.approx((5.084 - 0.126 * 50 - 0.05, 5.084 + 0.05))
+
+
+def test_two_force_labels_for_one_rectangle_are_reported(tmp_path, rng):
+    rgb, depth, pos, neg, _ = synthetic_box_scene(rng)
+    write_cornell_sample(tmp_path, "pcd0100", rgb, depth, pos, neg)
+    label = tmp_path / "tactile" / "pcd0100cpos_force.txt"
+    lines = label.read_text().splitlines()
+    label.write_text("\n".join(lines + lines[:4] + ["3.0 3.1"]) + "\n")     # rectangle 1 labelled again
+    with pytest.warns(UserWarning, match="grasps 1 and .* both label rectangle 1; grasp .*'s voltages are used"):
+        data = load_cornell_sample(find_cornell_samples(tmp_path)[0])
+    np.testing.assert_allclose(data["positives"].volts[0], [3.0, 3.1])
+
+
+def test_depth_in_millimetres_is_named(tmp_path):
+    write_depth(tmp_path / "d.tiff", np.full((4, 5), 650.0, np.float32))
+    with pytest.raises(DataFormatError, match=r"d.tiff: median depth 650 looks like millimetres"):
+        read_depth(tmp_path / "d.tiff")

@@ -471,3 +471,26 @@ def test_gymnasium_environment_follows_the_api():
     assert terminated and not truncated and info["outcome"] in ("held", "slipped", "dropped", "collided")
     assert reward == pytest.approx({"held": 1.0, "slipped": 0.5}.get(info["outcome"], 0.0) - 0.1)
     env.close()
+
+
+def test_a_killed_simulated_build_resumes_to_the_same_files(sim_root, tmp_path):
+    import signal
+    import time
+
+    from tvgd.sim.grasp_dataset import build_sim_grasp_dataset
+    out = tmp_path / "killed"
+    script = ("import sys; from tests.test_sim import tiny_settings; "
+              "from tvgd.sim.grasp_dataset import build_sim_grasp_dataset; "
+              "build_sim_grasp_dataset(sys.argv[1], tiny_settings(), workers=2, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", script, str(out)], cwd=REPO)
+    deadline = time.time() + 120
+    while proc.poll() is None and time.time() < deadline and not list(out.glob("01/pcd*r.png")):
+        time.sleep(0.01)               # kill as soon as the first scene's image is being written
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(1.5)                    # the workers notice within a second that their parent is gone
+    build_sim_grasp_dataset(out, tiny_settings(), workers=1, progress=False)
+    files = sorted(p.relative_to(sim_root) for p in sim_root.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    for name in files:
+        assert (out / name).read_bytes() == (sim_root / name).read_bytes(), name
