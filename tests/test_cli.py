@@ -1,10 +1,12 @@
 """The command-line tools as a user runs them."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tvgd.datasets import GraspH5Dataset
 from tvgd.io import read_depth
@@ -70,12 +72,8 @@ def test_bad_settings_are_one_line_before_any_work(cornell_root, tmp_path):
         for override, message in cases.items():
             cfg = compose("build_grasp_dataset", overrides=[f"root={cornell_root}", f"out={tmp_path / 'd.h5'}",
                                                             override])
-            try:
+            with pytest.raises(ValueError, match=re.escape(message)):
                 settings_from_config(cfg)
-            except ValueError as e:
-                assert message in str(e), (override, str(e))
-            else:
-                raise AssertionError(f"{override} was accepted")
     # as a user runs it: exit 2, one line, no traceback, nothing written
     for override, message in [("augment.copies=-2", "augment.copies must be"), ("shard=3/2", "shard must look like"),
                               (f"out={tmp_path}", "is a folder")]:
@@ -96,12 +94,8 @@ def test_training_and_evaluation_settings_are_checked_before_any_work(tmp_path):
                                   ("model.net.name=resnet", "unknown network 'resnet'")]:
             cfg = compose("train", overrides=[f"paths.output_dir={tmp_path}", f"paths.cache_dir={cache}",
                                               "trainer.accelerator=cpu", override])
-            try:
+            with pytest.raises(ValueError, match=re.escape(message)):
                 train(cfg)
-            except ValueError as e:
-                assert message in str(e), (override, str(e))
-            else:
-                raise AssertionError(f"{override} was accepted")
     assert not cache.exists()            # the default dataset was not simulated first
     r = run("train.py", "trainer.precision=16", "trainer.accelerator=cpu", f"paths.cache_dir={cache}",
             f"hydra.run.dir={tmp_path / 'run'}")
