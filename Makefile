@@ -25,6 +25,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/grasp_metric.py
 	$(BIN)/python benchmarks/datamodule.py
+	$(BIN)/python benchmarks/build.py
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python benchmarks/sim.py
 
 clean:

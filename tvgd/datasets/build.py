@@ -221,17 +221,25 @@ def _write_images(f: h5py.File, results: list) -> None:
             f["rects"][a:b], f["rect_volts"][a:b] = s["rects"], s["volts"]
 
 
-def _join(chunks: list[Path], f: h5py.File, block: int = 32) -> int:
-    """Copy the chunk files, in order, into the empty layout of ``f``; returns NaN groups skipped."""
+def _join(chunks: list[Path], f: h5py.File) -> int:
+    """Copy the chunk files, in order, into the empty layout of ``f``; returns NaN groups skipped.
+
+    Image-sized datasets are stored one sample per HDF5 chunk in both files, so their rows are
+    copied as the stored (compressed) bytes, without decoding and re-encoding them."""
     nan_skipped = 0
     for path in chunks:
         with h5py.File(path, "r") as c:
             rows, rects = len(c["rgb"]), len(c["rects"])
             n0, r0 = _grow(f, rows, rects)
             for key in ROW_KEYS:
-                for a in range(0, rows, block):          # a few rows at a time: chunks can be large
-                    b = min(a + block, rows)
-                    f[key][n0 + a:n0 + b] = c[key][a:b]
+                src, dst = c[key], f[key]
+                if src.chunks is not None and src.chunks[0] == 1 and src.chunks[1:] == src.shape[1:]:
+                    zeros = (0,) * (src.ndim - 1)
+                    for i in range(rows):
+                        mask, data = src.id.read_direct_chunk((i, *zeros))
+                        dst.id.write_direct_chunk((n0 + i, *zeros), data, mask)
+                else:
+                    dst[n0:n0 + rows] = src[:]
             f["rect_offsets"][n0 + 1:] = r0 + c["rect_offsets"][1:]
             for key in RECT_KEYS:
                 f[key][r0:] = c[key][:]
