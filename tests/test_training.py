@@ -172,6 +172,10 @@ def test_files_cannot_make_the_loader_run_code(checkpoint, tmp_path):
     (tmp_path / "image.ckpt").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
     with pytest.raises(DataFormatError, match="image.ckpt: not a checkpoint torch can read"):
         GraspPlanner.from_checkpoint(tmp_path / "image.ckpt")
+    import pickle
+    (tmp_path / "raw.ckpt").write_bytes(pickle.dumps({"state_dict": {}}))
+    with pytest.raises(DataFormatError, match="raw.ckpt: not a checkpoint torch can read"):
+        GraspPlanner.from_checkpoint(tmp_path / "raw.ckpt")
     torch.save({"state_dict": {"net.x": torch.zeros(1)}, "net": GGCNN}, tmp_path / "module.ckpt")
     with pytest.raises(DataFormatError, match="module.ckpt: holds objects other than tensors"):
         GraspPlanner.from_checkpoint(tmp_path / "module.ckpt")
