@@ -6,7 +6,7 @@ ckpt_path: ???
 data_path: null     # default: the dataset recorded in the checkpoint
 split: null         # image | object; default: the checkpoint's
 n_figures: 8
-precision: "32"     # "32" | "bf16" (CPU autocast)
+precision: auto     # auto (bf16 where the hardware has bf16 units, else fp32) | "32" | "bf16"
 image: null
 depth: null
 n_grasps: 3

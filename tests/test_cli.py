@@ -102,4 +102,4 @@ def test_training_and_evaluation_settings_are_checked_before_any_work(tmp_path):
     assert r.returncode == 2 and "trainer.precision=16 on a CPU" in r.stderr + r.stdout
     assert "Traceback" not in r.stderr and not cache.exists()
     r = run("evaluate.py", "ckpt_path=nothing.ckpt", "precision=16", f"hydra.run.dir={tmp_path / 'eval'}")
-    assert r.returncode == 2 and "precision must be '32' or 'bf16'" in r.stderr + r.stdout
+    assert r.returncode == 2 and "precision must be 'auto', '32' or 'bf16'" in r.stderr + r.stdout

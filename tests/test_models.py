@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 import torch
 
@@ -54,3 +55,53 @@ def test_ugnet_checkpointing_matches_plain_training_step():
     # BatchNorm ran twice under checkpointing; its adjusted momentum gives the same running stats
     torch.testing.assert_close(ckpt.rgb_branch.inc[1].running_mean, plain.rgb_branch.inc[1].running_mean,
                                rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("capability, flags, training, inference", [
+    ("AVX2", {"avx2", "fma"}, "32-true", "32"),                          # AMD EPYC: bf16 would be emulated
+    ("DEFAULT", set(), "32-true", "32"),
+    ("AVX512", {"avx2", "avx512f"}, "32-true", "32"),                    # AVX-512 without bf16 units
+    ("AVX512", {"avx2", "avx512f", "avx512_bf16"}, "bf16-mixed", "bf16"),
+    ("AVX512", {"avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile"}, "bf16-mixed", "bf16"),
+    ("AVX2", {"avx2", "amx_bf16"}, "32-true", "32"),                     # torch not built for AVX-512 here
+])
+def test_auto_precision_follows_the_cpu_units(capability, flags, training, inference):
+    from tvgd.models.precision import choose_precision
+    choice = choose_precision("cpu", capability=capability, flags=flags)
+    assert (choice.training, choice.inference) == (training, inference)
+
+
+def test_auto_precision_on_gpus_and_explicit_choices():
+    from tvgd.models.precision import choose_precision, resolve
+    assert choose_precision("cuda", cuda_bf16=True).training == "bf16-mixed"
+    assert choose_precision("cuda", cuda_bf16=False).inference == "32"
+    assert resolve("32", "cpu", "inference") == "32" and resolve("bf16-mixed", "cpu", "training") == "bf16-mixed"
+    assert resolve("auto", "cpu", "training") in ("bf16-mixed", "32-true")
+
+
+class PeakNet(torch.nn.Module):
+    """A tiny network with a clear answer: quality is a blurred copy of the depth bump."""
+
+    def __init__(self):
+        super().__init__()
+        self.blur = torch.nn.Conv2d(1, 1, 5, padding=2, bias=False)
+        torch.nn.init.constant_(self.blur.weight, 1 / 25)
+
+    def forward(self, rgb, depth):
+        q = self.blur(-depth)
+        ones = torch.ones_like(q)
+        return {"q": q / q.amax(), "cos2": ones * 0.5, "sin2": ones * 0.8, "width": ones * 0.3, "force": ones * 0.2}
+
+
+def test_bf16_inference_finds_the_same_top_grasp_as_fp32():
+    from tvgd.planning import GraspPlanner
+    rgb = np.full((96, 96, 3), 120, np.uint8)
+    depth = np.full((96, 96), 0.70, np.float32)
+    yy, xx = np.mgrid[0:96, 0:96]
+    depth -= 0.05 * np.exp(-((xx - 60) ** 2 + (yy - 30) ** 2) / 30.0).astype(np.float32)   # an object at (60, 30)
+    grasps = {p: GraspPlanner(PeakNet(), output_size=96, width_scale=100.0, precision=p, device="cpu").plan(rgb, depth)[0]
+              for p in ("32", "bf16")}
+    assert grasps["32"].center == pytest.approx((60, 30), abs=1)
+    assert grasps["bf16"].center == pytest.approx(grasps["32"].center, abs=1)
+    assert grasps["bf16"].angle == pytest.approx(grasps["32"].angle, abs=0.02)
+    assert grasps["bf16"].force == pytest.approx(grasps["32"].force, abs=0.2)

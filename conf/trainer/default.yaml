@@ -5,7 +5,7 @@ accelerator: auto        # cpu | gpu | auto
 devices: auto            # e.g. 1, 4, [0, 1]
 num_nodes: 1
 strategy: auto           # ddp for several GPUs / nodes
-precision: 32-true       # bf16-mixed, 16-mixed
+precision: auto          # bf16-mixed where the CPU (AMX, AVX-512 bf16) or GPU has bf16 units, else 32-true
 max_epochs: 30
 max_steps: -1
 max_time: null          # e.g. 00:00:05:00 (DD:HH:MM:SS)

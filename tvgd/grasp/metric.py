@@ -8,9 +8,17 @@ convex quadrilaterals is the convex hull of (corners of one inside the other) + 
 crossings); its vertices are ordered by angle around their centroid and the shoelace formula
 gives the area. ``rectangle_iou_rasterised`` is the standard pixel-counting computation used by
 the reference repositories, kept as the ground truth for tests and benchmarks.
+
+Matching one image's predictions (a few pairs) runs in plain Python instead: numpy's per-call
+overhead would dominate there. Pairs whose angles differ too much are rejected first, then pairs
+whose bounding circles do not overlap (their IoU is 0), and only the rest are clipped
+(Sutherland-Hodgman, exact for convex polygons). It takes the same decisions as the vectorised
+path (tested).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -101,6 +109,68 @@ def rectangle_iou(a, b) -> np.ndarray | float:
     return float(iou) if iou.ndim == 0 else iou
 
 
+def _quad(corners) -> tuple:
+    """(angle, centre x, centre y, bounding radius, signed-area-positive vertex list) of one rectangle."""
+    (x0, y0), (x1, y1) = corners[0], corners[1]
+    angle = math.atan2(-(y1 - y0), x1 - x0)
+    cx, cy = sum(p[0] for p in corners) / 4, sum(p[1] for p in corners) / 4
+    radius = max(math.hypot(p[0] - cx, p[1] - cy) for p in corners)
+    area2 = sum(corners[i][0] * corners[i - 3][1] - corners[i - 3][0] * corners[i][1] for i in range(4))
+    return angle, cx, cy, radius, (list(corners) if area2 >= 0 else list(corners[::-1])), abs(area2) / 2
+
+
+def _clipped_area(subject: list, clip: list) -> float:
+    """Area of convex ``subject`` clipped by convex ``clip`` (both with positive signed area)."""
+    out = subject
+    for i in range(len(clip)):
+        x1, y1 = clip[i]
+        x2, y2 = clip[(i + 1) % len(clip)]
+        ex, ey = x2 - x1, y2 - y1
+        points, out = out, []
+        if not points:
+            return 0.0
+        px, py = points[-1]
+        p_side = ex * (py - y1) - ey * (px - x1)
+        for qx, qy in points:
+            q_side = ex * (qy - y1) - ey * (qx - x1)
+            if (q_side >= 0) != (p_side >= 0):           # the edge p -> q crosses the clip line
+                t = p_side / (p_side - q_side)
+                out.append((px + t * (qx - px), py + t * (qy - py)))
+            if q_side >= 0:
+                out.append((qx, qy))
+            px, py, p_side = qx, qy, q_side
+    n = len(out)
+    return abs(sum(out[i][0] * out[(i + 1) % n][1] - out[(i + 1) % n][0] * out[i][1] for i in range(n))) / 2
+
+
+def _match_few(pred: np.ndarray, gt: np.ndarray, angle_threshold: float, iou_threshold: float) -> np.ndarray:
+    gt_corners = gt.tolist()
+    gt_angles = [math.atan2(-(g[1][1] - g[0][1]), g[1][0] - g[0][0]) for g in gt_corners]
+    gt_quads: dict[int, tuple] = {}                         # the rest of a rectangle, when an angle passes
+    result = np.full(len(pred), -1, dtype=np.int64)
+    for k, corners in enumerate(pred.tolist()):
+        angle, cx, cy, radius, poly, area = _quad(corners)
+        best, best_iou = -1, -1.0
+        for j, g_angle in enumerate(gt_angles):
+            d = abs(angle - g_angle) % math.pi
+            if min(d, math.pi - d) >= angle_threshold:
+                continue
+            if j not in gt_quads:
+                gt_quads[j] = _quad(gt_corners[j])
+            _, gx, gy, g_radius, g_poly, g_area = gt_quads[j]
+            if math.hypot(cx - gx, cy - gy) >= radius + g_radius:
+                iou = 0.0                                   # the bounding circles do not overlap
+            else:
+                inter = _clipped_area(poly, g_poly)
+                union = area + g_area - inter
+                iou = inter / union if union > _EPS else 0.0
+            if iou > best_iou:
+                best, best_iou = j, iou
+        if best_iou > iou_threshold:
+            result[k] = best
+    return result
+
+
 def match_grasps(predicted, ground_truth, angle_threshold_deg: float = 30.0,
                  iou_threshold: float = 0.25) -> np.ndarray:
     """Index of the best-matching ground-truth rectangle for each prediction, or -1.
@@ -112,6 +182,8 @@ def match_grasps(predicted, ground_truth, angle_threshold_deg: float = 30.0,
     result = np.full(len(pred), -1, dtype=np.int64)
     if len(pred) == 0 or len(gt) == 0:
         return result
+    if len(pred) * len(gt) <= 64:      # one image's worth: plain Python beats numpy's call overhead
+        return _match_few(pred, gt, np.radians(angle_threshold_deg), iou_threshold)
     angle_ok = angle_difference(_params_from_corners(pred)[1][:, None],
                                 _params_from_corners(gt)[1][None, :]) < np.radians(angle_threshold_deg)
     pi, gi = np.nonzero(angle_ok)                                     # IoU only where angles agree

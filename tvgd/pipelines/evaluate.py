@@ -22,6 +22,7 @@ from ..io import atomic_path, write_text_atomic
 from ..io.figures import save_figure
 from ..lit import GraspDetectionModule
 from ..models.inputs import normalise_inputs
+from ..models.precision import resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 
@@ -116,12 +117,15 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
 
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
-                        n_figures: int = 8, precision: str = "32", timing_images: int = 10,
+                        n_figures: int = 8, precision: str = "auto", timing_images: int = 10,
                         accelerator: str = "auto", devices=1) -> dict:
     """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
     validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
-    if precision not in ("32", "bf16"):
-        raise ValueError(f"precision must be '32' or 'bf16', got {precision!r}")
+    if precision not in ("auto", "32", "bf16"):
+        raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
+    device_type = "cuda" if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()) \
+        else "cpu"
+    precision = resolve(precision, device_type, "inference")
     ckpt = load_checkpoint(ckpt_path)
     dm_hp = dict(ckpt.get("datamodule_hyper_parameters") or {})
     if data_path:
@@ -146,7 +150,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     return out
 
 
-def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "32") -> list:
+def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "auto") -> list:
     """Run the planner on one RGB-D pair and draw its grasps (force in N) to ``out_png``."""
     from ..io import read_depth, read_rgb
     rgb, d = read_rgb(image), read_depth(depth)

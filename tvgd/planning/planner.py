@@ -20,6 +20,7 @@ from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
 from ..models.inputs import normalise_inputs
+from ..models.precision import resolve
 from ..tactile import FSRModel
 
 
@@ -33,16 +34,17 @@ def _planner_settings(meta: dict) -> dict:
 class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
-                 device: str | None = None, precision: str = "32", channels_last: bool = True,
+                 device: str | None = None, precision: str = "auto", channels_last: bool = True,
                  depth_scale: float = 1.0):
-        # defaults measured in benchmarks/README.md: channels_last fp32 is the fastest correct
-        # setting on CPUs without AMX (bf16 autocast there is many times slower)
-        if precision not in ("32", "bf16"):
-            raise ValueError(f"precision must be '32' or 'bf16', got {precision!r}")
+        # measured in benchmarks/README.md: channels_last always; bf16 only where the hardware has
+        # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
+        if precision not in ("auto", "32", "bf16"):
+            raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
         if not depth_scale > 0:
             raise ValueError(f"depth_scale is metres per depth unit (0.001 for millimetres), got {depth_scale!r}")
         self.depth_scale = float(depth_scale)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        precision = resolve(precision, self.device.type, "inference")
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.net = net.eval().to(self.device, memory_format=self.memory_format)
         self.output_size, self.crop_size = int(output_size), float(crop_size or output_size)

@@ -1,0 +1,77 @@
+"""The fastest correct numeric precision for the hardware at hand (``precision=auto``).
+
+bf16 is 4-6x faster than fp32 on CPUs with AMX or AVX-512 bf16 units (recent Xeons) and on GPUs
+with bf16 support, and 10x slower where it is emulated (an AVX2-only CPU). So ``auto`` means:
+
+- training: ``bf16-mixed`` on such hardware, else ``32-true``;
+- inference: ``bf16`` (autocast) with channels_last on such hardware, else fp32 with channels_last.
+
+The CPU's units come from its flags (``/proc/cpuinfo``), checked against what torch reports
+(``torch.backends.cpu.get_cpu_capability()`` must be at least AVX512); a GPU's from
+``torch.cuda.is_bf16_supported()``. The choice is logged once, in one line; any explicit
+precision overrides it.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from dataclasses import dataclass
+
+import torch
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PrecisionChoice:
+    training: str        # a Lightning precision: "bf16-mixed" or "32-true"
+    inference: str       # a GraspPlanner precision: "bf16" or "32"
+    reason: str          # the unit that decided it, e.g. "AMX", or why not
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_flags() -> frozenset:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return frozenset(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return frozenset()
+
+
+def choose_precision(device_type: str, capability: str | None = None, flags=None,
+                     cuda_bf16: bool | None = None) -> PrecisionChoice:
+    """The ``auto`` precision for ``device_type`` ("cpu" or "cuda"); the hardware facts can be
+    passed in (tests), else they are read from torch and the CPU."""
+    if device_type == "cuda":
+        bf16 = torch.cuda.is_bf16_supported() if cuda_bf16 is None else cuda_bf16
+        return (PrecisionChoice("bf16-mixed", "bf16", "GPU with bf16") if bf16
+                else PrecisionChoice("32-true", "32", "GPU without bf16"))
+    capability = torch.backends.cpu.get_cpu_capability() if capability is None else capability
+    flags = cpu_flags() if flags is None else frozenset(flags)
+    if capability.startswith("AVX512"):
+        if "amx_bf16" in flags:
+            return PrecisionChoice("bf16-mixed", "bf16", "AMX")
+        if "avx512_bf16" in flags:
+            return PrecisionChoice("bf16-mixed", "bf16", "AVX-512 bf16")
+    return PrecisionChoice("32-true", "32", f"CPU capability {capability}, no bf16 units: bf16 would be emulated")
+
+
+_logged: set = set()
+
+
+def resolve(precision: str, device_type: str, kind: str) -> str:
+    """``precision`` itself, or for ``"auto"`` the choice for ``device_type`` (``kind``:
+    "training" or "inference"), logged once per process."""
+    if str(precision) != "auto":
+        return str(precision)
+    choice = choose_precision(device_type)
+    value = getattr(choice, kind)
+    line = f"precision auto -> {value} ({choice.reason})"
+    if line not in _logged:
+        _logged.add(line)
+        log.info(line)
+    return value
