@@ -31,7 +31,8 @@ def main(cfg: DictConfig) -> None:
         print(f"drawing: {out_dir / 'plan.png'}")
         return
     from tvgd.pipelines.evaluate import evaluate_checkpoint
-    m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision)
+    m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision,
+                            accelerator=cfg.accelerator, devices=cfg.devices, batch_size=cfg.batch_size)
     print(m["table"])
     print(f"metrics: {out_dir / 'metrics.json'}\npredictions: {out_dir / 'predictions.png'}")
 

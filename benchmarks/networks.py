@@ -1,9 +1,11 @@
 """Network speed and memory: Lightning vs a plain PyTorch loop, inference settings
-(fp32, channels_last, bf16 autocast, torch.compile), planning vs forward time, training memory.
+(fp32, channels_last, bf16 autocast, torch.compile), planning vs forward time, training memory,
+and fp32 against bf16 (what ``precision=auto`` picks on CPUs with bf16 units).
 
     python benchmarks/networks.py                      # all sections, paper sizes
     python benchmarks/networks.py --sections train --models ggcnn grconvnet --batch 8
     python benchmarks/networks.py --sections memory    # UG-Net 336, batch 8, fp32 training step
+    python benchmarks/networks.py --sections precision --steps 2   # fp32 vs bf16: train step, inference, planning
 
 Each comparison runs side by side in one process, so the ratios are meaningful on a noisy machine.
 """
@@ -174,6 +176,57 @@ def section_memory(args):
             print(f"| {b} | {'on' if ckpt else 'off'} | {int(rss) / 1024 ** 2:.2f} | {float(secs):.1f} |", flush=True)
 
 
+def plain_step_ms(name, batch_size, steps, bf16: bool) -> float:
+    """Median plain-loop training step (ms); bf16 = autocast to bfloat16, as Lightning's bf16-mixed."""
+    make, s = MODELS[name]
+    batch = fake_batch(batch_size, s)
+    torch.manual_seed(0)
+    module = GraspDetectionModule(make(), log_images=0)
+    opt = module.configure_optimizers()
+    ctx = (lambda: torch.autocast("cpu", dtype=torch.bfloat16)) if bf16 else contextlib.nullcontext
+    times = []
+    for _ in range(steps + 1):
+        t0 = time.perf_counter()
+        opt.zero_grad(set_to_none=True)
+        with ctx():
+            loss = module.losses(module(batch["rgb"], batch["depth"]), batch)["total"]
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[1:])) * 1000
+
+
+def section_precision(args):
+    from tvgd.models.precision import choose_precision
+    choice = choose_precision("cpu")
+    print(f"\n### fp32 vs bf16 (precision=auto picks {choice.training} / {choice.inference} here: {choice.reason})\n")
+    print(f"| model | input | train step fp32, batch {args.batch} (ms) | bf16-mixed (ms) | speed-up | "
+          "inference fp32 + channels_last, batch 1 (ms) | bf16 + channels_last (ms) | speed-up | "
+          "planning fp32 (ms) | planning bf16 (ms) |\n|---|---|---|---|---|---|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    for name in args.models:
+        make, s = MODELS[name]
+        t32, t16 = (plain_step_ms(name, args.batch, args.steps, bf16) for bf16 in (False, True))
+        torch.manual_seed(0)
+        net = make()
+        i32, _ = inference_ms(net, s, channels_last=True, repeat=args.repeat)
+        i16, _ = inference_ms(net, s, bf16=True, channels_last=True, repeat=args.repeat)
+        plans = []
+        for precision in ("32", "bf16"):
+            planner = GraspPlanner(copy.deepcopy(net), output_size=s, device="cpu", precision=precision)
+            planner.plan(rgb, depth)
+            times = []
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                planner.plan(rgb, depth)
+                times.append(time.perf_counter() - t0)
+            plans.append(float(np.median(times)) * 1000)
+        print(f"| {name} | {s}x{s} | {t32:.0f} | {t16:.0f} | {t32 / t16:.2f}x | {i32:.1f} | {i16:.1f} | "
+              f"{i32 / i16:.2f}x | {plans[0]:.1f} | {plans[1]:.1f} |", flush=True)
+
+
 MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit import GraspDetectionModule; "
                "sys.path.insert(0, 'benchmarks'); from networks import fake_batch; "
                "m = GraspDetectionModule(UGNet(force_channels=1, checkpointing=%s)); b = fake_batch(%d, 336); "
@@ -182,7 +235,7 @@ MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit i
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sections", nargs="+", default=["inference", "planning", "train", "memory"])
+    ap.add_argument("--sections", nargs="+", default=["inference", "planning", "train", "memory", "precision"])
     ap.add_argument("--models", nargs="+", default=list(MODELS))
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--steps", type=int, default=3)
@@ -194,7 +247,7 @@ def main():
     print(f"machine: {machine()}; torch {torch.__version__}, {torch.get_num_threads()} threads")
     for s in args.sections:
         {"train": section_train, "inference": section_inference, "planning": section_planning,
-         "memory": section_memory}[s](args)
+         "memory": section_memory, "precision": section_precision}[s](args)
 
 
 if __name__ == "__main__":

@@ -112,3 +112,45 @@ def test_grasp_object_corners():
     g = Grasp((10.0, 20.0), 0.0, 8.0, 4.0)
     np.testing.assert_allclose(g.corners[0], [6, 18])
     np.testing.assert_allclose(g.corners[1], [14, 18])
+
+
+def _vectorised_match(pred, gt):
+    """The full clip of every angle-passing pair, as match_grasps does for many pairs."""
+    from tvgd.grasp.rectangles import _params_from_corners
+    angle_ok = angle_difference(_params_from_corners(pred)[1][:, None],
+                                _params_from_corners(gt)[1][None, :]) < np.radians(30)
+    iou = np.where(angle_ok, rectangle_iou(pred[:, None], gt[None]), -1.0)
+    best = iou.argmax(axis=1)
+    return np.where(iou[np.arange(len(pred)), best] > 0.25, best, -1)
+
+
+def test_the_per_image_fast_path_takes_the_full_clips_decisions(rng):
+    from tvgd.datasets import synthetic_box_scene
+    from tvgd.grasp import match_grasps
+    layouts = []
+    for _ in range(300):                       # random rectangles near each other
+        m = int(rng.integers(1, 10))
+        c = rng.uniform(100, 300, (m, 2))
+        layouts.append(corners_from_params(c, rng.uniform(-1.6, 1.6, m), rng.uniform(20, 80, m),
+                                           rng.uniform(10, 40, m)))
+    for _ in range(30):                        # Cornell-like layouts: parallel labels along one object
+        layouts.append(synthetic_box_scene(rng)[2].corners)
+    decisions = 0
+    for gt in layouts:
+        r = GraspRectangles(gt)
+        k = rng.integers(0, len(gt), 4)
+        pred = corners_from_params(r.centers[k] + rng.normal(0, 8, (4, 2)), r.angles[k] + rng.normal(0, 0.5, 4),
+                                   r.openings[k] * rng.uniform(0.6, 1.4, 4), r.jaws[k] * rng.uniform(0.6, 1.4, 4))
+        fast = match_grasps(pred, gt)          # 4 x up to 9 pairs: the plain-Python path
+        np.testing.assert_array_equal(fast, _vectorised_match(pred, gt))
+        decisions += int((fast >= 0).sum())
+    assert 0.2 < decisions / (4 * len(layouts)) < 0.9      # both kinds of decision were exercised
+
+
+def test_the_fast_path_on_real_cornell_layouts(shared_data, rng):
+    from tvgd.grasp import match_grasps
+    from tvgd.io import find_cornell_samples, read_cornell_rectangles
+    for sample in find_cornell_samples(shared_data / "cornell"):
+        gt = read_cornell_rectangles(sample.cpos)[0]
+        pred = gt.corners[:3] + rng.normal(0, 4, (min(3, len(gt)), 4, 2))
+        np.testing.assert_array_equal(match_grasps(pred, gt.corners), _vectorised_match(pred, gt.corners))

@@ -59,8 +59,10 @@ def module_from_checkpoint(ckpt: dict, path) -> GraspDetectionModule:
     hyper-parameters (no code from the file runs)."""
     hp = ckpt["hyper_parameters"]
     accepted = inspect.signature(GraspDetectionModule).parameters
-    module = GraspDetectionModule(net=network_from_checkpoint(ckpt, path),
-                                  **{k: v for k, v in hp.items() if k in accepted and k != "net"})
+    kwargs = {k: v for k, v in hp.items() if k in accepted and k != "net"}
+    # inference runs channels_last: never slower, exact, and 5-10x faster under bf16 (benchmarks/README.md)
+    kwargs["channels_last"] = True
+    module = GraspDetectionModule(net=network_from_checkpoint(ckpt, path), **kwargs)
     module.load_state_dict(ckpt["state_dict"])
     return module
 
@@ -72,14 +74,16 @@ def timings(module: GraspDetectionModule, test, n_images: int, precision: str, d
                            width_scale=module.hparams.width_scale, fsr=module.fsr, precision=precision,
                            device=str(device))
     fwd, plan = [], []
+    first = test[0]
+    planner.plan(first["rgb"].permute(1, 2, 0).numpy(), first["depth"][0].numpy())     # warm-up
     for i in range(min(n_images, len(test))):
         item = test[i]
         rgb, depth = item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy()
         x = normalise_inputs(item["rgb"][None].to(planner.device), item["depth"][None].to(planner.device))
         x = [t.contiguous(memory_format=planner.memory_format) for t in x]
         with torch.inference_mode(), planner._autocast():
-            fwd.append(_median_ms(lambda: planner.net(*x), 3))
-        plan.append(_median_ms(lambda: planner.plan(rgb, depth), 3))
+            fwd.append(_median_ms(lambda: planner.net(*x), 1))
+        plan.append(_median_ms(lambda: planner.plan(rgb, depth), 1))
     return {"planning_time_ms": float(np.median(plan)), "forward_time_ms": float(np.median(fwd))}
 
 
@@ -117,10 +121,11 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
 
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
-                        n_figures: int = 8, precision: str = "auto", timing_images: int = 10,
-                        accelerator: str = "auto", devices=1) -> dict:
+                        n_figures: int = 8, precision: str = "auto", timing_images: int = 5,
+                        accelerator: str = "auto", devices=1, batch_size: int | None = None) -> dict:
     """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
     validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
+    precision = str(precision)               # a command line's 32 arrives as a number
     if precision not in ("auto", "32", "bf16"):
         raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
     device_type = "cuda" if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()) \
@@ -135,6 +140,8 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     if "path" not in dm_hp:
         raise ValueError(f"{ckpt_path}: checkpoint records no dataset; pass data_path=")
     dm_hp.update(online_augment=False, num_workers=0)
+    if batch_size:
+        dm_hp["batch_size"] = int(batch_size)
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
     if len(dm.datasets["test"]) == 0:

@@ -38,6 +38,7 @@ class GraspPlanner:
                  depth_scale: float = 1.0):
         # measured in benchmarks/README.md: channels_last always; bf16 only where the hardware has
         # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
+        precision = str(precision)
         if precision not in ("auto", "32", "bf16"):
             raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
         if not depth_scale > 0:
