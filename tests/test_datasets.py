@@ -12,7 +12,7 @@ import torch
 import tvgd.datasets.build as build_module
 from tvgd.datasets import (BuildSettings, GraspDataModule, GraspH5Dataset, build_grasp_dataset, open_grasp_file,
                            save_dataset_preview, split_images, write_synthetic_cornell)
-from tvgd.grasp import GraspRectangles, angle_difference
+from tvgd.grasp import angle_difference
 from tvgd.io import DataFormatError, find_cornell_samples, load_cornell_sample
 
 REPO = Path(__file__).resolve().parents[1]

@@ -3,7 +3,7 @@ import warnings
 import numpy as np
 import pytest
 
-from tvgd.grasp import GraspRectangles, angle_difference
+from tvgd.grasp import angle_difference
 from tvgd.io import (DataFormatError, FSRModel, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                      load_jacquard_sample, pcd_to_depth, read_cornell_rectangles, read_depth, read_force_labels,
                      read_jacquard_grasps, read_rgb, write_cornell_sample, write_depth, write_jacquard_grasps,
