@@ -378,10 +378,11 @@ class Bench:
         m, g = self.model, self.config.gripper
 
         def time_constant(inverse_inertia: float, stiffness: float) -> float:
-            tau = 1.0 / np.sqrt((1.0 - CONTACT_IMPEDANCE) * inverse_inertia * stiffness)
-            # MuJoCo raises time constants below two time steps to that floor (the contact then
-            # is softer than asked); no preset comes near it at the default time step
-            return float(tau)
+            # MuJoCo raises time constants below two time steps to that floor, and the contact is
+            # then softer than asked. Pad contacts stay above it for every preset (the lightest,
+            # stiffest object gets 4.4 ms at the 2 ms step); table contacts of light, stiff
+            # objects fall below it, where they sink less than a micrometre all the same.
+            return float(1.0 / np.sqrt((1.0 - CONTACT_IMPEDANCE) * inverse_inertia * stiffness))
 
         self.contact_time_constants = {}
         for i, placed in enumerate(self.scene.objects):
