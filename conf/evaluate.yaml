@@ -9,7 +9,7 @@ n_figures: 8
 precision: auto     # auto (bf16 where the hardware has bf16 units, else fp32) | "32" | "bf16"
 accelerator: auto   # cpu | gpu | auto: the test runs on this device
 devices: 1
-batch_size: null    # test batch size; default: the checkpoint's
+batch_size: null    # test batch size; default: 1 on a CPU (fastest there), else the checkpoint's
 image: null
 depth: null
 n_grasps: 3

@@ -121,7 +121,7 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
 
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
-                        n_figures: int = 8, precision: str = "auto", timing_images: int = 5,
+                        n_figures: int = 8, precision: str = "auto", timing_images: int = 3,
                         accelerator: str = "auto", devices=1, batch_size: int | None = None) -> dict:
     """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
     validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
@@ -142,6 +142,10 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     dm_hp.update(online_augment=False, num_workers=0)
     if batch_size:
         dm_hp["batch_size"] = int(batch_size)
+    elif device_type == "cpu":
+        # one image at a time is faster on a CPU than the training batch (UG-Net at 336 px:
+        # 60 s against 72 s for 101 images, benchmarks/README.md)
+        dm_hp["batch_size"] = 1
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
     if len(dm.datasets["test"]) == 0:
