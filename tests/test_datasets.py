@@ -133,7 +133,7 @@ def test_a_build_killed_at_any_moment_resumes_to_the_same_file(many_root, many_r
     while proc.poll() is None and time.time() < deadline:
         if kind == "chunks" and parts.is_dir() and len(list(parts.glob("chunk-*.h5"))) >= int(count):
             break
-        if kind == "join" and list(tmp_path.glob(".killed.h5.*")):
+        if kind == "join" and list(parts.glob(".joined.h5.*")):
             break
         time.sleep(0.002)
     time.sleep(np.random.default_rng(len(moment) + int(count or 0)).uniform(0, 0.02))

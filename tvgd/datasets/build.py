@@ -34,6 +34,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import os
 import re
 import shutil
 import warnings
@@ -323,12 +324,16 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
         skipped[k] = skipped.get(k, 0) + nan_skipped
         if len(pending[k]) == len(chunk_of[k]):
             _write_chunk(chunk_files[k], settings, pending.pop(k), skipped.pop(k))
-    with atomic_path(out) as tmp:
+    # joined inside .parts (a killed join leaves its temporary there, cleaned on the next run),
+    # then moved onto OUT in one rename
+    joined = parts / "joined.h5"
+    with atomic_path(joined) as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(), n_images=len(indices),
                            root=root_path, object_ids_from=object_note, shard=shard or "0/1")
             _create_layout(f, settings.output_size)
             f.attrs["nan_groups_skipped"] = _join(chunk_files, f)
+    os.replace(joined, out)
     shutil.rmtree(parts)
     log.info("wrote %s: %d images (%s)", out, len(indices), object_note)
     return out

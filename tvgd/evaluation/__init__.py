@@ -1,5 +1,5 @@
 """Metrics (IoU / force accuracy, planning time) and reports."""
 
-from .metrics import EvaluationCounts, evaluate_prediction, summarise
+from .metrics import EvaluationCounts, evaluate_prediction
 
-__all__ = ["EvaluationCounts", "evaluate_prediction", "summarise"]
+__all__ = ["EvaluationCounts", "evaluate_prediction"]

@@ -41,22 +41,9 @@ def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, wid
     return rec
 
 
-def summarise(records: list[dict]) -> dict:
-    n = len(records)
-    iou = [r["iou_ok"] for r in records]
-    forced = [r for r in records if r["force_ok"] is not None]
-    labelled = [r for r in records if r["labelled"]]
-    out = {"n_images": n, "iou_accuracy": float(np.mean(iou)) if n else float("nan")}
-    out["force_accuracy"] = float(np.mean([r["force_ok"] for r in forced])) if forced else None
-    out["joint_accuracy"] = (float(np.mean([bool(r["iou_ok"] and r["force_ok"]) for r in labelled]))
-                             if labelled and any(r["force_ok"] is not None for r in records) else None)
-    errs = [r["force_error_n"] for r in forced]
-    out["force_error_n_median"] = float(np.median(errs)) if errs else None
-    return out
-
-
 class EvaluationCounts:
-    """The counts behind ``summarise``, kept as sums (and the force errors as a list) so that
+    """The summary of per-image records (``evaluate_prediction``), kept as sums (and the force
+    errors as a list) so that
     several processes' counts add up: under DDP the accuracies are those of all images together,
     not a mean of per-process means. ``gather`` is the process group's all-gather (Lightning's
     ``LightningModule.all_gather``); without one the counts are this process's."""

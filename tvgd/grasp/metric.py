@@ -109,10 +109,15 @@ def rectangle_iou(a, b) -> np.ndarray | float:
     return float(iou) if iou.ndim == 0 else iou
 
 
-def _quad(corners) -> tuple:
-    """(angle, centre x, centre y, bounding radius, signed-area-positive vertex list) of one rectangle."""
+def _edge_angle(corners) -> float:
+    """Angle of the opening edge p0 -> p1 (y-down image), unwrapped: differences are taken mod pi."""
     (x0, y0), (x1, y1) = corners[0], corners[1]
-    angle = math.atan2(-(y1 - y0), x1 - x0)
+    return math.atan2(-(y1 - y0), x1 - x0)
+
+
+def _quad(corners) -> tuple:
+    """(angle, centre x, centre y, bounding radius, signed-area-positive vertex list, area) of one rectangle."""
+    angle = _edge_angle(corners)
     cx, cy = sum(p[0] for p in corners) / 4, sum(p[1] for p in corners) / 4
     radius = max(math.hypot(p[0] - cx, p[1] - cy) for p in corners)
     area2 = sum(corners[i][0] * corners[i - 3][1] - corners[i - 3][0] * corners[i][1] for i in range(4))
@@ -145,7 +150,7 @@ def _clipped_area(subject: list, clip: list) -> float:
 
 def _match_few(pred: np.ndarray, gt: np.ndarray, angle_threshold: float, iou_threshold: float) -> np.ndarray:
     gt_corners = gt.tolist()
-    gt_angles = [math.atan2(-(g[1][1] - g[0][1]), g[1][0] - g[0][0]) for g in gt_corners]
+    gt_angles = [_edge_angle(g) for g in gt_corners]
     gt_quads: dict[int, tuple] = {}                         # the rest of a rectangle, when an angle passes
     result = np.full(len(pred), -1, dtype=np.int64)
     for k, corners in enumerate(pred.tolist()):

@@ -15,6 +15,7 @@ import numpy as np
 from ..grasp import GraspRectangles
 from ._text import read_number_rows
 from .atomic import write_text_atomic
+from .cornell import check_inside_image
 from .errors import DataFormatError
 from .images import check_same_size, read_depth, read_rgb
 
@@ -34,7 +35,6 @@ def read_jacquard_grasps(path, image_shape: tuple | None = None) -> GraspRectang
         raise DataFormatError(path, "grasp with a non-finite value or a non-positive opening / jaw", lineno)
     rects = GraspRectangles.from_params(arr[:, :2], -np.radians(arr[:, 2]), arr[:, 3], arr[:, 4])
     if image_shape is not None:
-        from .cornell import check_inside_image
         for (lineno, _), corners in zip(rows, rects.corners):
             check_inside_image(corners, image_shape, path, lineno)
     return rects

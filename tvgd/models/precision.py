@@ -60,6 +60,13 @@ def choose_precision(device_type: str, capability: str | None = None, flags=None
     return PrecisionChoice("32-true", "32", f"CPU capability {capability}, no bf16 units: bf16 would be emulated")
 
 
+def device_type(accelerator) -> str:
+    """"cuda" or "cpu": what a Lightning ``accelerator`` setting ("auto", "gpu", "cpu", ...) runs on."""
+    if accelerator in ("gpu", "cuda") or (accelerator in (None, "auto") and torch.cuda.is_available()):
+        return "cuda"
+    return "cpu"
+
+
 _logged: set = set()
 
 

@@ -22,7 +22,7 @@ from ..io import atomic_path, write_text_atomic
 from ..io.figures import save_figure
 from ..lit import GraspDetectionModule
 from ..models.inputs import normalise_inputs
-from ..models.precision import resolve
+from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 
@@ -128,9 +128,8 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     precision = str(precision)               # a command line's 32 arrives as a number
     if precision not in ("auto", "32", "bf16"):
         raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
-    device_type = "cuda" if accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available()) \
-        else "cpu"
-    precision = resolve(precision, device_type, "inference")
+    device = device_type(accelerator)
+    precision = resolve(precision, device, "inference")
     ckpt = load_checkpoint(ckpt_path)
     dm_hp = dict(ckpt.get("datamodule_hyper_parameters") or {})
     if data_path:
@@ -142,7 +141,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     dm_hp.update(online_augment=False, num_workers=0)
     if batch_size:
         dm_hp["batch_size"] = int(batch_size)
-    elif device_type == "cpu":
+    elif device == "cpu":
         # one image at a time is faster on a CPU than the training batch (UG-Net at 336 px:
         # 60 s against 72 s for 101 images, benchmarks/README.md)
         dm_hp["batch_size"] = 1

@@ -8,12 +8,11 @@ from pathlib import Path
 
 import hydra
 import lightning as L
-import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ..datasets import open_grasp_file
 from ..models import build_network
-from ..models.precision import resolve
+from ..models.precision import device_type, resolve
 from ..models.registry import check_network_spec, network_display_name
 from .default_data import default_grasp_dataset
 
@@ -56,12 +55,6 @@ _TRAINER_NUMBERS = ("limit_train_batches", "limit_val_batches", "limit_test_batc
                     "gradient_clip_val")
 
 
-def _device_type(accelerator) -> str:
-    if accelerator in ("gpu", "cuda") or (accelerator in (None, "auto") and torch.cuda.is_available()):
-        return "cuda"
-    return "cpu"
-
-
 def check_config(cfg: DictConfig) -> None:
     """One-line errors for settings that would otherwise fail after the work has started (or
     deep inside Lightning): run before the default dataset is simulated or anything is written."""
@@ -78,8 +71,8 @@ def check_config(cfg: DictConfig) -> None:
     precision = str(t.get("precision"))
     if precision == "auto":
         with open_dict(cfg):
-            cfg.trainer.precision = precision = resolve("auto", _device_type(t.get("accelerator")), "training")
-    if precision in ("16", "16-mixed") and _device_type(t.get("accelerator")) == "cpu":
+            cfg.trainer.precision = precision = resolve("auto", device_type(t.get("accelerator")), "training")
+    if precision in ("16", "16-mixed") and device_type(t.get("accelerator")) == "cpu":
         raise ValueError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
                          "instead; choose trainer.precision=bf16-mixed or 32-true")
     check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")

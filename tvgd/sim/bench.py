@@ -52,7 +52,6 @@ CONTACT_IMPEDANCE = 0.99
 SCENE_BIT, FINGER_BIT = 1, 2
 
 
-_LOAD_SIGN = 1.0            # orientation of MuJoCo's netforce contact sensor, fixed by a test
 
 
 @dataclass(frozen=True)
@@ -384,7 +383,6 @@ class Bench:
             # objects fall below it, where they sink less than a micrometre all the same.
             return float(1.0 / np.sqrt((1.0 - CONTACT_IMPEDANCE) * inverse_inertia * stiffness))
 
-        self.contact_time_constants = {}
         for i, placed in enumerate(self.scene.objects):
             k_obj = placed.obj.stiffness
             inv_obj = m.body_invweight0[self.object_body[i], 0]
@@ -394,7 +392,6 @@ class Bench:
             for side, body in zip(("left", "right"), self.finger_body):
                 tau = time_constant(inv_obj + m.body_invweight0[body, 0], k_pad)
                 m.pair_solref[m.pair(f"{side}_obj{i}").id] = (tau, 1.0)
-                self.contact_time_constants[f"{side}_obj{i}"] = tau
 
     def rearrange(self, scene: Scene) -> None:
         """Switch to ``scene`` without recompiling when it holds the same objects (another view of
@@ -524,7 +521,7 @@ class Bench:
         hand_x = d.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
         loads = d.sensordata[self._load_adr[:, None] + np.arange(3)]      # (2, 3), world frame
         # the left pad's face looks along +x, the right pad's along -x; a push on it points outward
-        return np.maximum(0.0, loads @ hand_x * np.array([_LOAD_SIGN, -_LOAD_SIGN]))
+        return np.maximum(0.0, loads @ hand_x * np.array([1.0, -1.0]))
 
     def fsr_voltages(self, fsr=None) -> np.ndarray:
         """The two fingertip force sensors' read-outs (V), U = k F + b (the TVGD paper's FSR model
