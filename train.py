@@ -3,6 +3,7 @@
     python train.py +experiment=ugnet_force
     python train.py +experiment=ggcnn data.path=data/cornell300.h5 split=object folds=5 fold=0
     python train.py +experiment=grconvnet_force trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp
+    python train.py +experiment=stability_ensemble
     python train.py --help
 """
 
@@ -16,6 +17,14 @@ from tvgd.pipelines.train import train
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 @clear_errors
 def main(cfg: DictConfig) -> None:
+    if cfg.get("pipeline") == "stability":
+        from tvgd.pipelines.stability import run_stability
+        result = run_stability(cfg)
+        print(f"run directory: {result['output_dir']}\nmodel: {result['model']}")
+        for key in ("cv_table", "table1", "table2", "closed_loop"):
+            if key in result:
+                print(result[key])
+        return
     result = train(cfg)
     print(f"run directory: {result['output_dir']}")
     for key in ("best_checkpoint", "last_checkpoint"):

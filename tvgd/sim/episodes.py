@@ -25,6 +25,7 @@ starts at the static estimate m g / (2 mu)), from which the simulated dataset's 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -84,6 +85,7 @@ class EpisodeRecord:
     slip_angle: float = 0.0            # largest rotation of the object in the hand since the grip closed, rad
     slip_phase: str | None = None      # phase in which the slip threshold was first passed
     collision: tuple = ()              # what the gripper hit on its way down ("table", "obj1", ...)
+    grip_pressure: np.ndarray | None = field(default=None, repr=False)  # (2, rows, cols) Pa when the grip closed, before the lift
 
     @property
     def success(self) -> bool:
@@ -98,7 +100,9 @@ class EpisodeRecord:
                                 grip_force=self.grip_force, slip_distance=np.array(self.slip_distance),
                                 slip_angle=np.array(self.slip_angle), slip_phase=np.array(self.slip_phase or ""),
                                 collision=np.array(",".join(self.collision)),
-                                force_limit=np.array(self.force_limit), **self.series)
+                                force_limit=np.array(self.force_limit),
+                                **({} if self.grip_pressure is None else {"grip_pressure": self.grip_pressure}),
+                                **self.series)
 
 
 def _smooth(n: int) -> np.ndarray:
@@ -174,13 +178,27 @@ class _Recorder:
 PHASES = ("approach", "close", "lift", "shake", "hold")
 
 
+class GripController(Protocol):
+    """Decides, once per control cycle of the grip, whether to tighten: ``next_force`` returns the
+    next force limit (N), or None to stop tightening and lift."""
+
+    cycle_time: float                  # s between decisions
+
+    def next_force(self, bench: Bench, cycle: int, force: float) -> float | None: ...
+
+
 def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, object_index: int | None = None,
               settings: EpisodeSettings | None = None, record: bool = True, close_to: float | None = None,
-              reset: bool = True) -> EpisodeRecord:
+              reset: bool = True, grip_controller: GripController | None = None,
+              max_cycles: int = 500) -> EpisodeRecord:
     """Execute one grasp-lift-shake episode from the settled scene.
 
     ``force`` is the force limit of each finger (N) for a force-limited close (default: the
     gripper's maximum); ``close_to`` instead closes under position control to that half-opening.
+    With a ``grip_controller`` the grip starts at ``force`` once both pads touch, and each control
+    cycle the controller chooses the next limit (a closed loop that tightens until it judges the
+    grasp stable); it stops at the gripper's maximum force or after ``max_cycles`` cycles.
+    ``EpisodeRecord.force_limit`` is then the last limit.
     """
     s = settings or EpisodeSettings()
     g = bench.config.gripper
@@ -198,8 +216,12 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         raise ValueError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
     if close_to is not None and not 0 <= close_to <= g.max_opening / 2:
         raise ValueError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
+    if grip_controller is not None and close_to is not None:
+        raise ValueError("a grip controller regulates a force-limited grip: pass close_to or grip_controller, not both")
     # a force-limited close holds with its set-point past closed, so the servo saturates at the limit
-    hold_target = close_to if close_to is not None else -limit / g.finger_kp
+    # (for a controlled grip at any limit up to the maximum)
+    hold_target = close_to if close_to is not None else \
+        -(g.max_force if grip_controller is not None else limit) / g.finger_kp
 
     quat = yaw_quat(grasp.yaw)
     top = max(bench.object_top(i) for i in range(bench.n_objects))
@@ -236,9 +258,11 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     def steps(duration):
         return max(int(round(duration / dt)), 1)
 
+    grip_pressure = None
+
     def episode(outcome, lifted=False, grip_force=np.zeros(2), collision=()):
         return EpisodeRecord(outcome, lifted, grip_force, slip.distance, limit, rec.arrays(), slip.angle,
-                             slip.phase, tuple(sorted(collision)))
+                             slip.phase, tuple(sorted(collision)), grip_pressure)
 
     # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
     n = steps(abs(start[2] - grasp.z) / s.approach_speed)
@@ -256,19 +280,32 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         step(grasp.position, quat, ramp[k], 1, k)
         if close_to is None and (bench.pad_normal_forces() > s.contact_force).all():
             break
-    # ... then hold with the force limit until the fingers rest (heavy objects take longer)
-    bench.set_force_limit(g.max_force if close_to is not None else limit)
-    least, most = steps(s.grip_settle[0]), steps(s.grip_settle[1])
-    moves = []                         # finger travel between checks: at rest when two in a row are small
-    last = bench.finger_positions()
-    for k in range(1, most + 1):
-        step(grasp.position, quat, hold_target, 1, k)
-        if k % s.check_every == 0:
-            now = bench.finger_positions()
-            moves.append(np.abs(now - last).max() / (s.check_every * dt))
-            last = now
-            if k >= least and max(moves[-2:]) < s.rest_speed:
+    if grip_controller is None:
+        # ... then hold with the force limit until the fingers rest (heavy objects take longer)
+        bench.set_force_limit(g.max_force if close_to is not None else limit)
+        least, most = steps(s.grip_settle[0]), steps(s.grip_settle[1])
+        moves = []                         # finger travel between checks: at rest when two in a row are small
+        last = bench.finger_positions()
+        for k in range(1, most + 1):
+            step(grasp.position, quat, hold_target, 1, k)
+            if k % s.check_every == 0:
+                now = bench.finger_positions()
+                moves.append(np.abs(now - last).max() / (s.check_every * dt))
+                last = now
+                if k >= least and max(moves[-2:]) < s.rest_speed:
+                    break
+    else:
+        # ... or let the controller tighten, one decision per control cycle
+        n_cycle = steps(grip_controller.cycle_time)
+        for cycle in range(max_cycles):
+            bench.set_force_limit(limit)
+            for k in range(n_cycle):
+                step(grasp.position, quat, hold_target, 1, k)
+            wanted = None if limit >= g.max_force else grip_controller.next_force(bench, cycle, limit)
+            if wanted is None:
                 break
+            limit = float(min(max(wanted, limit), g.max_force))      # a grip only tightens
+    grip_pressure = bench.pressure_maps()
     n_settle = steps(s.settle_time)
     # lift, then settle; from here on the object must not move in the hand
     slip.start()

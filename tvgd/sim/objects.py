@@ -119,10 +119,19 @@ def _volume(shape: str, size: np.ndarray, vertices=None) -> float:
     return float(ConvexHull(np.asarray(vertices)).volume)
 
 
-def random_object(rng: np.random.Generator, material: str | None = None, shape: str | None = None) -> SimObject:
-    """An object of a random (or the given) material preset, with randomised size, mass, centre of
-    mass, friction and colour, so that labels do not follow from the material name alone."""
-    mat = MATERIALS[material] if material else MATERIALS[rng.choice(sorted(MATERIALS))]
+def random_object(rng: np.random.Generator, material: str | Material | None = None,
+                  shape: str | None = None) -> SimObject:
+    """An object of a random (or the given) material: a preset's name or a ``Material``, with
+    randomised size, mass, centre of mass, friction and colour, so that labels do not follow from
+    the material name alone."""
+    if isinstance(material, Material):
+        mat = material
+    elif material:
+        if material not in MATERIALS:
+            raise ValueError(f"unknown material {material!r}; the presets are {sorted(MATERIALS)}")
+        mat = MATERIALS[material]
+    else:
+        mat = MATERIALS[rng.choice(sorted(MATERIALS))]
     shape = shape or str(rng.choice(mat.shapes))
     lo, hi = mat.size_range
     r = rng.uniform(lo, hi)
