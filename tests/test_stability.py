@@ -156,7 +156,7 @@ class Constant:
         return self.p
 
 
-@pytest.mark.parametrize("p,stops_at_first", [(0.9, True), (0.1, False)])
+@pytest.mark.parametrize("p,stops_at_first", [(1.0, True), (0.0, False)])
 def test_the_closed_loop_stops_when_stable_and_otherwise_closes_to_the_force_limit(p, stops_at_first):
     from tvgd.sim.bench import Bench, BenchConfig, PlacedObject, Scene
     from tvgd.sim.episodes import WorldGrasp, run_grasp
@@ -170,7 +170,7 @@ def test_the_closed_loop_stops_when_stable_and_otherwise_closes_to_the_force_lim
         assert len(controller.log) == 1 and rec.force_limit == 0.2
     else:
         assert rec.force_limit == g.max_force
-        forces = [f for _, f, _, _ in controller.log]
+        forces = [f for _, f, _, _, _ in controller.log]
         np.testing.assert_allclose(forces[1:], np.minimum(np.array(forces[:-1]) * 1.5, g.max_force))
         # the pads feel the final limit
         np.testing.assert_allclose(rec.grip_force, g.max_force, rtol=0.05)

@@ -32,6 +32,6 @@ closed_loop:             # on bench data only: tighten until the model says stab
   start_force: 0.1       # N, first force limit once both pads touch
   growth: 1.15           # force limit x this per control cycle
   cycle_time: 0.02       # s per control cycle
-  threshold: 0.5         # stop tightening when p(stable) exceeds this
+  threshold: 0.9         # stop tightening when p(stable) exceeds this (0.5 stops where half such grasps still fail)
   fixed_force: 20.0      # N, the fixed-force baseline (the simulated grasp dataset's test force)
   seed: 1000             # trials drawn apart from the dataset's grasps

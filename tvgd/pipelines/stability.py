@@ -46,11 +46,9 @@ def load_table(cfg: DictConfig):
         return read_tactile_table(d.path, d.label_column, d.get("group_column"), columns, d.positive_label), None
     if d.kind != "bench":
         raise ValueError(f"data.kind must be 'bench' or 'table', got {d.kind!r}")
-    from ..sim.bench import PHYSICS_VERSION
-    from ..stability.dataset import build_stability_dataset
+    from ..stability.dataset import build_stability_dataset, default_dataset_path
     s = stability_data_settings(d)
-    path = Path(d.path) if d.get("path") else \
-        Path(cfg.paths.cache_dir) / f"stability_{len(s.objects)}x{s.grasps_per_object}_s{s.seed}_p{PHYSICS_VERSION}.h5"
+    path = Path(d.path) if d.get("path") else default_dataset_path(cfg.paths.cache_dir, s)
     if not path.is_file():
         log.info("simulating the stability dataset (%d grasps) into %s; this happens once", s.n_grasps, path)
     out = build_stability_dataset(path, s, workers=cfg.get("workers"), progress=cfg.get("progress", True))

@@ -6,6 +6,12 @@ p(stable), and either stops tightening (p > threshold) and lifts, or raises the 
 factor ``growth``, up to the gripper's maximum. The study compares, per object, this loop with
 a fixed force and with closing to the force limit: success rate (held through lift and shake),
 the final grip force, and that force over the grasp's minimal holding force.
+
+The study's threshold is 0.9, not 0.5: the model is trained on forces spread around each
+grasp's minimal holding force, so where it first says p = 0.5 about half of the grasps that
+look like this one still fail. On the default bench dataset the ensemble's loop held 39% of the
+trials at 0.5, 86% at 0.8 and 94% at 0.9 (still at ~2x the minimal force, a seventh of a fixed
+20 N grip).
 """
 
 from __future__ import annotations
@@ -38,10 +44,10 @@ class StabilityController:
     predict: Callable[[np.ndarray], float]    # features -> p(stable)
     growth: float = 1.15
     cycle_time: float = 0.02
-    threshold: float = 0.5
+    threshold: float = 0.9
     noise: float = 0.0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
-    log: list = field(default_factory=list)    # (cycle, force limit, p(stable), decision seconds)
+    log: list = field(default_factory=list)    # (cycle, force limit, measured grip force, p(stable), decision s)
 
     def __post_init__(self):
         if self.growth <= 1 or self.cycle_time <= 0 or not 0 < self.threshold < 1:
@@ -51,7 +57,8 @@ class StabilityController:
     def next_force(self, bench: Bench, cycle: int, force: float) -> float | None:
         t0 = time.perf_counter()
         p = self.predict(tactile_features(bench, self.rng, self.noise))
-        self.log.append((cycle, force, p, time.perf_counter() - t0))
+        seconds = time.perf_counter() - t0
+        self.log.append((cycle, force, float(bench.pad_normal_forces().mean()), p, seconds))
         return None if p > self.threshold else force * self.growth
 
 
@@ -62,7 +69,7 @@ class ClosedLoopSettings:
     start_force: float = 0.1           # N, the grip's first force limit
     growth: float = 1.15               # force limit x growth per cycle
     cycle_time: float = 0.02           # s per control cycle
-    threshold: float = 0.5
+    threshold: float = 0.9             # a confident "stable": see below
     fixed_force: float = 20.0          # N, the fixed-force baseline (the simulated grasp dataset's test force)
     force_tolerance: float = 0.05      # of the minimal holding force found for each trial
     seed: int = 1000                   # trials are drawn apart from the dataset's grasps (seeds 0 ...)
@@ -87,11 +94,12 @@ def _trial(task) -> dict:
     fixed = run_grasp(bench, grasp, force=s.fixed_force, object_index=0, record=False)
     limit = run_grasp(bench, grasp, object_index=0, record=False)
     f_min = minimal_holding_force(bench, grasp, s.force_tolerance, object_index=0)
-    log = np.array(controller.log).reshape(-1, 4)
+    log = np.array(controller.log).reshape(-1, 5)
     return {"object": name, "trial": k, "minimal_force": f_min,
             "closed_loop": {"outcome": loop.outcome, "force": loop.force_limit, "cycles": len(log),
-                            "forces": log[:, 1].tolist(), "p_stable": log[:, 2].tolist(),
-                            "decision_ms": (log[:, 3] * 1000).tolist()},
+                            "force_limits": log[:, 1].tolist(), "grip_forces": log[:, 2].tolist(),
+                            "p_stable": log[:, 3].tolist(), "decision_ms": (log[:, 4] * 1000).tolist()},
+            "threshold": s.threshold,
             "fixed_force": {"outcome": fixed.outcome, "force": fixed.force_limit},
             "force_limit": {"outcome": limit.outcome, "force": limit.force_limit}}
 

@@ -165,6 +165,12 @@ def _simulate_chunk(task) -> int:
     return len(rows)
 
 
+def default_dataset_path(cache_dir, s: StabilityDatasetSettings) -> Path:
+    """Where the experiments cache the dataset of these settings; the name carries the bench's
+    physics version, so data labelled under older physics is not reused."""
+    return Path(cache_dir) / f"stability_{len(s.objects)}x{s.grasps_per_object}_s{s.seed}_p{PHYSICS_VERSION}.h5"
+
+
 def _parts(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
 

@@ -22,23 +22,26 @@ def dataset_preview(table: TactileTable, out_png) -> Path:
     groups = table.group_names or ["all"]
     fig, axes = plt.subplots(len(groups), 3, figsize=(8, 1.9 * len(groups)), squeeze=False,
                              gridspec_kw={"width_ratios": [1, 1, 0.8]})
-    vmax = float(np.percentile(table.features, 99.5)) or 1.0
     for k, g in enumerate(groups):
         mask = np.ones(len(table), bool) if g == "all" else table.groups == g
+        means = {label: table.features[mask & (table.stable == label)] for label in (1, 0)}
+        means = {label: (v.mean(axis=0).reshape(pads, rows, cols), len(v)) if len(v) else (None, 0)
+                 for label, v in means.items()}
+        # one colour scale per object, shared by its stable and unstable maps
+        vmax = max([float(m.max()) for m, _ in means.values() if m is not None] + [1e-6])
         for j, (label, title) in enumerate([(1, "stable"), (0, "unstable")]):
             ax = axes[k, j]
-            sel = table.features[mask & (table.stable == label)]
-            if len(sel):
-                maps = sel.mean(axis=0).reshape(pads, rows, cols)
+            maps, n = means[label]
+            if maps is not None:
                 ax.imshow(np.concatenate(list(maps), axis=1), vmin=0, vmax=vmax, cmap="magma")
-            ax.set_title(f"{g}: {title} (n={len(sel)})", fontsize=8)
+            ax.set_title(f"{g}: {title} (n={n}, max {vmax:.0f} kPa)", fontsize=8)
             ax.axis("off")
         ax = axes[k, 2]
         counts = [int((table.stable[mask] == 1).sum()), int((table.stable[mask] == 0).sum())]
         ax.bar(["stable", "unstable"], counts, color=["tab:green", "tab:red"])
         ax.set_title("grasps", fontsize=8)
         ax.tick_params(labelsize=7)
-    fig.suptitle(f"mean pressure (kPa, left | right pad, colour up to {vmax:.0f})", fontsize=9)
+    fig.suptitle("mean pressure maps when the grip has closed (left | right pad)", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, out_png)
 
@@ -72,26 +75,31 @@ def ratio_figure(summary: list[dict], models, scale: bool, out_png) -> Path:
 
 
 def closed_loop_figure(trials: list[dict], out_png, per_object: int = 1) -> Path:
-    """Force limit over the control cycles for a few trials per object; the grasp's minimal holding
-    force dashed; the last point marks where the model said stable (or the limit was reached)."""
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    """Per control cycle of a few trials per object: the grip force the pads measure (the grasp's
+    minimal holding force dashed) and the model's p(stable) (the threshold dotted); the loop lifts
+    at the last point."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
     shown: dict = {}
     for t in trials:
         if shown.get(t["object"], 0) >= per_object:
             continue
         shown[t["object"]] = shown.get(t["object"], 0) + 1
-        f = t["closed_loop"]["forces"]
-        line, = ax.plot(np.arange(len(f)), f, marker=".", markersize=3,
-                        label=f"{t['object']} ({t['closed_loop']['outcome']})")
-        if f:
-            ax.plot(len(f) - 1, f[-1], "o", color=line.get_color())
+        loop = t["closed_loop"]
+        cycles = np.arange(len(loop["grip_forces"]))
+        line, = top.plot(cycles, loop["grip_forces"], marker=".", markersize=3,
+                         label=f"{t['object']} ({loop['outcome']})")
         if t["minimal_force"] is not None:
-            ax.axhline(t["minimal_force"], color=line.get_color(), linestyle="--", linewidth=0.8)
-    ax.set_yscale("log")
-    ax.set_xlabel("control cycle")
-    ax.set_ylabel("force limit (N)")
-    ax.set_title("closed loop: tighten until stable (dashed: minimal holding force)", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+            top.axhline(t["minimal_force"], color=line.get_color(), linestyle="--", linewidth=0.8)
+        bottom.plot(cycles, loop["p_stable"], marker=".", markersize=3, color=line.get_color())
+    if trials:
+        bottom.axhline(trials[0]["threshold"], color="k", linestyle=":", linewidth=1)
+    top.set_yscale("log")
+    top.set_ylabel("grip force (N)")
+    top.set_title("closed loop: tighten until stable (dashed: minimal holding force)", fontsize=9)
+    top.legend(fontsize=7)
+    bottom.set_ylabel("p(stable)")
+    bottom.set_xlabel("control cycle")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, out_png)

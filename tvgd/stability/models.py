@@ -42,7 +42,7 @@ TUNED_MODELS = TUNED_MEMBERS + ("tuned_ensemble",)
 ENSEMBLES = {"ensemble": MEMBERS, "tuned_ensemble": TUNED_MEMBERS}
 
 _GRIDS = {
-    "svc": {"model__estimator__C": [0.03, 0.1, 0.3, 1, 3, 10, 30]},
+    "svc": {"model__estimator__C": [0.1, 1, 10]},
     "knn": {"model__n_neighbors": [1, 3, 5, 9, 15], "model__p": [1, 2]},
     "lr": {"model__C": [0.01, 0.1, 1, 10]},
     "forest": {"model__min_samples_leaf": [1, 4]},
@@ -66,7 +66,7 @@ def _pipeline(estimator, scale: bool) -> Pipeline:
     return Pipeline([("scale", StandardScaler() if scale else "passthrough"), ("model", estimator)])
 
 
-def make_model(name: str, scale: bool = True, seed: int = 0, inner_folds: int = 5, n_jobs: int | None = None):
+def make_model(name: str, scale: bool = True, seed: int = 0, inner_folds: int = 3, n_jobs: int | None = None):
     """A fresh, unfitted estimator by name: ``svc``, ``knn``, ``lr``, ``ensemble`` (the paper's) or
     ``tuned_svc``, ``tuned_knn``, ``tuned_lr``, ``tuned_forest``, ``tuned_ensemble``."""
     if name == "ensemble":
