@@ -27,6 +27,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/datamodule.py
 	$(BIN)/python benchmarks/build.py
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python benchmarks/sim.py
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python benchmarks/stability.py
 
 clean:
 	rm -rf outputs multirun .pytest_cache
