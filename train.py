@@ -4,6 +4,7 @@
     python train.py +experiment=ggcnn data.path=data/cornell300.h5 split=object folds=5 fold=0
     python train.py +experiment=grconvnet_force trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp
     python train.py +experiment=stability_ensemble
+    python train.py +experiment=contact_learner variant=contact
     python train.py --help
 """
 
@@ -24,6 +25,12 @@ def main(cfg: DictConfig) -> None:
         for key in ("cv_table", "table1", "table2", "closed_loop"):
             if key in result:
                 print(result[key])
+        return
+    if cfg.get("pipeline") == "contact_learning":
+        from tvgd.pipelines.contact_learning import run_contact_learning
+        result = run_contact_learning(cfg)
+        print(f"run directory: {result['output_dir']}")
+        print(result["table"])
         return
     result = train(cfg)
     print(f"run directory: {result['output_dir']}")

@@ -112,6 +112,16 @@ class CameraConfig:
         uv = cam @ self.intrinsics.T
         return uv[:, :2] / uv[:, 2:3]
 
+    def back_project(self, depth: np.ndarray) -> np.ndarray:
+        """World points (H, W, 3) of a z-depth image (metres along the optical axis, as the camera
+        renders it), pixel centres at integer coordinates."""
+        rows, cols = depth.shape
+        k = self.intrinsics
+        v, u = np.mgrid[0:rows, 0:cols]
+        cam = np.stack([(u - k[0, 2]) * depth / k[0, 0], (v - k[1, 2]) * depth / k[1, 1], depth], axis=-1)
+        t = self.camera_to_world
+        return cam @ t[:3, :3].T + t[:3, 3]
+
     def metres_to_pixels(self, length: float, z: float) -> float:
         """Image length of a horizontal segment of ``length`` metres at height ``z``."""
         return length * self.intrinsics[0, 0] / (self.height - z)

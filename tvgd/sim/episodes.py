@@ -190,7 +190,7 @@ class GripController(Protocol):
 def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, object_index: int | None = None,
               settings: EpisodeSettings | None = None, record: bool = True, close_to: float | None = None,
               reset: bool = True, grip_controller: GripController | None = None,
-              max_cycles: int = 500) -> EpisodeRecord:
+              max_cycles: int = 500, lift: bool = True) -> EpisodeRecord:
     """Execute one grasp-lift-shake episode from the settled scene.
 
     ``force`` is the force limit of each finger (N) for a force-limited close (default: the
@@ -198,7 +198,9 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     With a ``grip_controller`` the grip starts at ``force`` once both pads touch, and each control
     cycle the controller chooses the next limit (a closed loop that tightens until it judges the
     grasp stable); it stops at the gripper's maximum force or after ``max_cycles`` cycles.
-    ``EpisodeRecord.force_limit`` is then the last limit.
+    ``EpisodeRecord.force_limit`` is then the last limit. ``lift=False`` stops once the grip has
+    closed (a touch), with outcome ``"touched"`` and the bench left in that state, so its
+    read-outs show the touch (an approach that collides stops where it touched, as always).
     """
     s = settings or EpisodeSettings()
     g = bench.config.gripper
@@ -306,6 +308,8 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
                 break
             limit = float(min(max(wanted, limit), g.max_force))      # a grip only tightens
     grip_pressure = bench.pressure_maps()
+    if not lift:
+        return episode("touched", grip_force=bench.pad_normal_forces())
     n_settle = steps(s.settle_time)
     # lift, then settle; from here on the object must not move in the hand
     slip.start()

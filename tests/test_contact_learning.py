@@ -1,0 +1,143 @@
+"""Contact-rich online learning: features, the learner's memory and decisions, the task on the
+bench, the Gymnasium environment and the experiment."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvgd.contact_learning.experiment import windowed_success, summarise
+from tvgd.contact_learning.features import central_moments, contact_features, raw_moments
+from tvgd.contact_learning.learner import InstanceLearner
+from tvgd.io import DataFormatError
+
+REPO = Path(__file__).resolve().parents[1]
+LIMITS = (0.05, 0.05, 0.0125, np.pi / 2)
+
+
+def test_raw_moments_match_a_hand_computed_map():
+    m = np.zeros((3, 4))
+    m[1, 2], m[2, 0] = 2.0, 1.0               # rows are y, columns are x
+    # m_pq = sum x^p y^q I(x, y): points (x=2, y=1, I=2) and (x=0, y=2, I=1)
+    expected = [3, 2 * 2, 2 * 1 + 1 * 2, 2 * 4, 2 * 2 * 1, 2 * 1 + 1 * 4, 2 * 8, 2 * 4 * 1, 2 * 2 * 1,
+                2 * 1 + 1 * 8]
+    np.testing.assert_allclose(raw_moments(m), expected)
+    # central moments do not move with the map
+    shifted = np.zeros((5, 6))
+    shifted[2:5, 1:5] = m
+    np.testing.assert_allclose(central_moments(shifted), central_moments(m), atol=1e-9)
+    f = contact_features([0.03, 0.031], [1.0, 1.1], np.stack([m, m]))
+    assert f.shape == (24,) and f[0] == 0.03 and f[3] == 1.1
+
+
+def test_expected_reward_is_the_mean_of_own_and_children_rewards():
+    L = InstanceLearner(2, LIMITS)
+    root = L.record([0, 0], np.zeros(4), 1.0)          # 0
+    L.record([1, 0], np.ones(4) * 0.01, 0.0)           # 1, random
+    a = L.record([0, 1], np.zeros(4), 1.0, parent=root)   # 2, child of 0
+    L.record([0, 2], np.zeros(4), 0.0, parent=root)        # 3, child of 0
+    L.record([0, 3], np.zeros(4), 0.0, parent=a)           # 4, child of 2 (a grandchild of 0: not counted for 0)
+    np.testing.assert_allclose(L.expected_rewards(), [(1 + 1 + 0) / 3, 0.0, (1 + 0) / 2, 0.0, 0.0])
+    assert L.children(root).tolist() == [2, 3]
+
+
+def test_a_decision_reuses_the_best_of_the_k_nearest_and_explores_after_a_failure():
+    L = InstanceLearner(2, LIMITS, k=2, rng=np.random.default_rng(0))
+    good, bad, far = np.array([0.01, 0, 0, 0.3]), np.array([0.02, 0, 0, -0.3]), np.array([0.03, 0, 0, 1.0])
+    L.record([0.0, 0.0], bad, 0.0)
+    L.record([0.1, 0.0], good, 1.0)
+    L.record([5.0, 5.0], far, 1.0)                      # best reward, but not among the 2 nearest
+    d = L.decide([0.05, 0.0])
+    np.testing.assert_array_equal(d.action, good)
+    assert d.parent == 1 and sorted(d.neighbours.tolist()) == [0, 1]
+    L.record([0.05, 0.0], d.action, 0.0, d.parent)       # it failed: the next decision is random
+    random = L.decide([0.05, 0.0])
+    assert random.parent == -1 and np.all(np.abs(random.action) <= LIMITS)
+    # standardisation: a feature with a large spread counts no more than one with a small spread
+    S = InstanceLearner(2, LIMITS, k=1)
+    S.record([0.0, 1000.0], good, 1.0)
+    S.record([1.0, 0.0], far, 1.0)
+    np.testing.assert_array_equal(S.decide([0.0, 0.0]).action, good)   # 1 std away vs ~2 std away
+
+
+def test_a_restored_memory_makes_the_same_next_decision(tmp_path):
+    rng = np.random.default_rng(3)
+    L = InstanceLearner(3, LIMITS, rng=np.random.default_rng(7))
+    for _ in range(20):
+        d = L.decide(rng.normal(size=3))
+        L.record(rng.normal(size=3), d.action, float(rng.random() < 0.6), d.parent)
+    query = rng.normal(size=3)
+    for last in (1.0, 0.0):                              # a kNN reuse, then a random draw
+        L.record(rng.normal(size=3), L.random_action(), last)
+        path = L.save(tmp_path / "memory.h5", variant="contact")
+        restored = InstanceLearner.load(path)
+        a, b = L.decide(query), restored.decide(query)
+        np.testing.assert_array_equal(a.action, b.action)
+        assert a.parent == b.parent
+        np.testing.assert_allclose(restored.expected_rewards(), L.expected_rewards())
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5")
+    with pytest.raises(DataFormatError, match="not a readable HDF5 file"):
+        InstanceLearner.load(tmp_path / "junk.h5")
+
+
+def test_windowed_success_and_the_summary():
+    w = windowed_success([1, 0, 1, 1, 1, 1], window=4)
+    np.testing.assert_allclose(w, [1, 0.5, 2 / 3, 0.75, 0.75, 1.0])
+    results = [{"method": "contact", "run": r, "successes": s, "outcomes": ["held"] * 6}
+               for r, s in enumerate([[0, 0, 1, 1, 1, 1], [0, 1, 1, 1, 1, 1]])]
+    _, metrics = summarise(results, window=2)
+    assert metrics["contact"]["final_window_success"] == 1.0
+    # mean curve with full windows: attempt 2 -> (0 + 0.5) / 2, attempt 3 -> (0.5 + 1) / 2, attempt 4 -> 1.0
+    assert metrics["contact"]["first_above_0_8"] == 4
+
+
+def test_the_task_sees_the_block_and_an_across_grasp_succeeds_where_yaw_0_fails():
+    from tvgd.contact_learning.task import ContactTask
+    task = ContactTask(rng=np.random.default_rng(0))
+    task.place(0.01, -0.02, 0.0)                           # the long axis along the opening axis
+    x, y, yaw = task.block_pose()
+    centre = task.view()["centre"]
+    assert np.hypot(centre[0] - x, centre[1] - y) < 0.004 and abs(centre[2] - 0.04) < 0.004
+    touch = task.touch()                                  # the long axis lies along the opening axis
+    assert touch.collided and touch.maps.shape == (2, 9, 16)
+    assert not task.attempt([0, 0, 0, 0]).success
+    assert task.attempt([0, 0, 0, np.pi / 2]).success
+
+
+def test_the_environment_passes_the_gymnasium_checker():
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+    import tvgd.contact_learning  # noqa: F401
+    for observation in ("features", "maps"):
+        env = gymnasium.make("tvgd/ContactCorrection-v0", observation=observation)
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, info = env.reset(seed=1)
+        _, reward, terminated, _, step_info = env.step(env.action_space.sample())
+        assert terminated and reward in (0.0, 1.0) and isinstance(step_info["success"], bool)
+        env.close()
+
+
+def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
+    r = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=1",
+                        "td3.long_attempts=0", "td3.learning_starts=4", f"hydra.run.dir={tmp_path / 'run'}",
+                        "progress=false"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["methods"]
+    assert set(metrics) == {"contact", "vision", "random", "td3"}
+    for m in metrics.values():
+        assert 0 <= m["final_window_success"] <= 1 and "first_above_0_8" in m and m["attempts"] == 12
+    for f in ("learning_curves.csv", "learning_curves.png", "block_poses.png", "memory_contact_run0.h5",
+              "memory_vision_run0.h5"):
+        assert (tmp_path / "run" / f).is_file(), f
+    again = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=1",
+                            "baselines=[]", "variant=vision", f"resume_from={tmp_path / 'run'}",
+                            f"hydra.run.dir={tmp_path / 'run2'}", "progress=false"],
+                           cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert InstanceLearner.load(tmp_path / "run2" / "memory_vision_run0.h5").n == 24   # 12 restored + 12 new
+    bad = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "variant=touch",
+                          f"hydra.run.dir={tmp_path / 'run3'}"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "variant must be contact, vision or both" in bad.stderr + bad.stdout

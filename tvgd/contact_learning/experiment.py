@@ -1,0 +1,184 @@
+"""The learning experiment: runs of the instance-based learner (contact or vision features), a
+random-correction baseline and a TD3 baseline (stable-baselines3) on the same task, and their
+success rate in a sliding window of attempts.
+
+Every run is one process-level task with its own seeds, so runs go in parallel and the same
+seed gives the same curves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .features import contact_feature_names
+from .learner import InstanceLearner
+from .task import ContactTask, ContactTaskSettings
+
+METHODS = ("contact", "vision", "random", "td3")
+LEARNERS = ("contact", "vision")
+N_FEATURES = {"contact": len(contact_feature_names()), "vision": 7}
+
+
+@dataclass(frozen=True)
+class ExperimentSettings:
+    methods: tuple = METHODS
+    runs: int = 3
+    attempts: int = 100
+    window: int = 10
+    k: int = 4
+    td3_long_attempts: int = 1000      # one more TD3 run with this budget (0: none)
+    td3_learning_starts: int = 20
+    td3_noise: float = 0.3             # std of TD3's exploration noise, in normalised action units
+    seed: int = 0
+
+    def __post_init__(self):
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise ValueError(f"methods must be among {list(METHODS)}, got {list(self.methods)}")
+        if self.runs < 1 or self.attempts < 1 or self.window < 1 or self.k < 1:
+            raise ValueError("runs, attempts, window and k must be at least 1")
+
+
+def _task_seed(s: ExperimentSettings, method: str, run: int, prior: int = 0) -> list[int]:
+    return [s.seed, list(METHODS).index(method), run, prior]
+
+
+def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
+                learner: InstanceLearner | None = None, progress=None) -> tuple[dict, InstanceLearner]:
+    """``s.attempts`` attempts of the learner; ``learner`` continues a restored memory."""
+    prior = 0 if learner is None else learner.n
+    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, variant, run, prior)))
+    if learner is None:
+        learner = InstanceLearner(N_FEATURES[variant], task_settings.correction_limits, s.k,
+                                  rng=np.random.default_rng(_task_seed(s, variant, run) + [1]))
+    successes, outcomes, reused = [], [], []
+    for t in range(s.attempts):
+        if t > 0 and successes[-1]:
+            task.drop()                                   # a new pose after each success
+        feature = task.touch().features() if variant == "contact" else task.vision_features()
+        decision = learner.decide(feature)
+        result = task.attempt(decision.action)
+        learner.record(feature, decision.action, float(result.success), decision.parent)
+        successes.append(result.success)
+        outcomes.append(result.outcome)
+        reused.append(decision.parent >= 0)
+        if progress is not None:
+            progress()
+    task.close()
+    return {"method": variant, "run": run, "successes": successes, "outcomes": outcomes, "reused": reused,
+            "poses": task.poses}, learner
+
+
+def run_random(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int) -> dict:
+    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, "random", run)))
+    successes, outcomes = [], []
+    for t in range(s.attempts):
+        if t > 0 and successes[-1]:
+            task.drop()
+        result = task.attempt(task.random_correction())
+        successes.append(result.success)
+        outcomes.append(result.outcome)
+    task.close()
+    return {"method": "random", "run": run, "successes": successes, "outcomes": outcomes, "poses": task.poses}
+
+
+def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int, attempts: int) -> dict:
+    """TD3 on ``tvgd/ContactCorrection-v0`` (feature observations, normalised by a running mean
+    and std), one gradient step per attempt, for ``attempts`` attempts."""
+    import gymnasium
+    import torch
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from .env import ContactCorrectionEnv
+
+    torch.set_num_threads(1)
+    log: dict = {"successes": [], "outcomes": []}
+
+    class Record(gymnasium.Wrapper):
+        def step(self, action):
+            out = super().step(action)
+            log["successes"].append(bool(out[4]["success"]))
+            log["outcomes"].append(out[4]["outcome"])
+            return out
+
+    env = Record(ContactCorrectionEnv("features", task_settings))
+    venv = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=False)
+    seed = int(np.random.SeedSequence(_task_seed(s, "td3", run, attempts)).generate_state(1)[0])
+    model = TD3("MlpPolicy", venv, learning_starts=min(s.td3_learning_starts, attempts), train_freq=1,
+                gradient_steps=1, action_noise=NormalActionNoise(np.zeros(4), s.td3_noise * np.ones(4)),
+                policy_kwargs={"net_arch": [64, 64]}, seed=seed, device="cpu", verbose=0)
+    model.learn(total_timesteps=attempts)
+    poses = env.unwrapped.task.poses if env.unwrapped.task is not None else []
+    venv.close()
+    return {"method": "td3" if attempts == s.attempts else "td3_long", "run": run,
+            "successes": log["successes"][:attempts], "outcomes": log["outcomes"][:attempts], "poses": poses}
+
+
+def run_task(task) -> dict:
+    """One run (a process-level task): ``(method, run, attempts, task settings, experiment
+    settings, memory path or None, where to save the memory or None)``."""
+    method, run, attempts, task_settings, settings, memory_in, memory_out = task
+    ts, s = ContactTaskSettings(**task_settings), ExperimentSettings(**settings)
+    if method in LEARNERS:
+        learner = InstanceLearner.load(memory_in) if memory_in else None
+        out, learner = run_learner(method, ts, s, run, learner)
+        if memory_out:
+            learner.save(memory_out, variant=method, run=run)
+        return out
+    if method == "random":
+        return run_random(ts, s, run)
+    return run_td3(ts, s, run, attempts)
+
+
+def windowed_success(successes, window: int) -> np.ndarray:
+    """Success rate over the last ``window`` attempts after each attempt (fewer at the start)."""
+    x = np.asarray(successes, dtype=float)
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    t = np.arange(1, len(x) + 1)
+    start = np.maximum(t - window, 0)
+    return (c[t] - c[start]) / (t - start)
+
+
+def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
+    """Per method: the mean windowed curve over its runs, ``final_window_success`` (the
+    windowed success after the last attempt, averaged over runs) and ``first_above_0_8`` (the
+    first attempt, counted from 1, with a full window at which the mean curve exceeds 0.8, or
+    None)."""
+    curves, metrics = {}, {}
+    for method in dict.fromkeys(r["method"] for r in results):
+        runs = [windowed_success(r["successes"], window) for r in results if r["method"] == method]
+        n = min(len(c) for c in runs)
+        mean = np.mean([c[:n] for c in runs], axis=0)
+        above = np.flatnonzero(mean[window - 1:] > 0.8)
+        curves[method] = {"mean": mean, "runs": [c[:n] for c in runs]}
+        all_outcomes = [o for r in results if r["method"] == method for o in r["outcomes"]]
+        metrics[method] = {
+            "final_window_success": float(np.mean([c[-1] for c in runs])),
+            "first_above_0_8": int(above[0] + window) if len(above) else None,
+            "success_rate": float(np.mean([s for r in results if r["method"] == method for s in r["successes"]])),
+            "runs": len(runs), "attempts": n,
+            "outcomes": {o: all_outcomes.count(o) for o in sorted(set(all_outcomes))}}
+    return curves, metrics
+
+
+def experiment_tasks(task_settings: ContactTaskSettings, s: ExperimentSettings, out_dir: Path | None = None,
+                     resume_from: Path | None = None) -> list[tuple]:
+    tasks = []
+    for method in s.methods:
+        for run in range(s.runs):
+            memory_in = memory_out = None
+            if method in LEARNERS:
+                name = f"memory_{method}_run{run}.h5"
+                if resume_from is not None and (Path(resume_from) / name).is_file():
+                    memory_in = str(Path(resume_from) / name)
+                memory_out = None if out_dir is None else str(Path(out_dir) / name)
+            tasks.append((method, run, s.attempts, asdict(task_settings), asdict(s), memory_in, memory_out))
+    if "td3" in s.methods and s.td3_long_attempts > s.attempts:
+        tasks.append(("td3", 0, s.td3_long_attempts, asdict(task_settings), asdict(s), None, None))
+    # longest first, so the two cores stay busy to the end
+    return sorted(tasks, key=lambda t: -(t[2] * (5 if t[0] == "td3" else 1)))

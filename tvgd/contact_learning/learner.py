@@ -1,0 +1,182 @@
+"""The instance-based learner of "A Simple Learning Algorithm for Contact-Rich Robotic Grasping".
+
+A memory of (feature, action, reward, parent). The expected reward of a stored action is the
+mean of its own reward and its children's (the attempts that reused it). A decision:
+
+- if the previous attempt failed, or fewer than two attempts were made: a random correction;
+- else: the k = 4 stored observations nearest to the new one, with every feature component
+  divided by its standard deviation over all stored features and the new one (recomputed at each
+  decision); the correction of the neighbour with the highest expected reward is reused (ties:
+  the nearer), and the new attempt becomes its child. When every neighbour's expected reward is
+  0 (none of their corrections ever worked), a random correction is sampled instead: the paper's
+  rule is silent there, and reusing a known failure only repeats it.
+
+Learning is online: there is no training phase. The memory is saved to HDF5 and restored with
+its random state, so a restored learner makes the same next decision.
+
+The nearest neighbours are found by a brute-force scan with scipy's standardised Euclidean
+distance: the scaling changes at every decision, so a tree would have to be rebuilt each time
+(``benchmarks/contact_learning.py`` compares it with scikit-learn's ``NearestNeighbors``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from ..io.atomic import atomic_path
+from ..io.errors import DataFormatError
+
+
+@dataclass
+class Decision:
+    action: np.ndarray
+    parent: int                        # index of the reused memory entry, -1 for a random action
+    neighbours: np.ndarray             # indices of the k nearest entries (empty for a random action)
+
+
+class InstanceLearner:
+    def __init__(self, n_features: int, limits, k: int = 4, rng: np.random.Generator | None = None,
+                 capacity: int = 256):
+        self.limits = np.asarray(limits, dtype=float)
+        self.k = int(k)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.n = 0
+        self._features = np.empty((capacity, n_features))
+        self._actions = np.empty((capacity, len(self.limits)))
+        self._rewards = np.empty(capacity)
+        self._parents = np.empty(capacity, dtype=np.int64)
+        # running sums of each entry's reward and its children's, for expected rewards in O(1)
+        self._reward_sum = np.empty(capacity)
+        self._reward_count = np.empty(capacity)
+        self._sum = np.zeros(n_features)          # of the stored features, for the running std
+        self._sum_sq = np.zeros(n_features)
+        self.last_failed = False
+
+    # ---- memory ------------------------------------------------------------------------
+    @property
+    def features(self) -> np.ndarray:
+        return self._features[:self.n]
+
+    @property
+    def actions(self) -> np.ndarray:
+        return self._actions[:self.n]
+
+    @property
+    def rewards(self) -> np.ndarray:
+        return self._rewards[:self.n]
+
+    @property
+    def parents(self) -> np.ndarray:
+        return self._parents[:self.n]
+
+    def expected_rewards(self) -> np.ndarray:
+        """Mean of each entry's own reward and its children's."""
+        return self._reward_sum[:self.n] / self._reward_count[:self.n]
+
+    def children(self, i: int) -> np.ndarray:
+        return np.flatnonzero(self.parents == i)
+
+    def _grow(self) -> None:
+        for name in ("_features", "_actions", "_rewards", "_parents", "_reward_sum", "_reward_count"):
+            old = getattr(self, name)
+            new = np.empty((2 * len(old),) + old.shape[1:], dtype=old.dtype)
+            new[:self.n] = old[:self.n]
+            setattr(self, name, new)
+
+    def record(self, feature, action, reward: float, parent: int = -1) -> int:
+        """Store an attempt; its reward also counts towards its parent's expected reward."""
+        if self.n == len(self._features):
+            self._grow()
+        i = self.n
+        f = np.asarray(feature, dtype=float)
+        self._features[i], self._actions[i], self._rewards[i], self._parents[i] = f, action, reward, parent
+        self._reward_sum[i], self._reward_count[i] = reward, 1.0
+        if parent >= 0:
+            self._reward_sum[parent] += reward
+            self._reward_count[parent] += 1.0
+        self._sum += f
+        self._sum_sq += f * f
+        self.n += 1
+        self.last_failed = reward <= 0
+        return i
+
+    # ---- deciding ----------------------------------------------------------------------
+    def random_action(self) -> np.ndarray:
+        return self.rng.uniform(-self.limits, self.limits)
+
+    def _variance(self, feature: np.ndarray) -> np.ndarray:
+        """Per-component variance of the stored features and the new one (1 where it is 0)."""
+        n = self.n + 1
+        mean = (self._sum + feature) / n
+        var = np.maximum((self._sum_sq + feature * feature) / n - mean * mean, 0.0)
+        return np.where(var > 1e-24, var, 1.0)
+
+    def nearest(self, feature) -> np.ndarray:
+        """Indices of the k stored entries nearest to ``feature`` (each component over its std), nearest first."""
+        f = np.asarray(feature, dtype=float)
+        d = cdist(f[None], self.features, "seuclidean", V=self._variance(f))[0]
+        k = min(self.k, self.n)
+        idx = np.argpartition(d, k - 1)[:k] if k < self.n else np.arange(self.n)
+        return idx[np.argsort(d[idx], kind="stable")]
+
+    def decide(self, feature) -> Decision:
+        if self.n < 2 or self.last_failed:
+            return Decision(self.random_action(), -1, np.zeros(0, dtype=int))
+        near = self.nearest(feature)
+        expected = self.expected_rewards()[near]
+        if expected.max() <= 0:
+            # no neighbour's correction ever worked: reusing one would repeat a known failure
+            return Decision(self.random_action(), -1, near)
+        best = int(near[int(np.argmax(expected))])        # argmax takes the first, i.e. the nearest, of ties
+        return Decision(self.actions[best].copy(), best, near)
+
+    # ---- saving ------------------------------------------------------------------------
+    def save(self, path, **attrs) -> Path:
+        import h5py
+        path = Path(path)
+        with atomic_path(path, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
+            for name in ("features", "actions", "rewards", "parents"):
+                f.create_dataset(name, data=getattr(self, name))
+            f.attrs["limits"] = self.limits
+            f.attrs["k"] = self.k
+            f.attrs["last_failed"] = self.last_failed
+            f.attrs["rng_state"] = json.dumps(self.rng.bit_generator.state)
+            for key, value in attrs.items():
+                f.attrs[key] = value
+        return path
+
+    @classmethod
+    def load(cls, path) -> "InstanceLearner":
+        import h5py
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such learner memory")
+        try:
+            f = h5py.File(path, "r")
+        except OSError as e:
+            raise DataFormatError(path, f"not a readable HDF5 file ({e})") from None
+        with f:
+            missing = [k for k in ("features", "actions", "rewards", "parents") if k not in f]
+            if missing or "rng_state" not in f.attrs:
+                raise DataFormatError(path, f"not a learner memory: missing {missing or ['rng_state']}")
+            features, actions = f["features"][()], f["actions"][()]
+            rewards, parents = f["rewards"][()], f["parents"][()]
+            n = len(features)
+            if not (len(actions) == len(rewards) == len(parents) == n) or \
+                    ((parents < -1) | (parents >= np.arange(n))).any():
+                raise DataFormatError(path, "memory arrays disagree in length, or a parent is not an earlier entry")
+            learner = cls(features.shape[1], f.attrs["limits"], int(f.attrs["k"]), capacity=max(256, n))
+            state = json.loads(f.attrs["rng_state"])
+            last_failed = bool(f.attrs["last_failed"])
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state
+        learner.rng = rng
+        for feat, act, rew, par in zip(features, actions, rewards, parents):
+            learner.record(feat, act, float(rew), int(par))
+        learner.last_failed = last_failed
+        return learner
