@@ -163,6 +163,14 @@ def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
             "success_rate": float(np.mean([s for r in results if r["method"] == method for s in r["successes"]])),
             "runs": len(runs), "attempts": n,
             "outcomes": {o: all_outcomes.count(o) for o in sorted(set(all_outcomes))}}
+        mine = [r for r in results if r["method"] == method and "reused" in r]
+        if mine:
+            # how often a reused correction worked, and a random one (what bounds the learner)
+            succ = np.concatenate([r["successes"] for r in mine]).astype(bool)
+            reused = np.concatenate([r["reused"] for r in mine]).astype(bool)
+            metrics[method]["reused_success"] = float(succ[reused].mean()) if reused.any() else None
+            metrics[method]["random_success"] = float(succ[~reused].mean()) if (~reused).any() else None
+            metrics[method]["reused_fraction"] = float(reused.mean())
     return curves, metrics
 
 

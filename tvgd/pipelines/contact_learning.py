@@ -73,7 +73,7 @@ def run_contact_learning(cfg: DictConfig) -> dict:
         for t, value in enumerate(c["mean"]):
             writer.writerow([method, t + 1, f"{value:.4f}", *[f"{run[t]:.4f}" for run in c["runs"]]])
     write_text_atomic(out_dir / "learning_curves.csv", buffer.getvalue())
-    figures.learning_curves(curves, s.window, out_dir / "learning_curves.png")
+    figures.learning_curves(curves, s.window, out_dir / "learning_curves.png", budget=s.attempts)
     first = results[0]
     figures.block_poses(first["poses"], task_settings.block_size, task_settings.workspace, out_dir / "block_poses.png",
                         f"{first['method']} run {first['run']}: {len(first['poses'])} block poses")
