@@ -3,6 +3,7 @@
     python evaluate.py ckpt_path=outputs/.../checkpoints/last.ckpt
     python evaluate.py ckpt_path=CKPT data_path=data/cornell336.h5 split=object
     python evaluate.py +experiment=plan ckpt_path=CKPT image=RGB.png depth=D.tiff
+    python evaluate.py +experiment=force_control ckpt_path=CKPT      (FQ / FRR on the bench)
 """
 
 import json
@@ -29,6 +30,18 @@ def main(cfg: DictConfig) -> None:
                               "opening_px": round(g.opening, 1), "quality": round(g.quality, 3),
                               "force_n": g.force}))
         print(f"drawing: {out_dir / 'plan.png'}")
+        return
+    if cfg.mode == "force_control":
+        from tvgd.pipelines.force_control import ForceExperimentSettings, run_force_experiment
+        fc = cfg.force_control
+        settings = ForceExperimentSettings(objects=tuple(fc.objects), trials=int(fc.trials),
+                                           grasp_depth=float(fc.grasp_depth), opening_margin=float(fc.opening_margin),
+                                           force_tolerance=float(fc.force_tolerance), precision=str(cfg.precision),
+                                           seed=int(fc.seed))
+        r = run_force_experiment(cfg.ckpt_path, out_dir, settings, cfg.get("workers"), cfg.get("progress", True),
+                                 fc.get("figure_object"))
+        print(r["table"])
+        print(f"metrics: {out_dir / 'metrics.json'}")
         return
     from tvgd.pipelines.evaluate import evaluate_checkpoint
     m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision,

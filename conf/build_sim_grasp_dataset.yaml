@@ -17,6 +17,8 @@ pad_grid: [8, 8]         # taxels per pad (rows along the finger, cols across)
 fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibration)
   k: -0.126
   b: 5.084
+exclude_materials: []    # presets never drawn; the force-control test set's (tvgd.sim.objects.FORCE_TEST_MATERIALS):
+                         # [lego_brick, metal_part, plastic_bottle, printed_part, tennis_ball, tetra_pak]
 workers: null            # processes; null = all cores
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes
 preview: 4               # images drawn to preview.png in the run directory (0 = none)

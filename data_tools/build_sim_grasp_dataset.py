@@ -26,7 +26,8 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         **{k: setting(cfg, k, int) for k in ints}, **{k: setting(cfg, k, float) for k in floats},
         objects_per_scene=setting(cfg, "objects_per_scene", (tuple, int)),
         image_size=setting(cfg, "image_size", (tuple, int)), pad_grid=setting(cfg, "pad_grid", (tuple, int)),
-        fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float))
+        fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
+        exclude_materials=tuple(cfg.exclude_materials or ()))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_sim_grasp_dataset")

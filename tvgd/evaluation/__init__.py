@@ -1,5 +1,6 @@
-"""Metrics (IoU / force accuracy, planning time) and reports."""
+"""Metrics (IoU / force accuracy, planning time, FQ / FRR) and reports."""
 
+from .force_control import force_quality, force_reduce_rate
 from .metrics import EvaluationCounts, evaluate_prediction
 
-__all__ = ["EvaluationCounts", "evaluate_prediction"]
+__all__ = ["EvaluationCounts", "evaluate_prediction", "force_quality", "force_reduce_rate"]

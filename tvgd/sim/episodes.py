@@ -187,10 +187,50 @@ class GripController(Protocol):
     def next_force(self, bench: Bench, cycle: int, force: float) -> float | None: ...
 
 
+@dataclass(frozen=True)
+class ForceLoop:
+    """A fingertip force loop: every ``period`` seconds the two FSR read-outs (volts, with
+    ``voltage_noise``) are turned into newtons by the FSR model, and a PI law on the error to the
+    set-point gives the force the finger servo is asked for, which becomes its position set-point
+    (the servo pushes ``finger_kp`` x (position - set-point)). The motor's force limit stays at the
+    gripper's maximum: the loop, not the limit, sets the force."""
+
+    kp: float = 0.3                    # N of command per N of error
+    ki: float = 15.0                   # N of command per N.s of integrated error
+    period: float = 0.01               # s between sensor reads (100 Hz)
+    voltage_noise: float = 0.01        # V, FSR read-out noise
+    fsr_k: float = -0.126              # FSR model U = k F + b (the TVGD paper's calibration)
+    fsr_b: float = 5.084
+
+
+class _ForceRegulator:
+    def __init__(self, bench: Bench, setpoint: float, loop: ForceLoop, rng: np.random.Generator):
+        from ..tactile import FSRModel
+        self.bench, self.setpoint, self.loop, self.rng = bench, float(setpoint), loop, rng
+        self.fsr = FSRModel(k=loop.fsr_k, b=loop.fsr_b)
+        self.integral = 0.0
+        self.ctrl = None
+        self.measured = []             # (time, left N, right N) at every read
+
+    def update(self) -> float:
+        """Read the sensors and return the fingers' position set-point."""
+        b, g = self.bench, self.bench.config.gripper
+        volts = b.fsr_voltages(self.fsr) + self.rng.normal(0, self.loop.voltage_noise, 2)
+        forces = np.maximum(self.fsr.volts_to_newtons(volts), 0.0)
+        self.measured.append((b.data.time, *forces))
+        error = self.setpoint - float(forces.mean())
+        self.integral = float(np.clip(self.integral + error * self.loop.period, -g.max_force / self.loop.ki,
+                                      g.max_force / self.loop.ki))
+        command = np.clip(self.setpoint + self.loop.kp * error + self.loop.ki * self.integral, 0.0, g.max_force)
+        self.ctrl = float(b.finger_positions().mean() - command / g.finger_kp)
+        return self.ctrl
+
+
 def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, object_index: int | None = None,
               settings: EpisodeSettings | None = None, record: bool = True, close_to: float | None = None,
               reset: bool = True, grip_controller: GripController | None = None,
-              max_cycles: int = 500, lift: bool = True) -> EpisodeRecord:
+              max_cycles: int = 500, lift: bool = True, force_setpoint: float | None = None,
+              force_loop: ForceLoop | None = None, rng: np.random.Generator | None = None) -> EpisodeRecord:
     """Execute one grasp-lift-shake episode from the settled scene.
 
     ``force`` is the force limit of each finger (N) for a force-limited close (default: the
@@ -198,7 +238,10 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     With a ``grip_controller`` the grip starts at ``force`` once both pads touch, and each control
     cycle the controller chooses the next limit (a closed loop that tightens until it judges the
     grasp stable); it stops at the gripper's maximum force or after ``max_cycles`` cycles.
-    ``EpisodeRecord.force_limit`` is then the last limit. ``lift=False`` stops once the grip has
+    ``EpisodeRecord.force_limit`` is then the last limit. ``force_setpoint`` (N per finger)
+    instead regulates the fingertip force from the FSR read-outs with a ``ForceLoop`` from the
+    moment both pads touch to the end (``rng`` draws the sensor noise); the series then has
+    ``fsr_force``, the force the loop read. ``lift=False`` stops once the grip has
     closed (a touch), with outcome ``"touched"`` and the bench left in that state, so its
     read-outs show the touch (an approach that collides stops where it touched, as always).
     """
@@ -218,8 +261,10 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         raise ValueError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
     if close_to is not None and not 0 <= close_to <= g.max_opening / 2:
         raise ValueError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
-    if grip_controller is not None and close_to is not None:
-        raise ValueError("a grip controller regulates a force-limited grip: pass close_to or grip_controller, not both")
+    if sum(x is not None for x in (grip_controller, close_to, force_setpoint)) > 1:
+        raise ValueError("pass at most one of close_to, grip_controller and force_setpoint")
+    if force_setpoint is not None and not 0 < force_setpoint <= g.max_force:
+        raise ValueError(f"force_setpoint must be in (0, {g.max_force:g}] N, got {force_setpoint!r}")
     # a force-limited close holds with its set-point past closed, so the servo saturates at the limit
     # (for a controlled grip at any limit up to the maximum)
     hold_target = close_to if close_to is not None else \
@@ -236,10 +281,15 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     mujoco.mj_forward(m, d)
     rec = _Recorder(bench, obj, record)
     slip = _SlipWatch(bench, obj, s)
+    regulator = None                   # the force loop, once both pads touch
+    loop = force_loop or ForceLoop()
+    loop_every = max(int(round(loop.period / dt)), 1)
 
     def step(pos, q, ctrl, phase, k):
         d.mocap_pos[bench.mocap] = pos
         d.mocap_quat[bench.mocap] = q
+        if regulator is not None:
+            ctrl = regulator.update() if k % loop_every == 0 or regulator.ctrl is None else regulator.ctrl
         d.ctrl[:2] = ctrl
         mujoco.mj_step(m, d)
         if k % s.record_every == 0:
@@ -263,7 +313,10 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     grip_pressure = None
 
     def episode(outcome, lifted=False, grip_force=np.zeros(2), collision=()):
-        return EpisodeRecord(outcome, lifted, grip_force, slip.distance, limit, rec.arrays(), slip.angle,
+        series = rec.arrays()
+        if regulator is not None and record:
+            series["fsr_force"] = np.asarray(regulator.measured, dtype=np.float32).reshape(-1, 3)
+        return EpisodeRecord(outcome, lifted, grip_force, slip.distance, limit, series, slip.angle,
                              slip.phase, tuple(sorted(collision)), grip_pressure)
 
     # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
@@ -282,9 +335,14 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         step(grasp.position, quat, ramp[k], 1, k)
         if close_to is None and (bench.pad_normal_forces() > s.contact_force).all():
             break
+    if force_setpoint is not None:
+        # ... or hand the fingers to the force loop (the motor may push up to its maximum)
+        bench.set_force_limit(g.max_force)
+        regulator = _ForceRegulator(bench, force_setpoint, loop, rng or np.random.default_rng(0))
     if grip_controller is None:
         # ... then hold with the force limit until the fingers rest (heavy objects take longer)
-        bench.set_force_limit(g.max_force if close_to is not None else limit)
+        if regulator is None:
+            bench.set_force_limit(g.max_force if close_to is not None else limit)
         least, most = steps(s.grip_settle[0]), steps(s.grip_settle[1])
         moves = []                         # finger travel between checks: at rest when two in a row are small
         last = bench.finger_positions()
@@ -372,11 +430,6 @@ class _SlipWatch:
         self.angle = max(self.angle, _angle_between(q, self.reference[1]))
         if self.phase is None and (self.distance > self.s.slip_distance or self.angle > self.s.slip_angle):
             self.phase = PHASES[phase]
-
-
-def force_controlled_grasp(bench: Bench, grasp: WorldGrasp, force: float, **kwargs) -> EpisodeRecord:
-    """A grasp whose fingers close until each pushes with ``force`` newtons (the FQ / FRR experiments)."""
-    return run_grasp(bench, grasp, force=force, **kwargs)
 
 
 def height_sweep(bench: Bench, grasp: WorldGrasp, heights, **kwargs) -> list[EpisodeRecord]:

@@ -37,7 +37,8 @@ from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
-from .objects import random_object
+from .objects import MATERIALS, random_object
+from .render import process_renderer
 from .scenes import random_scene
 
 log = logging.getLogger(__name__)
@@ -60,8 +61,13 @@ class SimDatasetSettings:
     pad_grid: tuple = (8, 8)
     fsr_k: float = -0.126
     fsr_b: float = 5.084
+    exclude_materials: tuple = ()      # presets never drawn (e.g. FORCE_TEST_MATERIALS: held-out objects)
 
     def __post_init__(self):
+        unknown = [m for m in self.exclude_materials if m not in MATERIALS]
+        if unknown or len(set(self.exclude_materials)) >= len(MATERIALS):
+            raise ValueError(f"exclude_materials must name some, not all, of {sorted(MATERIALS)}; got "
+                             f"{list(self.exclude_materials)}")
         lo, hi = self.objects_per_scene
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"), (self.views_per_set >= 1, "views_per_set", "at least 1"),
                   (1 <= lo <= hi <= 4, "objects_per_scene", "[lo, hi] with 1 <= lo <= hi <= 4"),
@@ -177,7 +183,8 @@ def make_scene(s: SimDatasetSettings, index: int):
     """The scene of image ``index``: its object set is shared with the other views of the set."""
     set_rng, scene_rng = _scene_rngs(s.seed, index, s.views_per_set)
     lo, hi = s.objects_per_scene
-    objects = [random_object(set_rng) for _ in range(int(set_rng.integers(lo, hi + 1)))]
+    allowed = sorted(set(MATERIALS) - set(s.exclude_materials))
+    objects = [random_object(set_rng, str(set_rng.choice(allowed))) for _ in range(int(set_rng.integers(lo, hi + 1)))]
     return random_scene(scene_rng, objects=objects), scene_rng
 
 
@@ -190,17 +197,6 @@ def scene_paths(out: Path, index: int) -> tuple[Path, str, Path]:
     return out / f"{number // 100:02d}", f"pcd{number:04d}", out / "meta" / f"pcd{number:04d}.json"
 
 
-_RENDERER = None
-
-
-def _renderer(image_size):
-    global _RENDERER     # one OpenGL context per process: creating one costs 0.1-0.5 s
-    if _RENDERER is None or _RENDERER.image_size != tuple(image_size):
-        from .render import SceneRenderer
-        _RENDERER = SceneRenderer(tuple(image_size))
-    return _RENDERER
-
-
 def build_scene(task) -> tuple[int, int, int]:
     """Render, label and write one scene. Returns (index, positives, negatives)."""
     out, index, s = task
@@ -208,7 +204,7 @@ def build_scene(task) -> tuple[int, int, int]:
     folder, stem, meta_path = scene_paths(Path(out), index)
     scene, rng = make_scene(s, index)
     bench = Bench(scene, s.bench_config())
-    rgb, depth = _renderer(s.image_size).render(bench)
+    rgb, depth = process_renderer(s.image_size).render(bench)
     depth = depth + rng.normal(0, s.depth_noise, depth.shape).astype(np.float32)
     fsr = FSRModel(k=s.fsr_k, b=s.fsr_b)
     records = label_scene(bench, rng, s, fsr)
@@ -228,7 +224,7 @@ def build_scene(task) -> tuple[int, int, int]:
         return GraspRectangles.from_params(c, a, o, j, volts=None if volts is None else np.array(volts))
 
     cam = bench.config.camera
-    meta = {"image": stem, "set": index // s.views_per_set, "renderer": _renderer(s.image_size).name,
+    meta = {"image": stem, "set": index // s.views_per_set, "renderer": process_renderer(s.image_size).name,
             "camera": {"intrinsics": cam.intrinsics.tolist(), "camera_to_world": cam.camera_to_world.tolist()},
             "objects": [{"material": p.obj.material, "shape": p.obj.shape, "size": list(p.obj.size),
                          "mass": p.obj.mass, "friction": p.obj.friction, "stiffness": p.obj.stiffness,

@@ -53,6 +53,25 @@ MATERIALS: dict[str, Material] = {m.name: m for m in [
 ]}
 
 
+# The eight objects of the TVGD paper's force-control experiment (its Table 3), with the property
+# the paper gives each. Three have materials of their own (the others share a preset's); the
+# T-shaped metal part is a bar here, since an object is one convex shape.
+FORCE_TEST_SET: dict[str, tuple[Material, str, str]] = {
+    "tennis_ball": (MATERIALS["tennis_ball"], "sphere", "wool, elastic"),
+    "brain_toy": (Material("brain_toy", 250, 0.9, 1.5e4, (0.95, 0.55, 0.65, 1), ("ellipsoid",), (0.03, 0.04)),
+                  "ellipsoid", "rubber, weak elastic"),
+    "banana_toy": (Material("banana_toy", 300, 0.9, 1.5e4, (0.95, 0.85, 0.2, 1), ("capsule",), (0.02, 0.03)),
+                   "capsule", "bubble rubber, weak elastic"),
+    "plastic_bottle": (MATERIALS["plastic_bottle"], "cylinder", "plastic, weak elastic"),
+    "tetra_pak": (MATERIALS["tetra_pak"], "box", "carton, inelastic"),
+    "metal_t_part": (MATERIALS["metal_part"], "box", "metal, inelastic"),
+    "printed_part": (MATERIALS["printed_part"], "mesh", "3D-printed plastic"),
+    "lego_brick": (MATERIALS["lego_brick"], "box", "ABS plastic"),
+}
+# presets whose objects are in the force-control test set: leave them out of a force model's training data
+FORCE_TEST_MATERIALS = tuple(sorted({m.name for m, _, _ in FORCE_TEST_SET.values()} & set(MATERIALS)))
+
+
 @dataclass(frozen=True)
 class SimObject:
     """One object: its shape, size and physics."""

@@ -144,3 +144,15 @@ class SceneRenderer:
 
     def __exit__(self, *exc):
         self.close()
+
+
+_PROCESS_RENDERER = None
+
+
+def process_renderer(image_size) -> SceneRenderer:
+    """This process's renderer for ``image_size``, made once (an OpenGL context costs 0.1-0.5 s);
+    for workers that render many scenes."""
+    global _PROCESS_RENDERER
+    if _PROCESS_RENDERER is None or _PROCESS_RENDERER.image_size != tuple(image_size):
+        _PROCESS_RENDERER = SceneRenderer(tuple(image_size))
+    return _PROCESS_RENDERER

@@ -1,0 +1,135 @@
+"""Force-controlled grasping: FQ / FRR, the fingertip force loop, and the experiment end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tvgd.evaluation import force_quality, force_reduce_rate
+from tvgd.sim.bench import Bench, BenchConfig, PlacedObject, Scene
+from tvgd.sim.episodes import WorldGrasp, run_grasp
+from tvgd.sim.objects import SimObject
+from tvgd.tactile import FSRModel
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("fq_without,fq_with,frr", [(5.048, 1.076, 0.787), (1.288, 0.891, 0.308)])
+def test_frr_reproduces_the_papers_rows(fq_without, fq_with, frr):
+    # the TVGD paper's Table 3: tennis ball and rubber brain toy
+    assert force_reduce_rate(fq_with, fq_without) == pytest.approx(frr, abs=5e-4)
+
+
+def test_force_quality_is_the_mean_measured_force_over_the_prediction():
+    samples = np.array([[4.0, 6.0], [5.0, 5.0]])          # samples x fingers
+    assert force_quality(samples, 2.5) == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="predicted_force"):
+        force_quality(samples, 0.0)
+    with pytest.raises(ValueError, match="non-empty"):
+        force_quality([], 1.0)
+
+
+def settle_time(rec, target):
+    """Seconds from the first FSR read until the loop's measured force stays within 10%."""
+    fs = rec.series["fsr_force"]
+    t, f = fs[:, 0] - fs[0, 0], fs[:, 1:].mean(axis=1)
+    outside = np.flatnonzero(np.abs(f - target) > 0.1 * target)
+    return 0.0 if not len(outside) else (t[outside[-1] + 1] if outside[-1] + 1 < len(t) else np.inf)
+
+
+@pytest.mark.parametrize("target", [3.0, 12.0])
+def test_the_force_loop_settles_within_ten_percent_on_a_rigid_object(target):
+    bench = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)), BenchConfig())
+    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=target)
+    assert rec.outcome == "held"
+    assert settle_time(rec, target) < 0.15
+    # the pads hold the set-point while the object is lifted, shaken and held
+    lifted = rec.series["pad_force"][rec.series["phase"] >= 2]
+    assert lifted.mean() == pytest.approx(target, rel=0.05)
+    # the motor's limit stayed at the gripper's maximum: the loop, not the limit, set the force
+    assert rec.force_limit == bench.config.gripper.max_force
+
+
+def test_the_force_loop_does_not_crush_a_soft_object():
+    fruit = SimObject("sphere", (0.035,), 0.1, 0.8, stiffness=2.5e4)
+    bench = Bench(Scene((PlacedObject(fruit, (0.0, 0.0)),)), BenchConfig())
+    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.035, 0.0, 0.07), force_setpoint=4.0)
+    f = rec.series["pad_force"][rec.series["phase"] >= 1].mean(axis=1)
+    assert rec.outcome == "held" and f.max() < 1.5 * 4.0
+    limited = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.035, 0.0, 0.07))     # no force control: the limit
+    assert limited.series["pad_force"][limited.series["phase"] >= 2].mean() > 8 * 4.0
+
+
+class ObjectTopNet(torch.nn.Module):
+    """A stand-in network that sees objects: grasp quality where the depth is above the table,
+    a fixed 8 cm opening across the image x axis, and a force target for 5 N."""
+
+    def __init__(self, force_target: float):
+        super().__init__()
+        self.force_target = force_target
+
+    def forward(self, rgb, depth):
+        # normalised depth is centred per image: the table is the most common value
+        table = depth.flatten(1).median(dim=1).values[:, None, None, None]
+        q = (depth < table - 0.02).float()
+        full = torch.ones_like(q)
+        return {"q": q, "cos2": full, "sin2": full * 0, "width": full * 0.5, "force": full * self.force_target}
+
+
+def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeypatch):
+    from tvgd.pipelines import force_control
+    from tvgd.planning import GraspPlanner
+    from tvgd.sim.bench import CameraConfig
+
+    fsr = FSRModel()
+    target = float(fsr.volts_to_target(fsr.newtons_to_volts(5.0)))
+    # width 0.5 x width_scale px is 8 cm at the table
+    width_scale = 2 * CameraConfig().metres_to_pixels(0.08, 0.0)
+    planner = GraspPlanner(ObjectTopNet(target), output_size=336, width_scale=width_scale, device="cpu",
+                           precision="32")
+    monkeypatch.setattr(force_control, "_planner", lambda path, precision: planner)
+    monkeypatch.setattr(force_control, "_check_checkpoint", lambda path: None)
+    settings = force_control.ForceExperimentSettings(objects=("tennis_ball", "lego_brick"), trials=2)
+    r = force_control.run_force_experiment("stand-in", tmp_path, settings, workers=1, progress=False)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(metrics) == {"mean_frr", "objects"} and set(metrics["objects"]) == {"tennis_ball", "lego_brick"}
+    for row in metrics["objects"].values():
+        assert {"fq_without", "fq_with", "frr", "drops_without", "drops_with", "force_over_minimal"} <= set(row)
+    ball = metrics["objects"]["tennis_ball"]
+    assert ball["planned"] == 2 and ball["predicted_force"] == pytest.approx(5.0, rel=0.01)
+    # with force control the pads hold about the prediction; without, the gripper's 40 N limit
+    assert ball["fq_with"] == pytest.approx(1.0, abs=0.1)
+    assert ball["fq_without"] == pytest.approx(40.0 / 5.0, rel=0.1)
+    assert ball["frr"] == pytest.approx(1 - ball["fq_with"] / ball["fq_without"])
+    assert metrics["mean_frr"] is not None and "| **mean** |" in r["table"]
+    assert (tmp_path / "force_sequences_tennis_ball.png").is_file()
+
+
+def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp_path):
+    sys.path.insert(0, str(REPO / "tests"))
+    from test_training import config                      # the training tests' Hydra helper
+    from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
+    from tvgd.pipelines.train import train
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=6, seed=3)
+    h5 = build_grasp_dataset(root, tmp_path / "tiny.h5", BuildSettings(output_size=64, crop_size=320), progress=False,
+                             workers=1)
+    ckpts = {}
+    for name in ("ggcnn_force", "ggcnn"):
+        cfg = config(tmp_path / name, f"+experiment={name}", f"data.path={h5}", "trainer.max_epochs=1", "test=false")
+        ckpts[name] = train(cfg)["last_checkpoint"]
+
+    def run(ckpt, out):
+        return subprocess.run([sys.executable, "evaluate.py", "+experiment=force_control", f"ckpt_path={ckpt}",
+                               "force_control.objects=[lego_brick]", "force_control.trials=1", "workers=1",
+                               f"hydra.run.dir={out}", "progress=false"], cwd=REPO, capture_output=True, text=True,
+                              timeout=300)
+    r = run(ckpts["ggcnn_force"], tmp_path / "run")
+    assert r.returncode == 0, r.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert "mean_frr" in metrics and metrics["objects"]["lego_brick"]["trials"] == 1
+    bad = run(ckpts["ggcnn"], tmp_path / "bad")
+    assert bad.returncode == 2 and "has no force head" in bad.stderr + bad.stdout
