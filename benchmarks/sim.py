@@ -137,8 +137,8 @@ def render(n: int) -> None:
             rays.render(Bench(scene, settings.bench_config()))
         rows.append(("ray-cast fallback (no OpenGL)", k, time.perf_counter() - t0))
     base = rows[0][2] / rows[0][1]
-    print(f"\n| rendering 336x336 RGB + depth, scene compile + settle included | scenes | total (s) | ms / scene | "
-          f"vs first row |")
+    print("\n| rendering 336x336 RGB + depth, scene compile + settle included | scenes | total (s) | ms / scene | "
+          "vs first row |")
     print("|---|---|---|---|---|")
     for what, count, total in rows:
         per = total / count
@@ -155,7 +155,7 @@ def build(n: int) -> None:
         total = time.perf_counter() - t0
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    print(f"\n| full dataset build (render + label, defaults) | scenes | workers | total (s) | s / scene |")
+    print("\n| full dataset build (render + label, defaults) | scenes | workers | total (s) | s / scene |")
     print("|---|---|---|---|---|")
     print(f"| build_sim_grasp_dataset | {n} | {os.cpu_count()} | {total:.1f} | {total / n:.2f} |")
 

@@ -44,13 +44,16 @@ def _run(fn: Callable, task):
 
 
 def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc: str | None = None,
-                unit: str = "item", progress: bool = True, total: int | None = None, done: int = 0) -> Iterator:
+                unit: str = "item", progress: bool = True, total: int | None = None, done: int = 0,
+                size: Callable | None = None) -> Iterator:
     """``fn(task)`` for every task, in order, on ``workers`` processes (default: all cores), with a
     progress bar over ``total`` items of which ``done`` were finished before (a resumed job).
-    ``fn`` and the tasks must be picklable (module-level functions, plain data)."""
+    ``size(task)`` counts a task as that many items (e.g. the attempts of a run). ``fn`` and the
+    tasks must be picklable (module-level functions, plain data)."""
     tasks = list(tasks)
     workers = min(workers or os.cpu_count() or 1, max(len(tasks), 1))
-    bar = tqdm(total=total if total is not None else done + len(tasks), initial=done, desc=desc, unit=unit,
+    sizes = [size(t) if size else 1 for t in tasks]
+    bar = tqdm(total=total if total is not None else done + sum(sizes), initial=done, desc=desc, unit=unit,
                disable=not progress)
     if workers > 1:
         from joblib import Parallel, delayed
@@ -59,8 +62,8 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
     else:
         results = map(fn, tasks)
     try:
-        for result in results:
-            bar.update(1)
+        for result, n in zip(results, sizes):
+            bar.update(n)
             yield result
     finally:
         if hasattr(results, "close"):        # an abandoned loop cancels the tasks not started

@@ -60,8 +60,8 @@ def run_contact_learning(cfg: DictConfig) -> dict:
     tasks = experiment_tasks(task_settings, s, out_dir, resume)
     total = sum(t[2] for t in tasks)
     log.info("%d runs, %d attempts in all", len(tasks), total)
-    results = list(ordered_map(run_task, tasks, cfg.get("workers"), desc="contact learning", unit="run",
-                               progress=cfg.get("progress", True)))
+    results = list(ordered_map(run_task, tasks, cfg.get("workers"), desc="contact learning", unit="attempt",
+                               progress=cfg.get("progress", True), size=lambda t: t[2]))
     order = {m: k for k, m in enumerate(s.methods + ("td3_long",))}
     results.sort(key=lambda r: (order[r["method"]], r["run"]))
     curves, metrics = summarise(results, s.window)
