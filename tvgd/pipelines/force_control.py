@@ -8,7 +8,8 @@ Per trial, one test-set object lies at a random pose. The bench camera's RGB-D g
 (``run_grasp(force_setpoint=...)``, a PI loop on the FSR read-outs). Each grasp is lifted,
 shaken and held. The force both pads measure while the object is off the table gives
 FQ = F_mean / F_predict per phase, and per object FRR = 1 - FQ_with / FQ_without (from the
-objects' mean FQs). Drops are grasps that did not keep the object. Each trial also searches
+objects' mean FQs over the grasps that kept the object). Drops are grasps that did not keep
+the object (a trial the planner found no grasp for counts as a drop in both phases). Each trial also searches
 the minimal holding force of that grasp, to show how close the prediction was to what was
 needed.
 """
@@ -34,7 +35,7 @@ log = logging.getLogger(__name__)
 class ForceExperimentSettings:
     objects: tuple = tuple(FORCE_TEST_SET)
     trials: int = 10
-    grasp_depth: float = 0.015         # m below the surface the planner's grasp point sits (as in the dataset)
+    grasp_depth: float = 0.015         # m: the grasp point sits this far below the surface, at most half-way down
     opening_margin: float = 0.01       # m added to the predicted opening
     force_tolerance: float = 0.05      # of the minimal holding force searched per trial
     precision: str = "32"
@@ -95,7 +96,9 @@ def run_trial(task) -> dict:
         return {**out, "planned": False}
     x, y, z_surface, phi, w, f_pred = planner.to_robot(grasps[:1], depth, cam.intrinsics, cam.camera_to_world)[0]
     g = bench.config.gripper
-    z = max(z_surface - s.grasp_depth, g.pad_size[0] / 2 + 0.004)
+    # the simulated dataset's rule, from what the camera sees: grasp_depth below the surface, but
+    # not below the object's middle (half the surface's height above the table)
+    z = max(min(z_surface - s.grasp_depth, z_surface / 2), g.pad_size[0] / 2 + 0.004)
     opening = float(np.clip(w + s.opening_margin, 0.01, g.max_opening - 0.012))
     grasp = WorldGrasp(float(x), float(y), float(z), float(phi), opening)
     f_pred = float(np.clip(f_pred, 0.05, g.max_force))
@@ -116,7 +119,7 @@ def run_trial(task) -> dict:
 
 
 def summarise(trials: list[dict]) -> dict:
-    """Per object: FQ without / with (means over its planned, lifted trials), FRR from them, drops,
+    """Per object: FQ without / with (means over the trials whose grasp kept the object), FRR from them, drops,
     predicted and minimal holding force; and the mean FRR over the objects."""
     objects = {}
     for name in dict.fromkeys(t["object"] for t in trials):
@@ -124,7 +127,8 @@ def summarise(trials: list[dict]) -> dict:
         planned = [t for t in ts if t["planned"]]
         row = {"property": FORCE_TEST_SET[name][2], "trials": len(ts), "planned": len(planned)}
         for key in ("without", "with"):
-            fqs = [t[key]["fq"] for t in planned if t[key]["fq"] is not None]
+            # FQ of the grasps that kept the object (a dropped object leaves the pads at 0 N)
+            fqs = [t[key]["fq"] for t in planned if t[key]["fq"] is not None and not t[key]["dropped"]]
             row[f"fq_{key}"] = float(np.mean(fqs)) if fqs else None
             row[f"drops_{key}"] = sum(t[key]["dropped"] for t in planned) + len(ts) - len(planned)
         row["frr"] = force_reduce_rate(row["fq_with"], row["fq_without"]) \

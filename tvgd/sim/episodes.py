@@ -329,6 +329,11 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     # close at close_speed under position control until both pads touch (or, for a
     # position-controlled close, until the set-point is reached) ...
     goal = close_to if close_to is not None else 0.0
+    if force_setpoint is not None:
+        # a guarded close: until both pads touch, the motor pushes at most the set-point (or the
+        # force its damping takes at close_speed, so it still closes at that speed), so pushing an
+        # off-centre object along does not spike the force before the loop takes over
+        bench.set_force_limit(min(max(force_setpoint, 1.5 * g.finger_damping * g.close_speed), g.max_force))
     n_close = steps(abs(half_open - goal) / g.close_speed)
     ramp = half_open + (goal - half_open) * np.arange(1, n_close + 1) / n_close
     for k in range(n_close):
