@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim.bench import Bench, BenchConfig, CameraConfig, GripperConfig, PlacedObject, Scene, yaw_quat
+from ..sim.bench import (Bench, BenchConfig, CameraConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix,
+                         yaw_quat)
 from ..sim.episodes import PHASES, WorldGrasp, run_grasp
 from ..sim.objects import MATERIALS, SimObject
 from .features import contact_features, vision_features
@@ -104,7 +105,6 @@ class ContactTask:
     def block_pose(self) -> tuple[float, float, float]:
         """The block's settled (x, y, yaw of its long axis), from the simulation."""
         pos, quat = self.bench.object_pose(0)
-        from ..sim.bench import quat_to_matrix
         axis = quat_to_matrix(quat)[:, 0]
         return float(pos[0]), float(pos[1]), float(np.arctan2(axis[1], axis[0]))
 

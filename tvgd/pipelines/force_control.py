@@ -26,7 +26,11 @@ import numpy as np
 from ..evaluation import force_quality, force_reduce_rate
 from ..io.atomic import write_text_atomic
 from ..parallel import ordered_map
-from ..sim.objects import FORCE_TEST_SET
+from ..sim.bench import Bench, BenchConfig, Scene
+from ..sim.episodes import WorldGrasp, minimal_holding_force, run_grasp
+from ..sim.objects import FORCE_TEST_SET, random_object
+from ..sim.render import process_renderer
+from ..sim.scenes import place_objects
 
 log = logging.getLogger(__name__)
 
@@ -71,20 +75,11 @@ def _lifted_forces(rec) -> np.ndarray:
 def run_trial(task) -> dict:
     """One object at one random pose: plan, then grasp without and with force control."""
     import torch
-
-    from ..sim.bench import Bench, BenchConfig
-    from ..sim.episodes import minimal_holding_force, run_grasp
-    from ..sim.episodes import WorldGrasp
-    from ..sim.objects import random_object
-    from ..sim.render import process_renderer
-    from ..sim.scenes import place_objects
-
-    torch.set_num_threads(1)
+    torch.set_num_threads(1)           # one process per core already
     ckpt_path, settings, name, trial = task
     s = ForceExperimentSettings(**settings)
     rng = np.random.default_rng([s.seed, list(FORCE_TEST_SET).index(name), trial])
     material, shape, _ = FORCE_TEST_SET[name]
-    from ..sim.bench import Scene
     bench = Bench(Scene(place_objects(rng, [random_object(rng, material, shape)])), BenchConfig(mesh_sdf=False))
     cam = bench.config.camera
     rgb, depth = process_renderer(cam.image_size).render(bench)

@@ -30,7 +30,7 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError
 from ..parallel import ordered_map, shard_slice
-from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene
+from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
 from ..sim.grasp_dataset import support_width
 from ..sim.objects import MATERIALS, Material, random_object
@@ -101,7 +101,6 @@ def trial_bench(rng: np.random.Generator, material: Material, config: BenchConfi
 def trial_grasp(bench: Bench, location: int, rng: np.random.Generator | None = None) -> WorldGrasp | None:
     """A top-down grasp across the settled object's narrowest horizontal side at ``LOCATIONS[location]``
     (None when the object is wider than the gripper opens in every direction)."""
-    from ..sim.bench import quat_to_matrix
     g = bench.config.gripper
     pos, quat = bench.object_pose(0)
     rot = quat_to_matrix(quat)
