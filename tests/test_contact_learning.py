@@ -128,7 +128,11 @@ def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["methods"]
     assert set(metrics) == {"contact", "vision", "random", "td3"}
     for m in metrics.values():
-        assert 0 <= m["final_window_success"] <= 1 and "first_above_0_8" in m and m["attempts"] == 12
+        assert "final_window_success" in m and "first_above_0_8" in m and m["attempts"] == 12
+    # the saved memory holds every attempt, and its rewards are the successes the metrics count
+    memory = InstanceLearner.load(tmp_path / "run" / "memory_contact_run0.h5")
+    assert memory.n == 12 and memory.rewards.mean() == pytest.approx(metrics["contact"]["success_rate"])
+    assert metrics["contact"]["final_window_success"] == pytest.approx(memory.rewards[-10:].mean())
     for f in ("learning_curves.csv", "learning_curves.png", "block_poses.png", "memory_contact_run0.h5",
               "memory_vision_run0.h5"):
         assert (tmp_path / "run" / f).is_file(), f

@@ -227,16 +227,22 @@ def test_stability_experiment_on_a_real_style_table(tmp_path):
 
 
 def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
+    # a model fitted on 60 grasps is rarely 90% sure: the loop stops at p > 0.5 here
     r = run("train.py", "+experiment=stability_ensemble", "data.objects=[egg,pop_top_can]",
             "data.grasps_per_object=30", f"paths.cache_dir={tmp_path / 'cache'}", "study.tuned=false",
-            "closed_loop.trials_per_object=2", f"hydra.run.dir={tmp_path / 'run'}", *QUICK)
+            "closed_loop.trials_per_object=2", "closed_loop.threshold=0.5", f"hydra.run.dir={tmp_path / 'run'}", *QUICK)
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     loop = metrics["closed_loop"]
     assert set(loop) == {"egg", "pop_top_can", "all"}
-    for method in ("closed_loop", "fixed_force", "force_limit"):
-        assert 0 <= loop["all"][method]["success_rate"] <= 1
-    assert loop["all"]["force_limit"]["mean_force"] == 40.0
+    # the baselines grip with their fixed forces; the loop stops below the limit it starts far under
+    assert loop["all"]["fixed_force"]["mean_force"] == 20.0 and loop["all"]["force_limit"]["mean_force"] == 40.0
+    assert loop["all"]["closed_loop"]["mean_force"] < 40.0
+    trials = json.loads((tmp_path / "run" / "closed_loop.json").read_text())["trials"]
+    assert len(trials) == 4 and all(t["closed_loop"]["force"] == t["closed_loop"]["force_limits"][-1] or
+                                    t["closed_loop"]["force"] == 40.0 for t in trials)
+    held = np.mean([t["closed_loop"]["outcome"] == "held" for t in trials])
+    assert loop["all"]["closed_loop"]["success_rate"] == pytest.approx(held)
     assert loop["all"]["decision_ms"]["p99"] > 0
     for f in ("closed_loop.md", "closed_loop.png", "dataset_preview.png"):
         assert (tmp_path / "run" / f).is_file()
