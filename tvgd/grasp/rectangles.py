@@ -1,6 +1,6 @@
 """Planar grasps as rectangles: the vocabulary of the GG-CNN / GR-ConvNet code bases.
 
-Conventions (see DESIGN.md):
+Conventions:
 - corners are ``(x, y)`` pixels, shape ``(4, 2)``, in the order the Cornell files list them;
 - the first edge ``p0 -> p1`` is the gripper opening, ``p1 -> p2`` the jaw;
 - the angle ``phi`` of the opening axis is measured counter-clockwise as seen on the image
