@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ..tactile.fsr import FSRModel
 from . import mujoco
 from .bench import Bench, quat_to_matrix, yaw_quat
 
@@ -199,15 +200,13 @@ class ForceLoop:
     ki: float = 15.0                   # N of command per N.s of integrated error
     period: float = 0.01               # s between sensor reads (100 Hz)
     voltage_noise: float = 0.01        # V, FSR read-out noise
-    fsr_k: float = -0.126              # FSR model U = k F + b (the TVGD paper's calibration)
-    fsr_b: float = 5.084
+    fsr: FSRModel = FSRModel()         # U = k F + b (the TVGD paper's calibration by default)
 
 
 class _ForceRegulator:
     def __init__(self, bench: Bench, setpoint: float, loop: ForceLoop, rng: np.random.Generator):
-        from ..tactile import FSRModel
         self.bench, self.setpoint, self.loop, self.rng = bench, float(setpoint), loop, rng
-        self.fsr = FSRModel(k=loop.fsr_k, b=loop.fsr_b)
+        self.fsr = loop.fsr
         self.integral = 0.0
         self.ctrl = None
         self.measured = []             # (time, left N, right N) at every read

@@ -25,16 +25,14 @@ import numpy as np
 from ..parallel import ordered_map
 from ..sim.bench import Bench
 from ..sim.episodes import minimal_holding_force, run_grasp
-from .dataset import LOCATIONS, STABILITY_OBJECTS, StabilityDatasetSettings, trial_bench, trial_grasp
+from .dataset import (LOCATIONS, STABILITY_OBJECTS, StabilityDatasetSettings, taxel_readings, trial_bench,
+                      trial_grasp)
 from .fast import compile_predictor
 
 
 def tactile_features(bench: Bench, rng: np.random.Generator | None = None, noise: float = 0.0) -> np.ndarray:
     """Both pads' pressure maps in kPa, flattened (left then right, row-major), as the dataset stores them."""
-    x = bench.pressure_maps().ravel() / 1000
-    if rng is not None and noise > 0:
-        x = np.maximum(x + rng.normal(0, noise, x.shape), 0)
-    return x
+    return taxel_readings(bench.pressure_maps(), rng, noise).ravel()
 
 
 @dataclass

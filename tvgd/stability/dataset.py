@@ -85,6 +85,15 @@ class StabilityDatasetSettings:
         return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)))
 
 
+def taxel_readings(pressure: np.ndarray, rng: np.random.Generator | None, noise: float) -> np.ndarray:
+    """What the pads' arrays read: the pressure maps (Pa) in kPa with read-out noise of std
+    ``noise`` kPa, never below 0. The dataset's features and the closed loop's both come from here."""
+    kpa = np.asarray(pressure, dtype=np.float64) / 1000
+    if rng is not None and noise > 0:
+        kpa = kpa + rng.normal(0, noise, kpa.shape)
+    return np.maximum(kpa, 0)
+
+
 def feature_names(pad_grid) -> list[str]:
     rows, cols = pad_grid
     return [f"{pad}_r{r}_c{c}" for pad in ("left", "right") for r in range(rows) for c in range(cols)]
@@ -139,9 +148,8 @@ def simulate_grasp(s: StabilityDatasetSettings, index: int) -> dict | None:
         rec = run_grasp(bench, grasp, force=force, object_index=0, record=False)
         if rec.outcome == "collided" or rec.grip_pressure is None:
             continue
-        pressure = rec.grip_pressure / 1000 + rng.normal(0, s.pressure_noise, rec.grip_pressure.shape)
         o = bench.scene.objects[0].obj
-        return {"features": np.maximum(pressure, 0).astype(np.float32), "stable": rec.outcome == "held",
+        return {"features": taxel_readings(rec.grip_pressure, rng, s.pressure_noise).astype(np.float32), "stable": rec.outcome == "held",
                 "outcome": OUTCOMES.index(rec.outcome), "object": name, "location": location, "force": force,
                 "minimal_force": np.nan if f_min is None else f_min, "grip_force": rec.grip_force,
                 "mass": o.mass, "friction": o.friction, "stiffness": o.stiffness}
