@@ -5,6 +5,8 @@
     python train.py +experiment=grconvnet_force trainer.accelerator=gpu trainer.devices=4 trainer.strategy=ddp
     python train.py +experiment=stability_ensemble
     python train.py +experiment=contact_learner variant=contact
+    python train.py +experiment=height_vae
+    python train.py +experiment=height_regressor vae_path=outputs/height_vae/<run>/vae.safetensors
     python train.py --help
 """
 
@@ -31,6 +33,20 @@ def main(cfg: DictConfig) -> None:
         result = run_contact_learning(cfg)
         print(f"run directory: {result['output_dir']}")
         print(result["table"])
+        return
+    if cfg.get("pipeline") == "height_vae":
+        from tvgd.pipelines.height import run_height_vae
+        result = run_height_vae(cfg)
+        print(f"run directory: {result['output_dir']}\nvae: {result['vae']}")
+        print(f"tensorboard: tensorboard --logdir {result['output_dir']}/tensorboard")
+        return
+    if cfg.get("pipeline") == "height_regressor":
+        from tvgd.pipelines.height import run_height_regressor
+        result = run_height_regressor(cfg)
+        print(f"run directory: {result['output_dir']}\nregressor: {result['model']}")
+        for key in ("epsilon", "table", "evaluation"):
+            if key in result:
+                print(result[key])
         return
     result = train(cfg)
     print(f"run directory: {result['output_dir']}")

@@ -6,7 +6,8 @@ that what a builder writes never depends on how many workers ran it. One worker 
 process. A worker whose parent dies (``kill -9``, out of memory) exits within a second instead of
 finishing its queue for nobody.
 
-``shard_slice`` cuts a task list into contiguous parts for builds spread over machines.
+``shard_slice`` cuts a task list into contiguous parts for builds spread over machines;
+``build_in_chunks`` is the resumable, shardable chunked build of the simulated tactile datasets.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import os
 import re
 import threading
 import time
+from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 from tqdm.auto import tqdm
@@ -80,3 +82,47 @@ def shard_slice(n: int, shard: str | None) -> slice:
         raise ValueError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
     i, k = int(m.group(1)), int(m.group(2))
     return slice(i * n // k, (i + 1) * n // k)
+
+
+def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Callable, join: Callable,
+                    workers: int | None = None, shard: str | None = None, progress: bool = True,
+                    unit: str = "chunk") -> Path | None:
+    """A resumable, shardable build of ``n_items`` items into one file ``out``.
+
+    The items are cut into chunks of ``chunk``; ``simulate((path, settings, indices))`` writes one
+    chunk's ``.npz`` atomically under ``OUT.parts/``, in parallel processes. A chunk whose file
+    exists is done, so an interrupted build resumes; ``shard="i/n"`` builds only that part of the
+    chunks (on another machine). The first run that finds every chunk calls ``join(chunk_paths,
+    out)`` and removes the parts. ``settings`` (plain data) is recorded beside the parts, and parts
+    made with other settings are refused. Returns ``out``, or None while chunks are missing.
+    """
+    import json
+    import logging
+    import shutil
+
+    from .io.atomic import atomic_path
+    from .io.errors import DataFormatError
+    out = Path(out)
+    parts = out.with_name(out.name + ".parts")
+    parts.mkdir(parents=True, exist_ok=True)
+    settings_file = parts / "settings.json"
+    if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(json.dumps(settings)):
+        raise DataFormatError(settings_file, "these parts were simulated with other settings; use another output "
+                                             "or the same settings to resume")
+    with atomic_path(settings_file) as tmp:
+        tmp.write_text(json.dumps(settings, indent=1))
+    chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
+    paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
+    mine = range(len(chunks))[shard_slice(len(chunks), shard)]
+    todo = [(str(paths[c]), settings, chunks[c]) for c in mine if not paths[c].is_file()]
+    for _ in ordered_map(simulate, todo, workers, desc=f"simulate {out.name}", unit=unit, progress=progress,
+                         total=len(mine), done=len(mine) - len(todo)):
+        pass
+    missing = [p for p in paths if not p.is_file()]
+    if missing:
+        logging.getLogger(__name__).info("%d of %d chunks simulated; run the other shards (or without shard=) to "
+                                         "finish %s", len(paths) - len(missing), len(paths), out)
+        return None
+    join(paths, out)
+    shutil.rmtree(parts)
+    return out

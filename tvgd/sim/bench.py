@@ -50,6 +50,8 @@ CONTACT_IMPEDANCE = 0.99
 # Collision groups (contype / conaffinity bits): the scene (table, objects, palm) and the fingers.
 # Fingers meet the table through the dynamic filter and objects only through explicit pad pairs.
 SCENE_BIT, FINGER_BIT = 1, 2
+# The visual group of transparent objects: rendered in colour, left out of the depth image.
+TRANSPARENT_GROUP = 3
 
 
 
@@ -238,9 +240,12 @@ def _finger_xml(side: str, sign: float, g: GripperConfig, skin_quat: np.ndarray)
 
 def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
     o = placed.obj
-    # solref is a placeholder: Bench sets it from the object's stiffness once its inertia is known
+    # solref is a placeholder: Bench sets it from the object's stiffness once its inertia is known;
+    # transparent objects go to their own visual group, which the depth image leaves out
+    rgba = (*o.rgba[:3], min(o.rgba[3], 0.35)) if o.transparent else o.rgba
+    group = f' group="{TRANSPARENT_GROUP}"' if o.transparent else ""
     common = (f'friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
-              f'contype="{SCENE_BIT}" conaffinity="{SCENE_BIT}" {_SOLIMP} rgba="{_fmt(o.rgba)}"')
+              f'contype="{SCENE_BIT}" conaffinity="{SCENE_BIT}" {_SOLIMP} rgba="{_fmt(rgba)}"{group}')
     asset = ""
     if o.shape == "mesh":
         asset = f'<mesh name="obj{i}_mesh" vertex="{_fmt(o.vertices)}"/>'
@@ -574,10 +579,15 @@ class Bench:
                 out[min(r0 + dr, rows - 1), min(c0 + dc, cols - 1)] += wr * wc
         return out
 
-    def optical_images(self, size=(240, 320)) -> np.ndarray:
-        """DIGIT-like RGB images (2, H, W, 3) of both pads (a finer pad grid gives finer images)."""
-        from ..tactile import optical_tactile_image
-        return np.stack([optical_tactile_image(d, size) for d in self.taxel_depth()])
+    def optical_images(self, size=(240, 320), pressure: np.ndarray | None = None) -> np.ndarray:
+        """DIGIT-like RGB images (2, H, W, 3) of both pads (a finer pad grid gives finer images).
+
+        An optical sensor's gel is far softer than the bench's pad skin: it sinks in by the pad's
+        pressure times the gel's compliance (``tvgd.tactile.optical.gel_indentation``), so the
+        image shows where and how hard the object presses. Pass ``pressure`` when it is read."""
+        from ..tactile.optical import gel_indentation, optical_tactile_image
+        pressure = self.pressure_maps() if pressure is None else pressure
+        return np.stack([optical_tactile_image(gel_indentation(p), size) for p in pressure])
 
     # ---- objects -------------------------------------------------------------------------
     def object_pose(self, i: int) -> tuple[np.ndarray, np.ndarray]:

@@ -85,6 +85,7 @@ class SimObject:
     rgba: tuple = (0.6, 0.6, 0.6, 1.0)
     material: str = "custom"
     vertices: tuple | None = field(default=None, repr=False)  # convex mesh vertices (N, 3), for shape "mesh"
+    transparent: bool = False       # clear plastic or glass: depth cameras see the table through it
 
     def __post_init__(self):
         if self.shape not in SHAPES:

@@ -1,5 +1,8 @@
 """Headless RGB-D rendering of the top-down camera.
 
+Transparent objects show in colour but not in depth: a structured-light or time-of-flight camera
+sees the table through clear plastic and glass, so their pixels read the table behind them.
+
 One OpenGL context per process (creating one costs 0.2-0.5 s); each compiled scene only needs a
 new ``MjrContext`` (about 5 ms). Backends, in order: ``MUJOCO_GL`` as set (EGL by default), then
 a ray-cast fallback with ``mj_multiRay`` when no OpenGL context can be made (exact depth, flat
@@ -14,7 +17,7 @@ import os
 import numpy as np
 
 from . import mujoco
-from .bench import Bench
+from .bench import TRANSPARENT_GROUP, Bench
 
 log = logging.getLogger(__name__)
 
@@ -45,10 +48,13 @@ class _GLBackend:
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
 
-    def render(self, model, data, camera_id: int) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, model, data, camera_id: int, hidden_group: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         self.gl.make_current()
         self._bind(model)
         self.camera.fixedcamid = camera_id
+        self.option.geomgroup[:] = 1
+        if hidden_group is not None:
+            self.option.geomgroup[hidden_group] = 0
         mujoco.mjv_updateScene(model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene)
         mujoco.mjr_render(self.viewport, self.scene, self._context)
         mujoco.mjr_readPixels(self.rgb, self.zbuf, self.viewport, self._context)
@@ -73,7 +79,7 @@ class _RayCastBackend:
     def __init__(self, width: int, height: int):
         self.width, self.height = width, height
 
-    def render(self, model, data, camera_id: int) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, model, data, camera_id: int, hidden_group: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         h, w = self.height, self.width
         fovy = np.deg2rad(model.cam_fovy[camera_id])
         f = (h / 2) / np.tan(fovy / 2)
@@ -87,7 +93,10 @@ class _RayCastBackend:
         geom = np.empty(n, dtype=np.int32)
         dist = np.empty(n)
         normal = np.empty(3 * n)
-        mujoco.mj_multiRay(model, data, data.cam_xpos[camera_id].copy(), (rays / norms).ravel(), None, True, -1,
+        groups = np.ones(mujoco.mjNGROUP, dtype=np.uint8)
+        if hidden_group is not None:
+            groups[hidden_group] = 0
+        mujoco.mj_multiRay(model, data, data.cam_xpos[camera_id].copy(), (rays / norms).ravel(), groups, True, -1,
                            geom, dist, normal, n, 100.0)
         hit = geom >= 0
         depth = np.where(hit, dist / norms[:, 0], 0.0)           # distance along the optical axis
@@ -134,7 +143,12 @@ class SceneRenderer:
         if (rows, cols) != self.image_size:
             raise ValueError(f"the bench's camera is {rows}x{cols}, this renderer {self.image_size}")
         mujoco.mj_forward(bench.model, bench.data)
-        return self.backend.render(bench.model, bench.data, bench.model.camera("top").id)
+        camera = bench.model.camera("top").id
+        rgb, depth = self.backend.render(bench.model, bench.data, camera)
+        if any(p.obj.transparent for p in bench.scene.objects):
+            # a depth camera sees through clear objects: depth from a pass without them
+            _, depth = self.backend.render(bench.model, bench.data, camera, hidden_group=TRANSPARENT_GROUP)
+        return rgb, depth
 
     def close(self) -> None:
         self.backend.close()

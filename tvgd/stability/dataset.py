@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError
-from ..parallel import ordered_map, shard_slice
+from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
 from ..sim.grasp_dataset import support_width
@@ -162,7 +161,7 @@ _FIELDS = ("features", "stable", "outcome", "location", "force", "minimal_force"
 
 def _simulate_chunk(task) -> int:
     path, settings, indices = task
-    s = StabilityDatasetSettings(**settings)
+    s = StabilityDatasetSettings(**{k: v for k, v in settings.items() if k != "physics_version"})
     rows = [(i, r) for i in indices if (r := simulate_grasp(s, i)) is not None]
     arrays = {k: np.array([r[k] for _, r in rows]) for k in _FIELDS}
     arrays["object"] = np.array([r["object"] for _, r in rows], dtype="U32")
@@ -178,10 +177,6 @@ def default_dataset_path(cache_dir, s: StabilityDatasetSettings) -> Path:
     return Path(cache_dir) / f"stability_{len(s.objects)}x{s.grasps_per_object}_s{s.seed}_p{PHYSICS_VERSION}.h5"
 
 
-def _parts(out: Path) -> Path:
-    return out.with_name(out.name + ".parts")
-
-
 def build_stability_dataset(out, settings: StabilityDatasetSettings = StabilityDatasetSettings(),
                             workers: int | None = None, shard: str | None = None, progress: bool = True) -> Path | None:
     """Simulate (or resume) the dataset; returns ``out`` once every chunk is there and joined, or
@@ -190,35 +185,14 @@ def build_stability_dataset(out, settings: StabilityDatasetSettings = StabilityD
     if out.is_file():
         _check_settings(out, settings)
         return out
-    parts = _parts(out)
-    parts.mkdir(parents=True, exist_ok=True)
     wanted = {**asdict(settings), "physics_version": PHYSICS_VERSION}
-    settings_file = parts / "settings.json"
-    if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(json.dumps(wanted)):
-        raise DataFormatError(settings_file, "these parts were simulated with other settings; use another output "
-                                             "or the same settings to resume")
-    with atomic_path(settings_file) as tmp:
-        tmp.write_text(json.dumps(wanted, indent=1))
-    chunks = [list(range(a, min(a + CHUNK, settings.n_grasps))) for a in range(0, settings.n_grasps, CHUNK)]
-    mine = range(len(chunks))[shard_slice(len(chunks), shard)]
-    todo = [(str(parts / f"chunk_{c:05d}.npz"), asdict(settings), chunks[c]) for c in mine
-            if not (parts / f"chunk_{c:05d}.npz").is_file()]
-    for _ in ordered_map(_simulate_chunk, todo, workers, desc=f"simulate {out.name}", unit="chunk",
-                         progress=progress, total=len(mine), done=len(mine) - len(todo)):
-        pass
-    missing = [c for c in range(len(chunks)) if not (parts / f"chunk_{c:05d}.npz").is_file()]
-    if missing:
-        log.info("%d of %d chunks simulated; run the other shards (or without shard=) to finish %s",
-                 len(chunks) - len(missing), len(chunks), out)
-        return None
-    _join(parts, len(chunks), out, settings)
-    shutil.rmtree(parts)
-    return out
+    return build_in_chunks(out, wanted, settings.n_grasps, CHUNK, _simulate_chunk,
+                           lambda paths, path: _join(paths, path, settings), workers, shard, progress)
 
 
-def _join(parts: Path, n_chunks: int, out: Path, s: StabilityDatasetSettings) -> None:
+def _join(paths: list[Path], out: Path, s: StabilityDatasetSettings) -> None:
     import h5py
-    loaded = [np.load(parts / f"chunk_{c:05d}.npz", allow_pickle=False) for c in range(n_chunks)]
+    loaded = [np.load(p, allow_pickle=False) for p in paths]
     data = {k: np.concatenate([chunk[k] for chunk in loaded]) for k in _FIELDS + ("object", "index")}
     with atomic_path(out, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
         f.create_dataset("features", data=data["features"], compression="gzip", shuffle=True)

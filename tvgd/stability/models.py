@@ -108,20 +108,21 @@ def save_model(model, path) -> Path:
     return path
 
 
-def load_model(path):
-    """Load a model saved by ``save_model``; a file that names any type outside ``TRUSTED_TYPES``
-    (a tampered or foreign file) is refused before anything in it is built."""
+def load_model(path, trusted: list[str] | None = None):
+    """Load a model saved by ``save_model``; a file that names any type outside ``trusted``
+    (default ``TRUSTED_TYPES``; a tampered or foreign file) is refused before anything in it is built."""
     import skops.io as sio
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such model file")
     try:
-        untrusted = [t for t in sio.get_untrusted_types(file=path) if t not in TRUSTED_TYPES]
+        trusted = TRUSTED_TYPES if trusted is None else trusted
+        untrusted = [t for t in sio.get_untrusted_types(file=path) if t not in trusted]
     except Exception as e:                       # not a zip, no schema: not a skops file
         raise DataFormatError(path, f"not a readable skops model file ({type(e).__name__}: {e})") from None
     if untrusted:
         raise DataFormatError(path, f"refused: the file names types that are not trusted: {untrusted}")
     try:
-        return sio.load(path, trusted=TRUSTED_TYPES)
+        return sio.load(path, trusted=trusted)
     except Exception as e:
         raise DataFormatError(path, f"could not load the model ({type(e).__name__}: {e})") from None

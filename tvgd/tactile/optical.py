@@ -3,6 +3,11 @@
 As optical-tactile simulators do: upsample the pad's penetration-depth field to the sensor's
 resolution, smooth it as the gel spreads a contact, shade the resulting height map under three
 coloured lights from three sides, and add the shading to a no-contact background image.
+
+The gel is held by the sensor's frame: its surface cannot move at the rim, so the height map
+falls to zero outside the pad (the blur treats the border as zero). A flat object pressed over the
+whole pad then shows as a ring along the frame, as on a real sensor, rather than as an even
+indentation that no shading could see.
 """
 
 from __future__ import annotations
@@ -14,6 +19,18 @@ import numpy as np
 _ELEVATION = np.deg2rad(35)
 _LIGHTS = np.array([[np.cos(_ELEVATION) * np.cos(a), np.cos(_ELEVATION) * np.sin(a), np.sin(_ELEVATION)]
                     for a in np.deg2rad([180, 60, -60])])
+
+
+# A DIGIT-like gel: about 3 mm of elastomer with a Young's modulus near 0.2 MPa sinks in by
+# p t / E = 1.5e-8 m per pascal, at most 1.5 mm (half its thickness).
+GEL_COMPLIANCE = 1.5e-8
+GEL_MAX_INDENTATION = 0.0015
+
+
+def gel_indentation(pressure: np.ndarray, compliance: float = GEL_COMPLIANCE,
+                    max_indentation: float = GEL_MAX_INDENTATION) -> np.ndarray:
+    """How far the gel sinks in (m) under a pressure map (Pa)."""
+    return np.clip(np.asarray(pressure, dtype=np.float64) * compliance, 0.0, max_indentation)
 
 
 def background_image(size=(240, 320)) -> np.ndarray:
@@ -39,7 +56,7 @@ def optical_tactile_image(depth: np.ndarray, size=(240, 320), full_depth: float 
         raise ValueError(f"depth must be a finite 2-D map, got shape {depth.shape}")
     h, w = size
     height = cv2.resize(np.clip(depth, 0, None) / full_depth, (w, h), interpolation=cv2.INTER_CUBIC)
-    height = cv2.GaussianBlur(height, (0, 0), gel_sigma * w)
+    height = cv2.GaussianBlur(height, (0, 0), gel_sigma * w, borderType=cv2.BORDER_CONSTANT)
     gy, gx = np.gradient(height * w * 0.05)
     normals = np.stack([-gx, gy, np.ones_like(gx)], axis=-1)   # image rows grow downwards: flip y
     normals /= np.linalg.norm(normals, axis=-1, keepdims=True)

@@ -1,0 +1,17 @@
+# python data_tools/build_height_dataset.py out=FILE.h5
+# Simulates top-down grasps at 5 heights around the depth heuristic's z_i; keeps every outcome,
+# both pads' contact areas, the grasp patch and the best height's correction.
+defaults:
+  - data@_here_: height_bench
+  - _self_
+
+out: ???                 # HDF5 file; parts are kept in FILE.h5.parts/ until all are simulated
+workers: null            # processes; null = all cores
+shard: null              # "i/n": simulate only the i-th of n parts (for several machines)
+progress: true
+
+hydra:
+  run:
+    dir: outputs/build_height_dataset/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

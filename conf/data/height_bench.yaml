@@ -1,0 +1,18 @@
+# The best-height dataset, simulated on the bench (data_tools/build_height_dataset.py writes it;
+# the height experiments build it into the cache once when path is null).
+path: null               # an HDF5 file from build_height_dataset.py; null = the cached default
+objects: [carton, brick, can, bottle_lying, fruit, egg, part]   # training objects (tvgd.height.objects)
+n_scenes: 300            # one object per scene, each object equally often
+candidates_per_scene: 4  # ground-truth top-down grasps (x, y, theta) per scene
+offsets: [0.02, 0.01, 0.0, -0.01, -0.02]   # heights tried around the heuristic z_i (m)
+grip_force: 5.0          # N per finger
+grasp_depth: 0.01        # heuristic: the pads' centre this far below the highest point in the strip (m)
+clearance: 0.012         # heuristic: the fingertips at least this far above the table (m)
+depth_noise: 0.0008      # m, std of the depth camera's noise
+image_size: [336, 336]
+patch_size: 32           # patch pixels per side (7 channels: RGB, height, normals)
+patch_metres: 0.08       # the patch's side on the table (m)
+pad_grid: [16, 16]       # taxels per pad, from which the optical tactile images are made
+contact_area:            # tvgd.tactile.ContactArea parameters for the bench's synthesised images
+  relative: 0.15
+seed: 0

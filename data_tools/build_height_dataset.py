@@ -1,0 +1,46 @@
+"""Simulate the best-height dataset on the MuJoCo bench (HDF5).
+
+    python data_tools/build_height_dataset.py out=data/height.h5
+    python data_tools/build_height_dataset.py out=data/height.h5 n_scenes=1000 candidates_per_scene=4
+    python data_tools/build_height_dataset.py out=data/height.h5 shard=0/4     (one of 4 machines)
+    python data_tools/build_height_dataset.py --help
+
+An interrupted run resumes: run the same command again. With shards, the run that finds every
+part done joins them into ``out``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+from tvgd.height.dataset import build_height_dataset, load_height_dataset
+from tvgd.height.validation import confusion, grasp_table
+from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.height import height_data_settings
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="build_height_dataset")
+@clear_errors
+def main(cfg: DictConfig) -> None:
+    out = build_height_dataset(cfg.out, height_data_settings(cfg), workers=cfg.workers, shard=cfg.shard,
+                               progress=cfg.progress)
+    if out is None:
+        print("this shard is done; the dataset is joined once every shard has run")
+        return
+    data = load_height_dataset(out)
+    offsets = data.settings["offsets"]
+    usable = data.best >= 0
+    per_object = {name: {"grasps": int((data.object == name).sum()),
+                         "best_offset_cm": {f"{100 * o:+.0f}": int(((data.object == name) & (data.best == k)).sum())
+                                            for k, o in enumerate(offsets)}} for name in sorted(set(data.object))}
+    print(json.dumps({"grasps": len(data), "no_contact_at_any_height": int((~usable).sum()),
+                      "objects": per_object, "epsilon_vs_success": confusion(grasp_table(data))}, indent=1))
+    print(f"dataset: {Path(out).resolve()}")
+
+
+if __name__ == "__main__":
+    main()

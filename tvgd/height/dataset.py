@@ -1,0 +1,289 @@
+"""The best-height dataset, simulated on the MuJoCo bench.
+
+Each scene holds one object (``tvgd.height.objects``) at a random pose under a random light. The
+camera's RGB-D image is rendered (depth with sensor noise; clear objects leave the table in it),
+and top-down grasp candidates (x, y, theta) come from the bench's ground truth: across the
+object's narrowest horizontal side, at offsets along it, with angle noise. For each candidate:
+
+1. the initial height z_i from the depth image (``patches.initial_height``);
+2. the grasp is executed at the 5 heights z_i + ``offsets`` (+2 ... -2 cm): close with the fixed
+   grip force, read both pads' optical tactile images once the grip has closed, lift, shake;
+3. the contact area epsilon of each pad (``tvgd.tactile.ContactArea``: the fitted ellipse's area,
+   0 without one); the best height is the one with the largest combined epsilon of both pads
+   (none when no height touched: such candidates are kept, with ``best = -1``, but not learnt from);
+4. the grasp's 7-channel image patch (``patches.grasp_patch``) and the target z_c - z_i.
+
+Every height's outcome is kept, so the same file serves the epsilon validation study. Scenes are
+simulated in chunks, one process per core, resumable and shardable (``tvgd.parallel.build_in_chunks``);
+the chunks are joined into one HDF5 file.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..io.atomic import atomic_path
+from ..io.errors import DataFormatError
+from ..parallel import build_in_chunks
+from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
+from ..sim.episodes import OUTCOMES, WorldGrasp, run_grasp
+from ..sim.grasp_dataset import support_width
+from ..sim.render import process_renderer
+from ..sim.scenes import random_scene
+from ..tactile.contact import ContactArea
+from ..tactile.optical import background_image
+from .objects import HEIGHT_OBJECTS, TRAINING_OBJECTS, height_object
+from .patches import PATCH_CHANNELS, ImageGrasp, grasp_patch, initial_height
+
+CHUNK = 4             # scenes per task and per file in OUT.parts/
+TACTILE_SIZE = (240, 320)
+
+
+@dataclass(frozen=True)
+class HeightDatasetSettings:
+    objects: tuple = tuple(TRAINING_OBJECTS)
+    n_scenes: int = 200
+    candidates_per_scene: int = 4
+    offsets: tuple = (0.02, 0.01, 0.0, -0.01, -0.02)   # heights tried around z_i (m)
+    grip_force: float = 5.0            # N per finger, the gripper's fixed force
+    grasp_depth: float = 0.01          # heuristic: the pads' centre this far below the strip's highest point
+    clearance: float = 0.012           # heuristic: the fingertips at least this far above the table
+    depth_noise: float = 0.0008        # std of the depth camera's noise (m)
+    image_size: tuple = (336, 336)
+    patch_size: int = 32               # patch pixels per side
+    patch_metres: float = 0.08         # the patch's side on the table (m)
+    pad_grid: tuple = (16, 16)         # taxels of each pad: the optical image is made from them
+    contact_area: dict = field(default_factory=lambda: {"relative": 0.15})  # ContactArea parameters
+    seed: int = 0
+
+    def __post_init__(self):
+        unknown = [o for o in self.objects if o not in HEIGHT_OBJECTS]
+        if unknown or not self.objects:
+            raise ValueError(f"objects must be among {sorted(HEIGHT_OBJECTS)}, got {list(self.objects)}")
+        checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"),
+                  (self.candidates_per_scene >= 1, "candidates_per_scene", "at least 1"),
+                  (len(self.offsets) >= 2, "offsets", "at least two heights"),
+                  (0 < self.grip_force <= GripperConfig().max_force, "grip_force",
+                   f"in (0, {GripperConfig().max_force:g}] N"),
+                  (self.clearance >= 0 and self.depth_noise >= 0, "clearance", "0 or more"),
+                  (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)")]
+        for ok, name, expected in checks:
+            if not ok:
+                raise ValueError(f"{name} must be {expected}, got {getattr(self, name)!r}")
+
+    def bench_config(self) -> BenchConfig:
+        return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),
+                           camera=CameraConfig(image_size=tuple(self.image_size)))
+
+    def lowest(self) -> float:
+        """The heuristic's lowest grasp height: the pads' centre with the fingertips at the clearance."""
+        return GripperConfig().pad_size[0] / 2 + self.clearance
+
+
+def height_map(depth: np.ndarray, camera: CameraConfig) -> np.ndarray:
+    """Height above the table (m) of what each pixel sees, for the bench's top-down camera."""
+    return (camera.height - np.asarray(depth, dtype=np.float64)).astype(np.float32)
+
+
+def image_grasp(bench: Bench, grasp: WorldGrasp) -> ImageGrasp:
+    """The world grasp as the camera sees it (sizes at the table's height)."""
+    cam = bench.config.camera
+    a, b = cam.project([[grasp.x, grasp.y, 0.0], [grasp.x + np.cos(grasp.yaw) * 0.01,
+                                                   grasp.y + np.sin(grasp.yaw) * 0.01, 0.0]])
+    return ImageGrasp((float(a[0]), float(a[1])), float(np.arctan2(b[1] - a[1], b[0] - a[0])),
+                      cam.metres_to_pixels(grasp.opening, 0.0),
+                      cam.metres_to_pixels(bench.config.gripper.pad_size[1], 0.0))
+
+
+def candidate_grasps(bench: Bench, rng: np.random.Generator, n: int) -> list[WorldGrasp]:
+    """Ground-truth top-down candidates for object 0: across its narrowest horizontal side, at
+    random offsets along it and with angle noise (z is left at 0: the heuristic sets it)."""
+    g = bench.config.gripper
+    pos, quat = bench.object_pose(0)
+    rot = quat_to_matrix(quat)
+    axes = [rot[:2, k] / np.linalg.norm(rot[:2, k]) for k in range(3) if np.linalg.norm(rot[:2, k]) > 0.5]
+    widths = [support_width(bench, 0, a) for a in axes]
+    k = int(np.argmin(widths))
+    base_yaw = float(np.arctan2(axes[k][1], axes[k][0]))
+    along = np.array([-axes[k][1], axes[k][0]])
+    half_along = support_width(bench, 0, along) / 2
+    out = []
+    for _ in range(n):
+        yaw = base_yaw + rng.normal(0, np.deg2rad(8))
+        direction = np.array([np.cos(yaw), np.sin(yaw)])
+        xy = pos[:2] + along * rng.uniform(-0.4, 0.4) * half_along + rng.normal(0, 0.002, 2)
+        opening = float(min(support_width(bench, 0, direction) + 0.01, g.max_opening - 0.012))
+        out.append(WorldGrasp(float(xy[0]), float(xy[1]), 0.0, float(np.arctan2(direction[1], direction[0])), opening))
+    return out
+
+
+def make_scene(s: HeightDatasetSettings, index: int):
+    """Scene ``index``: object ``objects[index % len(objects)]`` (every object equally often)."""
+    rng = np.random.default_rng([s.seed, index])
+    name = s.objects[index % len(s.objects)]
+    return random_scene(rng, objects=[height_object(rng, name)]), rng, name
+
+
+def contact_areas(bench: Bench, pressure: np.ndarray | None, area: ContactArea) -> np.ndarray:
+    """Epsilon of each pad: the contact ellipse's area in tactile-image pixels, 0 without one."""
+    if pressure is None:
+        return np.zeros(2)
+    found = [area(img) for img in bench.optical_images(TACTILE_SIZE, pressure=pressure)]
+    return np.array([0.0 if e is None else e.area for e in found])
+
+
+def try_heights(bench: Bench, grasp: WorldGrasp, heights, s: HeightDatasetSettings, area: ContactArea) -> dict:
+    """The grasp executed at each height: outcome index and both pads' epsilon."""
+    outcomes, eps = [], []
+    for z in heights:
+        rec = run_grasp(bench, WorldGrasp(grasp.x, grasp.y, float(z), grasp.yaw, grasp.opening),
+                        force=s.grip_force, object_index=0, record=False)
+        outcomes.append(OUTCOMES.index(rec.outcome))
+        eps.append(contact_areas(bench, rec.grip_pressure, area))
+    return {"outcome": np.array(outcomes, dtype=np.int8), "epsilon": np.array(eps, dtype=np.float32)}
+
+
+def best_height(epsilon: np.ndarray) -> int:
+    """Index of the height with the largest combined epsilon (both pads), -1 when none touched."""
+    total = np.asarray(epsilon).sum(axis=-1)
+    return int(np.argmax(total)) if total.max() > 0 else -1
+
+
+def observe(bench: Bench, s: HeightDatasetSettings, rng: np.random.Generator):
+    """The camera's view: RGB and the height map (with depth noise)."""
+    rgb, depth = process_renderer(s.image_size).render(bench)
+    depth = depth + rng.normal(0, s.depth_noise, depth.shape).astype(np.float32)
+    return rgb, height_map(depth, bench.config.camera)
+
+
+def heuristic_and_patch(bench: Bench, rgb, heights_map, grasp: WorldGrasp, s: HeightDatasetSettings):
+    """z_i and the 7-channel patch of a candidate."""
+    cam = bench.config.camera
+    ig = image_grasp(bench, grasp)
+    z_i = initial_height(heights_map, ig, s.grasp_depth, s.lowest())
+    crop = cam.metres_to_pixels(s.patch_metres, 0.0)
+    patch = grasp_patch(rgb, heights_map, ig, crop, 1.0 / cam.metres_to_pixels(1.0, 0.0), s.patch_size)
+    return z_i, patch
+
+
+def simulate_scene(s: HeightDatasetSettings, index: int) -> list[dict]:
+    """Every candidate of scene ``index``, swept over the heights."""
+    scene, rng, name = make_scene(s, index)
+    bench = Bench(scene, s.bench_config())
+    rgb, hmap = observe(bench, s, rng)
+    area = ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
+    top = bench.object_top(0)             # of the settled object, before any grasp moves it
+    rows = []
+    for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
+        z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
+        heights = z_i + np.asarray(s.offsets)
+        swept = try_heights(bench, grasp, heights, s, area)
+        best = best_height(swept["epsilon"])
+        rows.append({"patch": patch.astype(np.float16), "z_initial": z_i, "heights": heights.astype(np.float32),
+                     **swept, "best": best, "target": np.float32(s.offsets[best]) if best >= 0 else np.float32(np.nan),
+                     "object": name, "scene": index, "grasp": np.array([grasp.x, grasp.y, grasp.yaw, grasp.opening],
+                                                                        dtype=np.float32),
+                     "object_top": top})
+    return rows
+
+
+_FIELDS = ("patch", "z_initial", "heights", "outcome", "epsilon", "best", "target", "scene", "grasp", "object_top")
+
+
+def _simulate_chunk(task) -> int:
+    path, settings, indices = task
+    s = settings_from_dict(settings)
+    rows = [r for i in indices for r in simulate_scene(s, i)]
+    arrays = {k: np.array([r[k] for r in rows]) for k in _FIELDS}
+    arrays["object"] = np.array([r["object"] for r in rows], dtype="U32")
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, **arrays)
+    return len(rows)
+
+
+def settings_from_dict(d: dict) -> HeightDatasetSettings:
+    d = {k: v for k, v in d.items() if k != "physics_version"}
+    return HeightDatasetSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def _recorded(s: HeightDatasetSettings) -> dict:
+    return json.loads(json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION}))
+
+
+def build_height_dataset(out, settings: HeightDatasetSettings = HeightDatasetSettings(), workers: int | None = None,
+                         shard: str | None = None, progress: bool = True) -> Path | None:
+    """Simulate (or resume) the dataset into ``out`` (HDF5); None while other shards are missing."""
+    out = Path(out)
+    if out.is_file():
+        stored = read_settings(out)
+        if stored != _recorded(settings):
+            raise DataFormatError(out, "exists and was built with other settings; choose another output file")
+        return out
+    return build_in_chunks(out, _recorded(settings), settings.n_scenes, CHUNK, _simulate_chunk,
+                           lambda paths, path: _join(paths, path, settings), workers, shard, progress)
+
+
+def _join(paths: list[Path], out: Path, s: HeightDatasetSettings) -> None:
+    import h5py
+    loaded = [np.load(p, allow_pickle=False) for p in paths]
+    data = {k: np.concatenate([c[k] for c in loaded]) for k in _FIELDS + ("object",)}
+    with atomic_path(out, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
+        f.create_dataset("patch", data=data["patch"], compression="gzip", shuffle=True, chunks=True)
+        f.create_dataset("object", data=data["object"].astype(object), dtype=h5py.string_dtype())
+        for k in _FIELDS[1:]:
+            f.create_dataset(k, data=data[k])
+        f.attrs["settings"] = json.dumps(_recorded(s))
+        f.attrs["patch_channels"] = json.dumps(list(PATCH_CHANNELS))
+        f.attrs["outcomes"] = json.dumps(list(OUTCOMES))
+        f.attrs["units"] = ("heights, z_initial, target, object_top: m above the table; epsilon: tactile-image "
+                            "pixels, (grasp, height, pad); grasp: x, y (m), yaw (rad), opening (m)")
+
+
+def read_settings(path) -> dict:
+    import h5py
+    with h5py.File(path, "r") as f:
+        return json.loads(f.attrs.get("settings", "{}"))
+
+
+@dataclass
+class HeightDataset:
+    """A height dataset in memory (``load_height_dataset``)."""
+
+    patch: np.ndarray          # (N, 7, P, P) float32
+    z_initial: np.ndarray
+    heights: np.ndarray        # (N, H)
+    outcome: np.ndarray        # (N, H) indices into OUTCOMES
+    epsilon: np.ndarray        # (N, H, 2)
+    best: np.ndarray           # (N,) -1: no height touched
+    target: np.ndarray         # (N,) z_c - z_i (m), NaN when best is -1
+    object: np.ndarray         # (N,) object names
+    scene: np.ndarray
+    settings: dict
+
+    def __len__(self) -> int:
+        return len(self.best)
+
+
+def load_height_dataset(path) -> HeightDataset:
+    """Read a file written by ``build_height_dataset``; a file of another kind is refused by name."""
+    import h5py
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such height dataset (build one with data_tools/build_height_dataset.py)")
+    with h5py.File(path, "r") as f:
+        missing = [k for k in _FIELDS + ("object",) if k not in f]
+        if missing:
+            raise DataFormatError(path, f"not a height dataset: missing {missing}")
+        patch = f["patch"]
+        if patch.ndim != 4 or patch.shape[1] != len(PATCH_CHANNELS):
+            raise DataFormatError(path, f"patch must be (N, {len(PATCH_CHANNELS)}, P, P), got {patch.shape}")
+        d = {k: f[k][()] for k in _FIELDS}
+        names = np.array([o.decode() if isinstance(o, bytes) else str(o) for o in f["object"][()]])
+        settings = json.loads(f.attrs.get("settings", "{}"))
+    return HeightDataset(patch=d["patch"].astype(np.float32), z_initial=d["z_initial"], heights=d["heights"],
+                         outcome=d["outcome"], epsilon=d["epsilon"], best=d["best"], target=d["target"], object=names,
+                         scene=d["scene"], settings=settings)

@@ -1,0 +1,128 @@
+"""Grasping with vs without the learnt height correction (the source paper's Table III).
+
+New scenes of each object (a seed apart from the training data's): seen objects in new poses and
+the difficult objects kept out of training. Each candidate is grasped twice on the bench, at the
+heuristic height z_i and at z_i + the predicted correction (clipped to the range of heights the
+dataset tried), with the dataset's grip force; success = lifted and kept, stable = ``held``.
+A third grasp at z_i + the training data's mean correction is the control: it tells how much of
+the gain a constant offset would give without looking at the patch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, replace
+
+import numpy as np
+import torch
+
+from ..sim.bench import Bench
+from ..sim.episodes import WorldGrasp, run_grasp
+from .dataset import HeightDatasetSettings, candidate_grasps, heuristic_and_patch, make_scene, observe, settings_from_dict
+
+
+class HeightCorrector:
+    """Patch -> height correction (m): the VAE's latent mean, then the regressor (trained in cm)."""
+
+    def __init__(self, vae, regressor, limits: tuple[float, float]):
+        self.vae, self.regressor, self.limits = vae.eval(), regressor, limits
+
+    def encode(self, patches: np.ndarray) -> np.ndarray:
+        return encode(self.vae, patches)
+
+    def __call__(self, patches: np.ndarray) -> np.ndarray:
+        cm = self.regressor.predict(self.encode(np.asarray(patches, dtype=np.float32)))
+        return np.clip(cm / 100.0, *self.limits)
+
+
+@torch.no_grad()
+def encode(vae, patches: np.ndarray, batch: int = 256) -> np.ndarray:
+    """Latent means (N, latent) of patches (N, C, S, S)."""
+    out = []
+    for a in range(0, len(patches), batch):
+        mean, _ = vae.encode(torch.as_tensor(np.asarray(patches[a:a + batch], dtype=np.float32)))
+        out.append(mean.numpy())
+    return np.concatenate(out) if out else np.zeros((0, vae.config["latent"]), np.float32)
+
+
+_CORRECTOR: dict = {}
+
+
+def _corrector(vae_path: str, regressor_path: str, limits) -> HeightCorrector:
+    """One corrector per process (workers load the files once)."""
+    key = (vae_path, regressor_path)
+    if key not in _CORRECTOR:
+        from ..models.patch_vae import load_patch_vae
+        from ..stability.models import load_model
+        from .regression import TRUSTED_TYPES
+        torch.set_num_threads(1)
+        _CORRECTOR[key] = HeightCorrector(load_patch_vae(vae_path), load_model(regressor_path, TRUSTED_TYPES),
+                                          tuple(limits))
+    return _CORRECTOR[key]
+
+
+def evaluate_scene(task) -> list[dict]:
+    """Every candidate of one evaluation scene, without and with the correction."""
+    settings, index, vae_path, regressor_path, mean_correction = task
+    s = settings_from_dict(settings)
+    corrector = _corrector(vae_path, regressor_path, (min(s.offsets), max(s.offsets)))
+    scene, rng, name = make_scene(s, index)
+    bench = Bench(scene, s.bench_config())
+    rgb, hmap = observe(bench, s, rng)
+    rows = []
+    for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
+        z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
+        correction = float(corrector(patch[None])[0])
+        row = {"object": name, "scene": index, "z_initial": z_i, "correction": correction}
+        for key, z in (("without", z_i), ("with", z_i + correction), ("mean", z_i + mean_correction)):
+            rec = run_grasp(bench, WorldGrasp(grasp.x, grasp.y, float(z), grasp.yaw, grasp.opening),
+                            force=s.grip_force, object_index=0, record=False)
+            row[key] = rec.outcome
+        rows.append(row)
+    return rows
+
+
+def evaluation_tasks(s: HeightDatasetSettings, objects, scenes_per_object: int, seed: int, vae_path, regressor_path,
+                     mean_correction: float):
+    """One task per scene: ``scenes_per_object`` scenes of each object, seeded apart from training."""
+    tasks = []
+    for name in objects:
+        per_object = replace(s, objects=(name,), seed=seed, n_scenes=scenes_per_object)
+        tasks += [(asdict(per_object), i, str(vae_path), str(regressor_path), float(mean_correction))
+                  for i in range(scenes_per_object)]
+    return tasks
+
+
+def summarise(rows: list[dict], difficult) -> dict:
+    """Success and stability per object, without and with the correction, and per group."""
+    def rates(sel):
+        out = {"grasps": len(sel)}
+        for key in ("without", "with", "mean"):
+            out[f"success_{key}"] = float(np.mean([r[key] in ("held", "slipped") for r in sel])) if sel else None
+            out[f"stable_{key}"] = float(np.mean([r[key] == "held" for r in sel])) if sel else None
+        out["mean_correction_cm"] = float(np.mean([100 * r["correction"] for r in sel])) if sel else None
+        return out
+    objects = {name: rates([r for r in rows if r["object"] == name]) for name in dict.fromkeys(r["object"] for r in rows)}
+    groups = {"difficult": [n for n in objects if n in difficult], "seen": [n for n in objects if n not in difficult]}
+    summary = {}
+    for group, names in groups.items():
+        if names:   # the mean over objects, so each object weighs the same
+            summary[group] = {k: float(np.mean([objects[n][k] for n in names]))
+                              for k in ("success_without", "success_with", "success_mean", "stable_without",
+                                        "stable_with", "stable_mean")}
+    return {"objects": objects, "groups": summary}
+
+
+def markdown(result: dict, difficult) -> str:
+    lines = ["Success / stable (%) at the heuristic height z_i (without), with the predicted correction (with), "
+             "and with the training data's mean correction (constant)", "",
+             "| object | kind | grasps | success without | success with | success constant | stable without | "
+             "stable with | stable constant | mean correction (cm) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, o in result["objects"].items():
+        kind = "difficult, unseen" if name in difficult else "seen, new poses"
+        lines.append(f"| {name} | {kind} | {o['grasps']} | " + " | ".join(
+            f"{100 * o[f'{m}_{k}']:.0f}" for m in ("success", "stable") for k in ("without", "with", "mean"))
+            + f" | {o['mean_correction_cm']:+.2f} |")
+    for group, g in result["groups"].items():
+        lines.append(f"| **mean, {group}** | | | " + " | ".join(
+            f"{100 * g[f'{m}_{k}']:.1f}" for m in ("success", "stable") for k in ("without", "with", "mean")) + " | |")
+    return "\n".join(lines) + "\n"

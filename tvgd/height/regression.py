@@ -1,0 +1,123 @@
+"""The height-correction regressors and their study (the source paper's Figure 11).
+
+Features: the VAE's latent mean of each grasp patch. Target: the best height's correction
+z_c - z_i, in centimetres. Six regressors, each a scikit-learn Pipeline (StandardScaler, model)
+grid-searched inside every training split: SVR, Random Forest, AdaBoost, Gaussian Process, Linear
+Regression and an MLP. Outer k-fold (default 4) cross-validation groups the candidates of a scene
+together (they share one object), so no object instance is in both training and test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.ensemble import AdaBoostRegressor, RandomForestRegressor
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.linear_model import LinearRegression
+from sklearn.model_selection import GridSearchCV, GroupKFold
+from sklearn.neural_network import MLPRegressor
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVR
+
+REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
+
+
+def make_regressor(name: str, seed: int = 0, inner_folds: int = 3) -> GridSearchCV:
+    """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``), scored by MAE."""
+    kernel = ConstantKernel(1.0) * RBF(length_scale=3.0) + WhiteKernel(0.5)
+    models = {
+        "svr": (SVR(), {"model__C": [0.3, 1, 3], "model__epsilon": [0.1, 0.3], "model__gamma": ["scale", 0.03]}),
+        "random_forest": (RandomForestRegressor(n_estimators=100, random_state=seed, n_jobs=1),
+                          {"model__max_depth": [4, 8, None], "model__min_samples_leaf": [1, 5]}),
+        "adaboost": (AdaBoostRegressor(random_state=seed),
+                     {"model__n_estimators": [50, 100], "model__learning_rate": [0.1, 0.5, 1.0]}),
+        "gaussian_process": (GaussianProcessRegressor(kernel=kernel, normalize_y=True, random_state=seed),
+                             {"model__alpha": [1e-6, 1e-2]}),
+        "linear": (LinearRegression(), {"model__fit_intercept": [True]}),
+        "mlp": (MLPRegressor(max_iter=800, early_stopping=True, random_state=seed),
+                {"model__hidden_layer_sizes": [(32,), (64, 32)], "model__alpha": [1e-4, 1e-2]}),
+    }
+    if name not in models:
+        raise ValueError(f"unknown regressor {name!r}; choose from {', '.join(REGRESSOR_NAMES)}")
+    model, grid = models[name]
+    return GridSearchCV(Pipeline([("scale", StandardScaler()), ("model", model)]), grid,
+                        scoring="neg_mean_absolute_error", cv=inner_folds, n_jobs=1)
+
+
+def outer_folds(groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    n_groups = len(np.unique(groups))
+    if n_groups < folds:
+        raise ValueError(f"{folds}-fold cross-validation needs at least {folds} scenes, the data has {n_groups}")
+    return list(GroupKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(groups)), groups=groups))
+
+
+def _fold_task(task) -> dict:
+    name, fold, x, y, train, test, seed = task
+    search = make_regressor(name, seed).fit(x[train], y[train])
+    error = np.abs(search.predict(x[test]) - y[test])
+    return {"regressor": name, "fold": fold, "mae": float(error.mean()), "best_params": {
+        k.removeprefix("model__"): v if isinstance(v, (int, float, str, type(None))) else str(v)
+        for k, v in search.best_params_.items()}}
+
+
+def regressor_study(x: np.ndarray, y: np.ndarray, groups: np.ndarray, names=REGRESSOR_NAMES, folds: int = 4,
+                    seed: int = 0, workers: int | None = None, progress: bool = True) -> dict:
+    """MAE per regressor and fold (the target's units), and a baseline that predicts the training
+    mean: ``{"folds": [...], "mean": {name: mae}, "baseline": {"folds": [...], "mean": mae}}``."""
+    from ..parallel import ordered_map
+    splits = outer_folds(groups, folds, seed)
+    tasks = [(n, k, x, y, tr, te, seed) for n in names for k, (tr, te) in enumerate(splits)]
+    rows = list(ordered_map(_fold_task, tasks, workers, desc="height regressors", unit="fit", progress=progress))
+    baseline = [float(np.abs(y[te] - y[tr].mean()).mean()) for tr, te in splits]
+    return {"folds": rows, "mean": {n: float(np.mean([r["mae"] for r in rows if r["regressor"] == n])) for n in names},
+            "baseline": {"folds": baseline, "mean": float(np.mean(baseline))}, "n": int(len(y)), "k": folds}
+
+
+def markdown(study: dict) -> str:
+    k = study["k"]
+    lines = [f"| regressor | {' | '.join(f'fold {i + 1}' for i in range(k))} | mean MAE (cm) |",
+             "|---|" + "---|" * (k + 1)]
+    for name, mean in study["mean"].items():
+        per = [r["mae"] for r in study["folds"] if r["regressor"] == name]
+        lines.append(f"| {name} | {' | '.join(f'{v:.3f}' for v in per)} | {mean:.3f} |")
+    b = study["baseline"]
+    lines.append(f"| training mean (baseline) | {' | '.join(f'{v:.3f}' for v in b['folds'])} | {b['mean']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def fold_figure(study: dict, out_png):
+    """Figure 11: each regressor's MAE per fold, with the baseline."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io.figures import save_figure
+    names, k = list(study["mean"]), study["k"]
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    width = 0.8 / k
+    for fold in range(k):
+        values = [next(r["mae"] for r in study["folds"] if r["regressor"] == n and r["fold"] == fold) for n in names]
+        ax.bar(np.arange(len(names)) + (fold - (k - 1) / 2) * width, values, width, label=f"fold {fold + 1}")
+    ax.axhline(study["baseline"]["mean"], color="k", ls="--", lw=1, label="predict the mean")
+    ax.set_xticks(np.arange(len(names)), names, rotation=20, fontsize=8)
+    ax.set_ylabel("MAE of z_c - z_i (cm)")
+    ax.legend(fontsize=7, ncol=k + 1)
+    ax.set_title(f"height-correction error per fold ({study['n']} grasps, {k}-fold, grouped by scene)", fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, out_png)
+
+
+# what a saved height regressor may contain (``tvgd.stability.models.load_model`` refuses anything else)
+TRUSTED_TYPES = [
+    "sklearn.pipeline.Pipeline", "sklearn.preprocessing._data.StandardScaler", "sklearn.svm._classes.SVR",
+    "sklearn.ensemble._forest.RandomForestRegressor", "sklearn.tree._classes.DecisionTreeRegressor",
+    "sklearn.tree._tree.Tree", "sklearn.ensemble._weight_boosting.AdaBoostRegressor",
+    "sklearn.gaussian_process._gpr.GaussianProcessRegressor", "sklearn.gaussian_process.kernels.Sum",
+    "sklearn.gaussian_process.kernels.Product", "sklearn.gaussian_process.kernels.ConstantKernel",
+    "sklearn.gaussian_process.kernels.RBF", "sklearn.gaussian_process.kernels.WhiteKernel",
+    "sklearn.linear_model._base.LinearRegression", "sklearn.neural_network._multilayer_perceptron.MLPRegressor",
+    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer", "sklearn.utils._bunch.Bunch",
+    "numpy.ndarray", "numpy.dtype", "numpy.float64", "numpy.int64", "numpy.random._generator.Generator",
+    "numpy.random.mtrand.RandomState", "builtins.slice", "builtins.tuple",
+]

@@ -1,0 +1,80 @@
+"""A convolutional VAE of grasp patches (the grasp-height method's encoder).
+
+Input (B, C, S, S) patches, S a multiple of 8 (the default 7 x 32 x 32: RGB, height, normals);
+three stride-2 convolutions down to S/8, a latent Gaussian of ``latent`` dimensions, and the
+mirror image back up. The latent mean is the grasp's representation for the height regressors.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+from torch import nn
+
+
+class PatchVAE(nn.Module):
+    def __init__(self, channels: int = 7, size: int = 32, latent: int = 16, width: int = 32):
+        super().__init__()
+        if size % 8 or size < 8:
+            raise ValueError(f"the patch size must be a multiple of 8, got {size}")
+        self.config = {"channels": channels, "size": size, "latent": latent, "width": width}
+        w, s = width, size // 8
+
+        def down(a, b):
+            return nn.Sequential(nn.Conv2d(a, b, 4, 2, 1), nn.BatchNorm2d(b), nn.LeakyReLU(0.2))
+
+        def up(a, b):
+            return nn.Sequential(nn.ConvTranspose2d(a, b, 4, 2, 1), nn.BatchNorm2d(b), nn.LeakyReLU(0.2))
+
+        self.encoder = nn.Sequential(down(channels, w), down(w, 2 * w), down(2 * w, 4 * w), nn.Flatten())
+        self.mean = nn.Linear(4 * w * s * s, latent)
+        self.log_var = nn.Linear(4 * w * s * s, latent)
+        self.expand = nn.Sequential(nn.Linear(latent, 4 * w * s * s), nn.Unflatten(1, (4 * w, s, s)))
+        self.decoder = nn.Sequential(up(4 * w, 2 * w), up(2 * w, w), nn.ConvTranspose2d(w, channels, 4, 2, 1))
+
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.encoder(x)
+        return self.mean(h), self.log_var(h).clamp(-10, 10)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        return self.decoder(self.expand(z))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        mean, log_var = self.encode(x)
+        z = mean + torch.randn_like(mean) * torch.exp(0.5 * log_var) if self.training else mean
+        return self.decode(z), mean, log_var
+
+
+def save_patch_vae(vae: PatchVAE, path) -> Path:
+    """Weights as ``.safetensors`` with the architecture as plain JSON in its metadata."""
+    from safetensors.torch import save_file
+
+    from ..io.atomic import atomic_path
+    path = Path(path)
+    state = {k: v.detach().cpu().contiguous() for k, v in vae.state_dict().items()}
+    with atomic_path(path, suffix=".safetensors") as tmp:
+        save_file(state, str(tmp), metadata={"patch_vae": json.dumps(vae.config)})
+    return path
+
+
+def load_patch_vae(path) -> PatchVAE:
+    """A VAE saved by ``save_patch_vae`` (tensors and integers only: nothing in the file runs)."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+
+    from ..io.errors import DataFormatError
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such VAE file (train one with python train.py +experiment=height_vae)")
+    with safe_open(str(path), "pt") as f:
+        meta = f.metadata() or {}
+    if "patch_vae" not in meta:
+        raise DataFormatError(path, "not a patch VAE: its metadata has no 'patch_vae' entry")
+    config = json.loads(meta["patch_vae"])
+    if set(config) != {"channels", "size", "latent", "width"} or not all(isinstance(v, int) for v in config.values()):
+        raise DataFormatError(path, f"patch_vae metadata must hold the integers channels, size, latent, width; got {config}")
+    vae = PatchVAE(**config)
+    vae.load_state_dict(load_file(str(path)))
+    return vae.eval()

@@ -1,0 +1,200 @@
+"""The grasp-height experiments.
+
+``python train.py +experiment=height_vae``: trains the grasp-patch VAE on a height dataset
+(simulated into the cache once when ``data.path`` is null). Writes ``vae.safetensors`` (weights +
+architecture as plain metadata), Lightning checkpoints and TensorBoard logs with reconstructions.
+
+``python train.py +experiment=height_regressor vae_path=...``: on the same dataset,
+
+- the contact-area validation: ``epsilon_validation.md`` / ``.json`` (Tables I and II) and
+  ``epsilon_boxplot.png`` (Figure 10);
+- the regressor study on the VAE's latent means: ``regressors.md``, ``regressor_folds.png``
+  (Figure 11) and ``metrics.json`` (each regressor's MAE per fold and mean, in cm);
+- the final regressor refit on all grasps, ``height_regressor.skops``;
+- grasping with vs without the correction on new scenes: ``evaluation.md`` / ``.json`` (Table III).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from ..io.atomic import write_text_atomic
+from .cli import setting
+
+log = logging.getLogger(__name__)
+
+
+def height_data_settings(d: DictConfig):
+    """The simulated dataset's settings from a ``data/height_bench`` config node."""
+    from ..height.dataset import HeightDatasetSettings
+    area = OmegaConf.to_container(d.contact_area, resolve=True) if d.get("contact_area") else {}
+    return HeightDatasetSettings(objects=tuple(d.objects), n_scenes=setting(d, "n_scenes", int),
+                                 candidates_per_scene=setting(d, "candidates_per_scene", int),
+                                 offsets=setting(d, "offsets", (tuple, float)),
+                                 grip_force=setting(d, "grip_force", float),
+                                 grasp_depth=setting(d, "grasp_depth", float), clearance=setting(d, "clearance", float),
+                                 depth_noise=setting(d, "depth_noise", float),
+                                 image_size=setting(d, "image_size", (tuple, int)),
+                                 patch_size=setting(d, "patch_size", int), patch_metres=setting(d, "patch_metres", float),
+                                 pad_grid=setting(d, "pad_grid", (tuple, int)), contact_area=area,
+                                 seed=setting(d, "seed", int))
+
+
+def default_dataset_path(cache_dir, s) -> Path:
+    """Where the experiments cache the dataset of these settings (the name carries a digest of
+    them and the bench's physics version, so other settings or physics never reuse it)."""
+    import hashlib
+
+    from ..sim.bench import PHYSICS_VERSION
+    digest = hashlib.sha1(json.dumps(asdict(s), sort_keys=True, default=list).encode()).hexdigest()[:10]
+    return Path(cache_dir) / f"height_{s.n_scenes}x{s.candidates_per_scene}_{digest}_p{PHYSICS_VERSION}.h5"
+
+
+def load_dataset(cfg: DictConfig):
+    from ..height.dataset import build_height_dataset, load_height_dataset
+    d = cfg.data
+    if d.get("path"):
+        return load_height_dataset(d.path), None
+    s = height_data_settings(d)
+    path = default_dataset_path(cfg.paths.cache_dir, s)
+    if not path.is_file():
+        log.info("simulating the height dataset (%d scenes) into %s; this happens once", s.n_scenes, path)
+    build_height_dataset(path, s, workers=cfg.get("workers"), progress=cfg.get("progress", True))
+    return load_height_dataset(path), s
+
+
+def scene_split(scenes: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Training and validation rows, whole scenes on either side."""
+    unique = np.unique(scenes)
+    rng = np.random.default_rng(seed)
+    n_val = max(1, int(round(val_fraction * len(unique)))) if len(unique) > 1 else 0
+    val = rng.choice(unique, n_val, replace=False) if n_val else np.array([], dtype=unique.dtype)
+    is_val = np.isin(scenes, val)
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def run_height_vae(cfg: DictConfig) -> dict:
+    import hydra
+    import lightning as L
+    import torch
+    from torch.utils.data import DataLoader, TensorDataset
+
+    from ..lit.height_vae import PatchVAEModule
+    from ..models.patch_vae import PatchVAE, save_patch_vae
+    from .train import instantiate_all
+    check_config_vae(cfg)
+    L.seed_everything(int(cfg.seed), workers=True)
+    data, _ = load_dataset(cfg)
+    out_dir = Path(cfg.paths.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    train_rows, val_rows = scene_split(data.scene, float(cfg.val_fraction), int(cfg.seed))
+    patches = torch.from_numpy(data.patch)
+    bs = setting(cfg, "batch_size", int)
+    train_loader = DataLoader(TensorDataset(patches[train_rows]), batch_size=bs, shuffle=True, drop_last=len(train_rows) > bs)
+    val_loader = DataLoader(TensorDataset(patches[val_rows]), batch_size=bs)
+    vae = PatchVAE(channels=patches.shape[1], size=patches.shape[2], latent=setting(cfg, "vae.latent", int),
+                   width=setting(cfg, "vae.width", int))
+    module = PatchVAEModule(vae, lr=setting(cfg, "lr", float), beta=setting(cfg, "beta", float),
+                            log_images=setting(cfg, "log_images", int))
+    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
+    if str(trainer_cfg.get("precision")) == "auto":
+        from ..models.precision import device_type, resolve
+        trainer_cfg["precision"] = resolve("auto", device_type(trainer_cfg.get("accelerator")), "training")
+    trainer = hydra.utils.instantiate(trainer_cfg, callbacks=instantiate_all(cfg.get("callbacks")),
+                                      logger=instantiate_all(cfg.get("logger")) or False)
+    trainer.fit(module, train_loader, val_loader if len(val_rows) else None)
+    best = getattr(trainer.checkpoint_callback, "best_model_path", "") if trainer.checkpoint_callback else ""
+    if best:
+        state = torch.load(best, map_location="cpu", weights_only=True)["state_dict"]
+        module.load_state_dict(state)
+    path = save_patch_vae(module.vae, out_dir / "vae.safetensors")
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    summary = {"vae": str(path), "best_checkpoint": best or None, "train_patches": len(train_rows),
+               "val_patches": len(val_rows), "metrics": metrics}
+    write_text_atomic(out_dir / "metrics.json", json.dumps(summary, indent=1))
+    return {"output_dir": str(out_dir), **summary}
+
+
+def check_config_vae(cfg: DictConfig) -> None:
+    for key, kind in (("batch_size", int), ("vae.latent", int), ("vae.width", int), ("lr", float), ("beta", float)):
+        if setting(cfg, key, kind) <= 0:
+            raise ValueError(f"{key} must be positive, got {setting(cfg, key, kind)!r}")
+    if not 0 <= float(cfg.val_fraction) < 1:
+        raise ValueError(f"val_fraction must be in [0, 1), got {cfg.val_fraction!r}")
+
+
+def run_height_regressor(cfg: DictConfig) -> dict:
+    from ..height import evaluation, regression, validation
+    from ..height.dataset import settings_from_dict
+    from ..height.objects import DIFFICULT_OBJECTS, HEIGHT_OBJECTS
+    from ..models.patch_vae import load_patch_vae
+    from ..parallel import ordered_map
+    from ..stability.models import save_model
+    names = tuple(cfg.regressors)
+    unknown = [n for n in names if n not in regression.REGRESSOR_NAMES]
+    if unknown or not names:
+        raise ValueError(f"regressors must be among {list(regression.REGRESSOR_NAMES)}, got {list(names)}")
+    final = str(cfg.final_regressor)
+    if final != "best" and final not in names:
+        raise ValueError(f"final_regressor must be 'best' or one of {list(names)}, got {final!r}")
+    ev = cfg.evaluation
+    for name in list(ev.seen) + list(ev.difficult):
+        if name not in HEIGHT_OBJECTS:
+            raise ValueError(f"evaluation object {name!r} is unknown; the height objects are {sorted(HEIGHT_OBJECTS)}")
+    vae = load_patch_vae(cfg.vae_path)
+    data, _ = load_dataset(cfg)
+    out_dir = Path(cfg.paths.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    progress, workers, seed = cfg.get("progress", True), cfg.get("workers"), int(cfg.seed)
+
+    # Tables I, II and Figure 10: does the contact area predict success?
+    t = validation.grasp_table(data)
+    conf, objects = validation.confusion(t), validation.per_object(t)
+    write_text_atomic(out_dir / "epsilon_validation.md", validation.markdown(conf, objects))
+    write_text_atomic(out_dir / "epsilon_validation.json", json.dumps({"confusion": conf, "objects": objects}, indent=1))
+    validation.epsilon_boxplot(t, out_dir / "epsilon_boxplot.png")
+
+    # Figure 11: the regressors on the VAE's latent means, target in cm
+    usable = data.best >= 0
+    x = evaluation.encode(vae, data.patch[usable])
+    y = 100.0 * data.target[usable]
+    study = regression.regressor_study(x, y, data.scene[usable], names, setting(cfg, "folds", int), seed, workers,
+                                       progress)
+    table = regression.markdown(study)
+    write_text_atomic(out_dir / "regressors.md", table)
+    regression.fold_figure(study, out_dir / "regressor_folds.png")
+    chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
+    model = regression.make_regressor(chosen, seed).fit(x, y).best_estimator_
+    model_path = save_model(model, out_dir / "height_regressor.skops")
+    metrics = {"regressors": {n: {"mae_cm_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
+                                  "mae_cm_mean": study["mean"][n],
+                                  "best_params_per_fold": [r["best_params"] for r in study["folds"]
+                                                           if r["regressor"] == n]} for n in names},
+               "baseline_mae_cm": study["baseline"], "grasps": int(usable.sum()),
+               "no_contact_at_any_height": int((~usable).sum()), "final_regressor": chosen,
+               "epsilon_confusion": conf}
+
+    # Table III: with vs without the correction, on new scenes
+    result = {"output_dir": str(out_dir), "table": table, "epsilon": validation.markdown(conf, objects),
+              "model": str(model_path)}
+    n_eval = setting(ev, "scenes_per_object", int)
+    if n_eval > 0:
+        s = settings_from_dict({**data.settings, "candidates_per_scene": setting(ev, "candidates_per_scene", int)})
+        tasks = evaluation.evaluation_tasks(s, list(ev.seen) + list(ev.difficult), n_eval, setting(ev, "seed", int),
+                                            Path(cfg.vae_path).resolve(), model_path.resolve(), float(np.mean(y)) / 100)
+        rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
+                                           unit="scene", progress=progress) for r in scene]
+        difficult = set(ev.difficult) | (set(DIFFICULT_OBJECTS) - set(ev.seen))
+        summary = evaluation.summarise(rows, difficult)
+        result["evaluation"] = evaluation.markdown(summary, difficult)
+        write_text_atomic(out_dir / "evaluation.md", result["evaluation"])
+        write_text_atomic(out_dir / "evaluation.json", json.dumps({**summary, "grasps": rows}, indent=1))
+        metrics["evaluation"] = summary["groups"]
+    write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=1))
+    return result
