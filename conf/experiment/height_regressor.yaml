@@ -19,7 +19,7 @@ workers: null
 progress: true
 
 evaluation:              # grasping with vs without the correction (0 scenes: skip)
-  scenes_per_object: 10
+  scenes_per_object: 20
   candidates_per_scene: 2
   seed: 1000             # scenes drawn apart from the training data's
   seen: [carton, brick, can, bottle_lying, fruit, egg, part]

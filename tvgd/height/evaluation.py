@@ -4,7 +4,7 @@ New scenes of each object (a seed apart from the training data's): seen objects 
 the difficult objects kept out of training. Each candidate is grasped twice on the bench, at the
 heuristic height z_i and at z_i + the predicted correction (clipped to the range of heights the
 dataset tried), with the dataset's grip force; success = lifted and kept, stable = ``held``.
-A third grasp at z_i + the training data's mean correction is the control: it tells how much of
+A third grasp at z_i + the training data's median correction is the control: it tells how much of
 the gain a constant offset would give without looking at the patch.
 """
 
@@ -62,7 +62,7 @@ def _corrector(vae_path: str, regressor_path: str, limits) -> HeightCorrector:
 
 def evaluate_scene(task) -> list[dict]:
     """Every candidate of one evaluation scene, without and with the correction."""
-    settings, index, vae_path, regressor_path, mean_correction = task
+    settings, index, vae_path, regressor_path, constant = task
     s = settings_from_dict(settings)
     corrector = _corrector(vae_path, regressor_path, (min(s.offsets), max(s.offsets)))
     scene, rng, name = make_scene(s, index)
@@ -73,7 +73,7 @@ def evaluate_scene(task) -> list[dict]:
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         correction = float(corrector(patch[None])[0])
         row = {"object": name, "scene": index, "z_initial": z_i, "correction": correction}
-        for key, z in (("without", z_i), ("with", z_i + correction), ("mean", z_i + mean_correction)):
+        for key, z in (("without", z_i), ("with", z_i + correction), ("constant", z_i + constant)):
             rec = run_grasp(bench, WorldGrasp(grasp.x, grasp.y, float(z), grasp.yaw, grasp.opening),
                             force=s.grip_force, object_index=0, record=False)
             row[key] = rec.outcome
@@ -82,12 +82,12 @@ def evaluate_scene(task) -> list[dict]:
 
 
 def evaluation_tasks(s: HeightDatasetSettings, objects, scenes_per_object: int, seed: int, vae_path, regressor_path,
-                     mean_correction: float):
+                     constant: float):
     """One task per scene: ``scenes_per_object`` scenes of each object, seeded apart from training."""
     tasks = []
     for name in objects:
         per_object = replace(s, objects=(name,), seed=seed, n_scenes=scenes_per_object)
-        tasks += [(asdict(per_object), i, str(vae_path), str(regressor_path), float(mean_correction))
+        tasks += [(asdict(per_object), i, str(vae_path), str(regressor_path), float(constant))
                   for i in range(scenes_per_object)]
     return tasks
 
@@ -96,7 +96,7 @@ def summarise(rows: list[dict], difficult) -> dict:
     """Success and stability per object, without and with the correction, and per group."""
     def rates(sel):
         out = {"grasps": len(sel)}
-        for key in ("without", "with", "mean"):
+        for key in ("without", "with", "constant"):
             out[f"success_{key}"] = float(np.mean([r[key] in ("held", "slipped") for r in sel])) if sel else None
             out[f"stable_{key}"] = float(np.mean([r[key] == "held" for r in sel])) if sel else None
         out["mean_correction_cm"] = float(np.mean([100 * r["correction"] for r in sel])) if sel else None
@@ -107,22 +107,22 @@ def summarise(rows: list[dict], difficult) -> dict:
     for group, names in groups.items():
         if names:   # the mean over objects, so each object weighs the same
             summary[group] = {k: float(np.mean([objects[n][k] for n in names]))
-                              for k in ("success_without", "success_with", "success_mean", "stable_without",
-                                        "stable_with", "stable_mean")}
+                              for k in ("success_without", "success_with", "success_constant", "stable_without",
+                                        "stable_with", "stable_constant")}
     return {"objects": objects, "groups": summary}
 
 
 def markdown(result: dict, difficult) -> str:
     lines = ["Success / stable (%) at the heuristic height z_i (without), with the predicted correction (with), "
-             "and with the training data's mean correction (constant)", "",
+             "and with the training data's median correction (constant)", "",
              "| object | kind | grasps | success without | success with | success constant | stable without | "
              "stable with | stable constant | mean correction (cm) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, o in result["objects"].items():
         kind = "difficult, unseen" if name in difficult else "seen, new poses"
         lines.append(f"| {name} | {kind} | {o['grasps']} | " + " | ".join(
-            f"{100 * o[f'{m}_{k}']:.0f}" for m in ("success", "stable") for k in ("without", "with", "mean"))
+            f"{100 * o[f'{m}_{k}']:.0f}" for m in ("success", "stable") for k in ("without", "with", "constant"))
             + f" | {o['mean_correction_cm']:+.2f} |")
     for group, g in result["groups"].items():
         lines.append(f"| **mean, {group}** | | | " + " | ".join(
-            f"{100 * g[f'{m}_{k}']:.1f}" for m in ("success", "stable") for k in ("without", "with", "mean")) + " | |")
+            f"{100 * g[f'{m}_{k}']:.1f}" for m in ("success", "stable") for k in ("without", "with", "constant")) + " | |")
     return "\n".join(lines) + "\n"

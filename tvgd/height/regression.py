@@ -64,12 +64,13 @@ def _fold_task(task) -> dict:
 def regressor_study(x: np.ndarray, y: np.ndarray, groups: np.ndarray, names=REGRESSOR_NAMES, folds: int = 4,
                     seed: int = 0, workers: int | None = None, progress: bool = True) -> dict:
     """MAE per regressor and fold (the target's units), and a baseline that predicts the training
-    mean: ``{"folds": [...], "mean": {name: mae}, "baseline": {"folds": [...], "mean": mae}}``."""
+    median (the constant with the least absolute error):
+    ``{"folds": [...], "mean": {name: mae}, "baseline": {"folds": [...], "mean": mae}}``."""
     from ..parallel import ordered_map
     splits = outer_folds(groups, folds, seed)
     tasks = [(n, k, x, y, tr, te, seed) for n in names for k, (tr, te) in enumerate(splits)]
     rows = list(ordered_map(_fold_task, tasks, workers, desc="height regressors", unit="fit", progress=progress))
-    baseline = [float(np.abs(y[te] - y[tr].mean()).mean()) for tr, te in splits]
+    baseline = [float(np.abs(y[te] - np.median(y[tr])).mean()) for tr, te in splits]
     return {"folds": rows, "mean": {n: float(np.mean([r["mae"] for r in rows if r["regressor"] == n])) for n in names},
             "baseline": {"folds": baseline, "mean": float(np.mean(baseline))}, "n": int(len(y)), "k": folds}
 
@@ -82,7 +83,7 @@ def markdown(study: dict) -> str:
         per = [r["mae"] for r in study["folds"] if r["regressor"] == name]
         lines.append(f"| {name} | {' | '.join(f'{v:.3f}' for v in per)} | {mean:.3f} |")
     b = study["baseline"]
-    lines.append(f"| training mean (baseline) | {' | '.join(f'{v:.3f}' for v in b['folds'])} | {b['mean']:.3f} |")
+    lines.append(f"| training median (baseline) | {' | '.join(f'{v:.3f}' for v in b['folds'])} | {b['mean']:.3f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -99,7 +100,7 @@ def fold_figure(study: dict, out_png):
     for fold in range(k):
         values = [next(r["mae"] for r in study["folds"] if r["regressor"] == n and r["fold"] == fold) for n in names]
         ax.bar(np.arange(len(names)) + (fold - (k - 1) / 2) * width, values, width, label=f"fold {fold + 1}")
-    ax.axhline(study["baseline"]["mean"], color="k", ls="--", lw=1, label="predict the mean")
+    ax.axhline(study["baseline"]["mean"], color="k", ls="--", lw=1, label="predict the training median")
     ax.set_xticks(np.arange(len(names)), names, rotation=20, fontsize=8)
     ax.set_ylabel("MAE of z_c - z_i (cm)")
     ax.legend(fontsize=7, ncol=k + 1)

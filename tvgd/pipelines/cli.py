@@ -6,6 +6,8 @@ import functools
 import logging
 import sys
 
+from omegaconf.errors import MissingMandatoryValue
+
 from ..io import DataFormatError
 
 log = logging.getLogger("tvgd")
@@ -21,6 +23,10 @@ def clear_errors(fn):
             return fn(*args, **kwargs)
         except (DataFormatError, FileNotFoundError) as e:
             log.error("%s", e)
+            sys.exit(2)
+        except MissingMandatoryValue as e:
+            key = getattr(e, "full_key", None) or "a required setting"
+            log.error("missing setting: %s must be given on the command line (%s=...)", key, key)
             sys.exit(2)
         except ValueError as e:
             log.error("bad setting: %s", e)

@@ -187,7 +187,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     if n_eval > 0:
         s = settings_from_dict({**data.settings, "candidates_per_scene": setting(ev, "candidates_per_scene", int)})
         tasks = evaluation.evaluation_tasks(s, list(ev.seen) + list(ev.difficult), n_eval, setting(ev, "seed", int),
-                                            Path(cfg.vae_path).resolve(), model_path.resolve(), float(np.mean(y)) / 100)
+                                            Path(cfg.vae_path).resolve(), model_path.resolve(), float(np.median(y)) / 100)
         rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
                                            unit="scene", progress=progress) for r in scene]
         difficult = set(ev.difficult) | (set(DIFFICULT_OBJECTS) - set(ev.seen))

@@ -1,0 +1,217 @@
+"""The grasp-height method: patches, the depth heuristic, transparent objects in depth, the soft-gel
+tactile image, the dataset, the VAE file, the regressor study and the experiments end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvgd.height.patches import HEIGHT_UNIT, ImageGrasp, grasp_patch, initial_height, strip_heights
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def scene_images(size=64, seed=0):
+    """A random-coloured image and a height map with a 3 cm box and a slope."""
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 256, (size, size, 3), dtype=np.uint8)
+    yy, xx = np.mgrid[0:size, 0:size]
+    height = 0.0005 * xx + 0.0002 * yy
+    height[20:40, 24:44] += 0.03
+    return rgb, height.astype(np.float32)
+
+
+def rotate_grasp_90(g: ImageGrasp, width: int) -> ImageGrasp:
+    """The grasp in the image ``np.rot90`` turns: (x, y) -> (y, W - 1 - x), directions turn by -90 degrees."""
+    x, y = g.center
+    return ImageGrasp((y, width - 1 - x), g.angle - np.pi / 2, g.opening, g.jaw)
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, -65.0])
+def test_patch_is_the_same_when_scene_and_grasp_turn_together(angle_deg):
+    rgb, height = scene_images()
+    g = ImageGrasp((33.0, 29.0), np.deg2rad(angle_deg), 20.0, 8.0)
+    patch = grasp_patch(rgb, height, g, crop=24, metres_per_pixel=0.002, size=16)
+    assert patch.shape == (7, 16, 16) and patch.dtype == np.float32
+    turned = grasp_patch(np.rot90(rgb).copy(), np.rot90(height).copy(), rotate_grasp_90(g, 64), crop=24,
+                         metres_per_pixel=0.002, size=16)
+    np.testing.assert_allclose(turned, patch, atol=2e-3)
+    # and a different grasp angle gives a different patch
+    other = grasp_patch(rgb, height, ImageGrasp(g.center, g.angle + 0.6, 20.0, 8.0), 24, 0.002, 16)
+    assert np.abs(other - patch).max() > 0.1
+
+
+def test_patch_channels_are_colour_height_and_normals_in_the_grasp_frame():
+    size = 48
+    yy, xx = np.mgrid[0:size, 0:size]
+    height = (0.01 + 0.001 * xx).astype(np.float32)           # rises 1 mm per pixel along +x
+    rgb = np.full((size, size, 3), 200, np.uint8)
+    g = ImageGrasp((24.0, 24.0), 0.0, 10.0, 5.0)
+    p = grasp_patch(rgb, height, g, crop=16, metres_per_pixel=0.002, size=16)   # 1 mm over 2 mm: slope 0.5
+    np.testing.assert_allclose(p[:3], 200 / 255, atol=1e-5)
+    assert p[3, 8, 8] == pytest.approx((0.01 + 0.001 * 24) / HEIGHT_UNIT, abs=0.02)
+    expected = np.array([-0.5, 0.0, 1.0]) / np.hypot(0.5, 1.0)
+    np.testing.assert_allclose(p[4:, 8, 8], expected, atol=1e-3)
+    # a grasp turned by 90 degrees sees the slope across its opening instead
+    q = grasp_patch(rgb, height, ImageGrasp((24.0, 24.0), np.pi / 2, 10.0, 5.0), 16, 0.002, 16)
+    np.testing.assert_allclose(q[4:, 8, 8], [0.0, 0.5 / np.hypot(0.5, 1.0), 1 / np.hypot(0.5, 1.0)], atol=1e-3)
+
+
+def test_initial_height_is_the_strips_top_minus_the_grasp_depth_with_a_floor():
+    height = np.zeros((60, 60), np.float32)
+    height[25:35, 10:50] = 0.05                      # a bar along x
+    height[5:8, 5:8] = 0.2                           # something tall outside the strip
+    across = ImageGrasp((30.0, 30.0), np.pi / 2, 20.0, 6.0)     # the strip runs along y over the bar
+    assert strip_heights(height, across).max() == pytest.approx(0.05)
+    assert initial_height(height, across, grasp_depth=0.01, lowest=0.02) == pytest.approx(0.04)
+    # nothing in the strip (a clear object the camera sees through): the floor
+    assert initial_height(np.zeros((60, 60)), across, 0.01, 0.024) == pytest.approx(0.024)
+    with pytest.raises(ValueError, match="2-D"):
+        initial_height(np.zeros((4, 4, 3)), across, 0.01, 0.02)
+
+
+def test_depth_sees_the_table_through_a_transparent_object():
+    from tvgd.height.objects import height_object
+    from tvgd.sim.bench import Bench, BenchConfig, CameraConfig, PlacedObject, Scene
+    from tvgd.sim.render import SceneRenderer
+    rng = np.random.default_rng(0)
+    clear, opaque = height_object(rng, "clear_box"), height_object(rng, "carton")
+    assert clear.transparent and not opaque.transparent
+    config = BenchConfig(camera=CameraConfig(image_size=(64, 64)))
+    for backend in ("auto", "raycast"):
+        with SceneRenderer((64, 64), backend=backend) as renderer:
+            views = {}
+            for name, obj in (("clear", clear), ("opaque", opaque), ("empty", None)):
+                objects = (PlacedObject(obj, (0.0, 0.0)),) if obj else (PlacedObject(opaque, (0.25, 0.25)),)
+                views[name] = renderer.render(Bench(Scene(objects), config))
+        centre = (32, 32)
+        assert views["opaque"][1][centre] < 0.75 - 0.02                  # the carton's top
+        assert views["clear"][1][centre] == pytest.approx(0.75, abs=1e-3)  # the table behind the clear box
+        # ... while its colour shows
+        assert np.abs(views["clear"][0][centre].astype(int) - views["empty"][0][centre].astype(int)).sum() > 10
+
+
+def test_a_flat_press_over_the_whole_pad_shows_at_the_gels_frame():
+    from tvgd.tactile import ContactArea, optical_tactile_image
+    from tvgd.tactile.optical import background_image, gel_indentation
+    pressure = np.full((16, 16), 1.0e4)                          # 10 kPa everywhere
+    img = optical_tactile_image(gel_indentation(pressure), (240, 320))
+    base = (background_image((240, 320)) * 255).astype(np.uint8)
+    e = ContactArea(base, relative=0.15)(img)
+    assert e is not None and e.area > 0.6 * 240 * 320
+    half = pressure.copy()
+    half[:8] = 0                                                # only the lower half of the pad touches
+    e_half = ContactArea(base, relative=0.15)(optical_tactile_image(gel_indentation(half), (240, 320)))
+    assert e_half is not None and 0.3 < e_half.area / e.area < 0.75 and e_half.center[1] > 120
+    assert gel_indentation(np.array([-5.0, 1e9])).tolist() == [0.0, 0.0015]
+
+
+def test_best_height_is_the_largest_combined_contact():
+    from tvgd.height.dataset import best_height
+    eps = np.array([[0, 0], [100, 50], [120, 10], [0, 0]])
+    assert best_height(eps) == 1
+    assert best_height(np.zeros((5, 2))) == -1
+
+
+def small_settings(**kw):
+    from tvgd.height.dataset import HeightDatasetSettings
+    base = dict(objects=("brick", "fruit"), n_scenes=4, candidates_per_scene=1, image_size=(96, 96), pad_grid=(8, 8))
+    return HeightDatasetSettings(**{**base, **kw})
+
+
+def test_dataset_build_is_deterministic_and_refuses_other_settings(tmp_path):
+    from tvgd.height.dataset import build_height_dataset, load_height_dataset
+    from tvgd.io import DataFormatError
+    s = small_settings()
+    a = load_height_dataset(build_height_dataset(tmp_path / "a.h5", s, workers=2, progress=False))
+    b = load_height_dataset(build_height_dataset(tmp_path / "b.h5", s, workers=1, progress=False))
+    assert len(a) == 4 and a.patch.shape == (4, 7, 32, 32) and a.epsilon.shape == (4, 5, 2)
+    for key in ("patch", "heights", "outcome", "epsilon", "best", "z_initial"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    assert list(a.object) == ["brick", "fruit", "brick", "fruit"]
+    np.testing.assert_allclose(a.heights - a.z_initial[:, None], np.tile(s.offsets, (4, 1)), atol=1e-6)
+    for k in range(len(a)):            # the target is the offset of the best height
+        if a.best[k] >= 0:
+            assert a.target[k] == pytest.approx(s.offsets[a.best[k]])
+            assert a.epsilon[k, a.best[k]].sum() == a.epsilon[k].sum(axis=1).max()
+    with pytest.raises(DataFormatError, match="other settings"):
+        build_height_dataset(tmp_path / "a.h5", small_settings(grip_force=7.0))
+    with pytest.raises(FileNotFoundError, match="build_height_dataset"):
+        load_height_dataset(tmp_path / "missing.h5")
+
+
+def test_vae_file_round_trip_and_refusal(tmp_path):
+    import torch
+    from safetensors.torch import save_file
+
+    from tvgd.io import DataFormatError
+    from tvgd.models.patch_vae import PatchVAE, load_patch_vae, save_patch_vae
+    torch.manual_seed(0)
+    vae = PatchVAE(latent=4, width=8).eval()
+    x = torch.rand(3, 7, 32, 32)
+    path = save_patch_vae(vae, tmp_path / "vae.safetensors")
+    again = load_patch_vae(path)
+    torch.testing.assert_close(again.encode(x)[0], vae.encode(x)[0])
+    assert again(x)[0].shape == x.shape
+    save_file({"w": torch.zeros(1)}, str(tmp_path / "other.safetensors"))
+    with pytest.raises(DataFormatError, match="not a patch VAE"):
+        load_patch_vae(tmp_path / "other.safetensors")
+
+
+def test_regressor_study_learns_a_learnable_target_and_beats_the_mean():
+    from tvgd.height.regression import regressor_study
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(120, 3))
+    y = 1.5 * x[:, 0] - 0.5 * x[:, 1]
+    groups = np.repeat(np.arange(40), 3)
+    study = regressor_study(x, y, groups, names=("linear", "random_forest"), folds=4, workers=1, progress=False)
+    assert study["mean"]["linear"] < 1e-6
+    assert study["mean"]["random_forest"] < 0.5 * study["baseline"]["mean"]
+    assert len(study["folds"]) == 8
+    with pytest.raises(ValueError, match="at least 4 scenes"):
+        regressor_study(x[:6], y[:6], groups[:6], names=("linear",), folds=4)
+
+
+def run(*args):
+    return subprocess.run([sys.executable, *map(str, args)], cwd=REPO, capture_output=True, text=True, timeout=600)
+
+
+def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
+    data = tmp_path / "h.h5"
+    common = ["data.objects=[brick,fruit]", "data.n_scenes=8", "data.candidates_per_scene=1", "data.image_size=[96,96]",
+              "data.pad_grid=[8,8]", "progress=false"]
+    r = run("data_tools/build_height_dataset.py", f"out={data}", *[c.removeprefix("data.") for c in common],
+            f"hydra.run.dir={tmp_path / 'build'}")
+    assert r.returncode == 0, r.stderr
+    assert '"grasps": 8' in r.stdout
+    r = run("train.py", "+experiment=height_vae", f"data.path={data}", "trainer.max_epochs=2", "vae.latent=4",
+            "vae.width=8", "trainer.enable_progress_bar=false", f"hydra.run.dir={tmp_path / 'vae'}")
+    assert r.returncode == 0, r.stderr
+    vae = tmp_path / "vae" / "vae.safetensors"
+    assert vae.is_file() and list((tmp_path / "vae" / "tensorboard").glob("events.*"))
+    r = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"vae_path={vae}",
+            "regressors=[linear,svr]", "evaluation.scenes_per_object=1", "evaluation.candidates_per_scene=1",
+            "evaluation.seen=[brick]", "evaluation.difficult=[thin_plate]", "progress=false",
+            f"hydra.run.dir={tmp_path / 'reg'}")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "reg"
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name in ("linear", "svr"):
+        per_fold = metrics["regressors"][name]["mae_cm_per_fold"]
+        assert len(per_fold) == 4 and metrics["regressors"][name]["mae_cm_mean"] == pytest.approx(np.mean(per_fold))
+        assert f"| {name} | " + " | ".join(f"{v:.3f}" for v in per_fold) in (out / "regressors.md").read_text()
+    assert metrics["grasps"] + metrics["no_contact_at_any_height"] == 8
+    evaluation = json.loads((out / "evaluation.json").read_text())
+    assert [g["object"] for g in evaluation["grasps"]] == ["brick", "thin_plate"]
+    assert set(evaluation["groups"]) == {"seen", "difficult"}
+    for name in ("epsilon_boxplot.png", "regressor_folds.png", "height_regressor.skops", "epsilon_validation.md"):
+        assert (out / name).is_file(), name
+    bad = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"vae_path={tmp_path / 'none'}",
+              f"hydra.run.dir={tmp_path / 'bad'}")
+    assert bad.returncode == 2 and "train one with python train.py +experiment=height_vae" in bad.stdout + bad.stderr
+    assert "Traceback" not in bad.stderr
+    missing = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"hydra.run.dir={tmp_path / 'bad2'}")
+    assert missing.returncode == 2 and "vae_path must be given" in missing.stdout + missing.stderr
