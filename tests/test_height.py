@@ -139,6 +139,8 @@ def test_dataset_build_is_deterministic_and_refuses_other_settings(tmp_path):
             assert a.epsilon[k, a.best[k]].sum() == a.epsilon[k].sum(axis=1).max()
     with pytest.raises(DataFormatError, match="other settings"):
         build_height_dataset(tmp_path / "a.h5", small_settings(grip_force=7.0))
+    with pytest.raises(ValueError, match="contact_area must map ContactArea parameters"):
+        small_settings(contact_area={"relatve": 0.1})
     with pytest.raises(FileNotFoundError, match="build_height_dataset"):
         load_height_dataset(tmp_path / "missing.h5")
 

@@ -50,6 +50,7 @@ from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
 from ..io.atomic import atomic_path, write_text_atomic
+from ..io.errors import check_settings
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
 
@@ -87,15 +88,13 @@ class BuildSettings:
             (self.crop_size is None or self.crop_size > 0, "crop_size", "positive (source pixels) or null"),
             (self.width_scale > 0, "width_scale", "positive"),
             (isinstance(self.augment_copies, int) and self.augment_copies >= 0, "augment.copies",
-             "an integer, 0 or more"),
+             "an integer, 0 or more", self.augment_copies),
             (len(self.rotations_deg) > 0 and np.isfinite(self.rotations_deg).all(), "augment.rotations_deg",
-             "a non-empty list of angles"),
-            (len(zoom) == 2 and 0 < zoom[0] <= zoom[1] <= 1, "augment.zoom_range", "[lo, hi] with 0 < lo <= hi <= 1"),
+             "a non-empty list of angles", self.rotations_deg),
+            (len(zoom) == 2 and 0 < zoom[0] <= zoom[1] <= 1, "augment.zoom_range", "[lo, hi] with 0 < lo <= hi <= 1",
+             self.zoom_range),
         ]
-        for ok, name, expected in checks:
-            if not ok:
-                value = getattr(self, name.split(".")[-1].replace("copies", "augment_copies"))
-                raise ValueError(f"{name} must be {expected}, got {value!r}")
+        check_settings(self, checks)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

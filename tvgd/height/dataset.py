@@ -20,6 +20,7 @@ the chunks are joined into one HDF5 file.
 
 from __future__ import annotations
 
+import inspect
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..io.errors import DataFormatError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, run_grasp
@@ -71,9 +72,11 @@ class HeightDatasetSettings:
                    f"in (0, {GripperConfig().max_force:g}] N"),
                   (self.clearance >= 0 and self.depth_noise >= 0, "clearance", "0 or more"),
                   (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)")]
-        for ok, name, expected in checks:
-            if not ok:
-                raise ValueError(f"{name} must be {expected}, got {getattr(self, name)!r}")
+        check_settings(self, checks)
+        allowed = set(inspect.signature(ContactArea).parameters) - {"base", "strict"}
+        if not isinstance(self.contact_area, dict) or set(self.contact_area) - allowed:
+            raise ValueError(f"contact_area must map ContactArea parameters ({', '.join(sorted(allowed))}) to values, "
+                             f"got {self.contact_area!r}")
 
     def bench_config(self) -> BenchConfig:
         return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),

@@ -13,3 +13,14 @@ class DataFormatError(ValueError):
         self.line = line
         where = f"{self.path}:{line}" if line is not None else str(self.path)
         super().__init__(f"{where}: {message}")
+
+
+def check_settings(settings, checks) -> None:
+    """Raise ``ValueError("<name> must be <expected>, got <value>")`` for the first failed check.
+    A check is ``(ok, name, expected)`` or ``(ok, name, expected, value)``; without a value, the
+    setting's attribute named by ``name`` (up to a space) is shown."""
+    for check in checks:
+        ok, name, expected = check[:3]
+        if not ok:
+            value = check[3] if len(check) > 3 else getattr(settings, name.split(" ")[0], None)
+            raise ValueError(f"{name} must be {expected}, got {value!r}")

@@ -32,7 +32,7 @@ import numpy as np
 from ..grasp import GraspRectangles, wrap_angle
 from ..io.atomic import write_text_atomic
 from ..io.cornell import write_cornell_sample
-from ..io.errors import DataFormatError
+from ..io.errors import DataFormatError, check_settings
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
@@ -79,9 +79,7 @@ class SimDatasetSettings:
                   (min(self.image_size) >= 32, "image_size", "at least 32 x 32 pixels"),
                   (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
                   (self.depth_noise >= 0 and self.voltage_noise >= 0, "depth_noise / voltage_noise", "0 or more")]
-        for ok, name, expected in checks:
-            if not ok:
-                raise ValueError(f"{name} must be {expected}, got {getattr(self, name.split(' ')[0])!r}")
+        check_settings(self, checks)
 
     def bench_config(self) -> BenchConfig:
         # labels come from outcomes and pad forces, not from taxel maps: no mesh SDFs needed

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..io.errors import DataFormatError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
@@ -72,9 +72,7 @@ class StabilityDatasetSettings:
                   (0 < self.force_tolerance < 1, "force_tolerance", "in (0, 1)"),
                   (self.pressure_noise >= 0, "pressure_noise", "0 or more"),
                   (len(self.pad_grid) == 2 and min(self.pad_grid) >= 1, "pad_grid", "(rows, cols) of at least 1")]
-        for ok, name, expected in checks:
-            if not ok:
-                raise ValueError(f"{name} must be {expected}, got {getattr(self, name)!r}")
+        check_settings(self, checks)
 
     @property
     def n_grasps(self) -> int:
