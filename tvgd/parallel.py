@@ -12,8 +12,11 @@ finishing its queue for nobody.
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 import re
+import shutil
 import threading
 import time
 from pathlib import Path
@@ -21,6 +24,10 @@ from typing import Callable, Iterable, Iterator
 
 from tqdm.auto import tqdm
 
+from .io.atomic import atomic_path
+from .io.errors import DataFormatError
+
+log = logging.getLogger(__name__)
 _watching = False
 
 
@@ -96,12 +103,6 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     out)`` and removes the parts. ``settings`` (plain data) is recorded beside the parts, and parts
     made with other settings are refused. Returns ``out``, or None while chunks are missing.
     """
-    import json
-    import logging
-    import shutil
-
-    from .io.atomic import atomic_path
-    from .io.errors import DataFormatError
     out = Path(out)
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
@@ -120,8 +121,8 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
         pass
     missing = [p for p in paths if not p.is_file()]
     if missing:
-        logging.getLogger(__name__).info("%d of %d chunks simulated; run the other shards (or without shard=) to "
-                                         "finish %s", len(paths) - len(missing), len(paths), out)
+        log.info("%d of %d chunks simulated; run the other shards (or without shard=) to finish %s",
+                 len(paths) - len(missing), len(paths), out)
         return None
     join(paths, out)
     shutil.rmtree(parts)
