@@ -19,6 +19,7 @@ fsr:                 # fingertip FSR model U = k F + b, and the network target (
   target_scale: 2.5
   max_force: 50.0    # N: label voltages outside the read-outs of 0 N .. max_force are refused
 workers: null        # processes; null = all cores
+executor: null           # a Dask scheduler (tcp://host:8786) or local:N to run the work on a cluster; null = local processes
 shard: null          # "i/n": build only the i-th of n contiguous parts of the sorted image list
 seed: 0
 preview: 4           # samples drawn to preview.png in the run directory (0 = none)

@@ -20,6 +20,7 @@ fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibra
 exclude_materials: []    # presets never drawn; the force-control test set's (tvgd.sim.objects.FORCE_TEST_MATERIALS):
                          # [lego_brick, metal_part, plastic_bottle, printed_part, tennis_ball, tetra_pak]
 workers: null            # processes; null = all cores
+executor: null           # a Dask scheduler (tcp://host:8786) or local:N to run the work on a cluster; null = local processes
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes
 preview: 4               # images drawn to preview.png in the run directory (0 = none)
 progress: true

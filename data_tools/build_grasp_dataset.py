@@ -14,8 +14,9 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.pipelines.cli import clear_errors, setting
 from tvgd.datasets import BuildSettings, build_grasp_dataset
+from tvgd.parallel import cluster
+from tvgd.pipelines.cli import clear_errors, setting
 from tvgd.tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -36,8 +37,9 @@ def settings_from_config(cfg: DictConfig) -> BuildSettings:
 @clear_errors
 def main(cfg: DictConfig) -> None:
     settings = settings_from_config(cfg)                 # every setting checked before any work
-    out = build_grasp_dataset(cfg.root, cfg.out, settings, object_map=cfg.object_map,
-                              workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
+    with cluster(cfg.executor):
+        out = build_grasp_dataset(cfg.root, cfg.out, settings, object_map=cfg.object_map,
+                                  workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
     print(f"dataset: {Path(out).resolve()}")
     if cfg.preview:
         from tvgd.datasets import save_dataset_preview

@@ -16,6 +16,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from tvgd.parallel import cluster
 from tvgd.pipelines.cli import clear_errors, setting
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
 
@@ -34,7 +35,8 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
 @clear_errors
 def main(cfg: DictConfig) -> None:
     settings = settings_from_config(cfg)
-    out = build_sim_grasp_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
+    with cluster(cfg.executor):
+        out = build_sim_grasp_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
     print(json.dumps(dataset_summary(out), indent=1))
     print(f"dataset: {Path(out).resolve()}")
     if cfg.preview and (Path(out) / "object_ids.txt").read_text().strip():

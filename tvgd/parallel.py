@@ -1,12 +1,20 @@
 """Work spread over processes, for the dataset builders and converters.
 
-``ordered_map`` runs a function over tasks on ``workers`` processes (joblib's loky backend: fresh
-interpreters, reused between tasks, started lazily) and yields the results in task order, so
-that what a builder writes never depends on how many workers ran it. One worker runs in this
-process. A worker whose parent dies (``kill -9``, out of memory) exits within a second instead of
+``ordered_map`` runs a function over tasks on ``workers`` processes and yields the results in
+task order, so that what a builder writes never depends on how many workers ran it, or where.
+Where the tasks run is joblib's choice of backend:
+
+- by default, local processes (joblib's loky backend: fresh interpreters, reused between tasks,
+  started lazily); one worker runs in this process;
+- inside ``with cluster(address):``, a Dask cluster (joblib's Dask backend on a
+  ``distributed.Client``): a scheduler address (``tcp://host:8786``) for a cluster across
+  machines, or ``local:N`` for N worker processes on this machine. Workers must see the builder's
+  output folder (a shared file system), since each task writes its own part there.
+
+A local worker whose parent dies (``kill -9``, out of memory) exits within a second instead of
 finishing its queue for nobody.
 
-``shard_slice`` cuts a task list into contiguous parts for builds spread over machines;
+``shard_slice`` cuts a task list into contiguous parts for builds spread over machines by hand;
 ``build_in_chunks`` is the resumable, shardable chunked build of the simulated tactile datasets.
 """
 
@@ -19,6 +27,7 @@ import re
 import shutil
 import threading
 import time
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
@@ -29,6 +38,7 @@ from .io.errors import DataFormatError
 
 log = logging.getLogger(__name__)
 _watching = False
+_on_cluster = False          # inside ``cluster()``: ordered_map sends its tasks to Dask
 
 
 def _exit_with_parent() -> None:
@@ -60,11 +70,14 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
     ``size(task)`` counts a task as that many items (e.g. the attempts of a run). ``fn`` and the
     tasks must be picklable (module-level functions, plain data)."""
     tasks = list(tasks)
-    workers = min(workers or os.cpu_count() or 1, max(len(tasks), 1))
     sizes = [size(t) if size else 1 for t in tasks]
     bar = tqdm(total=total if total is not None else done + sum(sizes), initial=done, desc=desc, unit=unit,
                disable=not progress)
-    if workers > 1:
+    if _on_cluster:         # all of the cluster's worker threads, unless told fewer
+        workers = workers or -1
+    else:
+        workers = min(workers or os.cpu_count() or 1, max(len(tasks), 1))
+    if _on_cluster or workers > 1:
         from joblib import Parallel, delayed
         results = Parallel(n_jobs=workers, return_as="generator", batch_size=1, pre_dispatch="2*n_jobs")(
             delayed(_run)(fn, t) for t in tasks)
@@ -78,6 +91,35 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
         if hasattr(results, "close"):        # an abandoned loop cancels the tasks not started
             results.close()
         bar.close()
+
+
+@contextmanager
+def cluster(address: str | None):
+    """Run every ``ordered_map`` inside the block on a Dask cluster: ``address`` is a scheduler's
+    (``tcp://host:8786``) or ``local:N`` (N worker processes started here, one thread each). None
+    changes nothing (local processes). Yields the ``distributed.Client`` (or None)."""
+    global _on_cluster
+    if address is None:
+        yield None
+        return
+    try:
+        from distributed import Client, LocalCluster
+        from joblib import parallel_config
+    except ImportError:
+        raise ValueError(f"executor={address!r} needs Dask: pip install 'tvgd[cluster]'") from None
+    local = re.fullmatch(r"local:(\d+)", str(address))
+    if not local and not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", str(address)):
+        raise ValueError(f"executor must be a Dask scheduler address (tcp://host:8786) or local:N, got {address!r}")
+    target = LocalCluster(n_workers=int(local.group(1)), threads_per_worker=1, processes=True,
+                          dashboard_address=None) if local else nullcontext(str(address))
+    with target as where, Client(where) as client, parallel_config(backend="dask"):
+        log.info("running on the Dask cluster at %s (%d worker threads)", client.scheduler.address,
+                 sum(client.nthreads().values()))
+        before, _on_cluster = _on_cluster, True
+        try:
+            yield client
+        finally:
+            _on_cluster = before
 
 
 def shard_slice(n: int, shard: str | None) -> slice:
