@@ -143,9 +143,18 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     exists is done, so an interrupted build resumes; ``shard="i/n"`` builds only that part of the
     chunks (on another machine). The first run that finds every chunk calls ``join(chunk_paths,
     out)`` and removes the parts. ``settings`` (plain data) is recorded beside the parts, and parts
-    made with other settings are refused. Returns ``out``, or None while chunks are missing.
+    made with other settings are refused. ``join`` writes an HDF5 file with ``settings`` as JSON in
+    its ``settings`` attribute: an existing ``out`` is returned as it is when it holds the same
+    settings, and refused otherwise. Returns ``out``, or None while chunks are missing.
     """
     out = Path(out)
+    if out.is_file():
+        import h5py
+        with h5py.File(out, "r") as f:
+            stored = json.loads(f.attrs.get("settings", "{}"))
+        if stored != json.loads(json.dumps(settings)):
+            raise DataFormatError(out, "exists and was built with other settings; choose another output file")
+        return out
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
     settings_file = parts / "settings.json"

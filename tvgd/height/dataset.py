@@ -220,12 +220,6 @@ def _recorded(s: HeightDatasetSettings) -> dict:
 def build_height_dataset(out, settings: HeightDatasetSettings = HeightDatasetSettings(), workers: int | None = None,
                          shard: str | None = None, progress: bool = True) -> Path | None:
     """Simulate (or resume) the dataset into ``out`` (HDF5); None while other shards are missing."""
-    out = Path(out)
-    if out.is_file():
-        stored = read_settings(out)
-        if stored != _recorded(settings):
-            raise DataFormatError(out, "exists and was built with other settings; choose another output file")
-        return out
     return build_in_chunks(out, _recorded(settings), settings.n_scenes, CHUNK, _simulate_chunk,
                            lambda paths, path: _join(paths, path, settings), workers, shard, progress)
 
@@ -244,12 +238,6 @@ def _join(paths: list[Path], out: Path, s: HeightDatasetSettings) -> None:
         f.attrs["outcomes"] = json.dumps(list(OUTCOMES))
         f.attrs["units"] = ("heights, z_initial, target, object_top: m above the table; epsilon: tactile-image "
                             "pixels, (grasp, height, pad); grasp: x, y (m), yaw (rad), opening (m)")
-
-
-def read_settings(path) -> dict:
-    import h5py
-    with h5py.File(path, "r") as f:
-        return json.loads(f.attrs.get("settings", "{}"))
 
 
 @dataclass

@@ -1,11 +1,11 @@
 """Grasping with vs without the learnt height correction (the source paper's Table III).
 
 New scenes of each object (a seed apart from the training data's): seen objects in new poses and
-the difficult objects kept out of training. Each candidate is grasped twice on the bench, at the
-heuristic height z_i and at z_i + the predicted correction (clipped to the range of heights the
-dataset tried), with the dataset's grip force; success = lifted and kept, stable = ``held``.
-A third grasp at z_i + the training data's median correction is the control: it tells how much of
-the gain a constant offset would give without looking at the patch.
+the difficult objects kept out of training. Each candidate is grasped on the bench at the
+heuristic height z_i, at z_i + the predicted correction (clipped to the range of heights the
+dataset tried) and, as the control, at z_i + the training data's median correction, which tells
+how much of the gain a constant offset gives without looking at the patch; all with the dataset's
+grip force. Success = lifted and kept, stable = ``held``.
 """
 
 from __future__ import annotations
@@ -26,11 +26,8 @@ class HeightCorrector:
     def __init__(self, vae, regressor, limits: tuple[float, float]):
         self.vae, self.regressor, self.limits = vae.eval(), regressor, limits
 
-    def encode(self, patches: np.ndarray) -> np.ndarray:
-        return encode(self.vae, patches)
-
     def __call__(self, patches: np.ndarray) -> np.ndarray:
-        cm = self.regressor.predict(self.encode(np.asarray(patches, dtype=np.float32)))
+        cm = self.regressor.predict(encode(self.vae, patches))
         return np.clip(cm / 100.0, *self.limits)
 
 

@@ -60,13 +60,13 @@ def load_dataset(cfg: DictConfig):
     from ..height.dataset import build_height_dataset, load_height_dataset
     d = cfg.data
     if d.get("path"):
-        return load_height_dataset(d.path), None
+        return load_height_dataset(d.path)
     s = height_data_settings(d)
     path = default_dataset_path(cfg.paths.cache_dir, s)
     if not path.is_file():
         log.info("simulating the height dataset (%d scenes) into %s; this happens once", s.n_scenes, path)
     build_height_dataset(path, s, workers=cfg.get("workers"), progress=cfg.get("progress", True))
-    return load_height_dataset(path), s
+    return load_height_dataset(path)
 
 
 def scene_split(scenes: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -87,10 +87,11 @@ def run_height_vae(cfg: DictConfig) -> dict:
 
     from ..lit.height_vae import PatchVAEModule
     from ..models.patch_vae import PatchVAE, save_patch_vae
-    from .train import instantiate_all
+    from .train import check_trainer, instantiate_all
     check_config_vae(cfg)
+    check_trainer(cfg)
     L.seed_everything(int(cfg.seed), workers=True)
-    data, _ = load_dataset(cfg)
+    data = load_dataset(cfg)
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     train_rows, val_rows = scene_split(data.scene, float(cfg.val_fraction), int(cfg.seed))
@@ -102,11 +103,7 @@ def run_height_vae(cfg: DictConfig) -> dict:
                    width=setting(cfg, "vae.width", int))
     module = PatchVAEModule(vae, lr=setting(cfg, "lr", float), beta=setting(cfg, "beta", float),
                             log_images=setting(cfg, "log_images", int))
-    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
-    if str(trainer_cfg.get("precision")) == "auto":
-        from ..models.precision import device_type, resolve
-        trainer_cfg["precision"] = resolve("auto", device_type(trainer_cfg.get("accelerator")), "training")
-    trainer = hydra.utils.instantiate(trainer_cfg, callbacks=instantiate_all(cfg.get("callbacks")),
+    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
                                       logger=instantiate_all(cfg.get("logger")) or False)
     trainer.fit(module, train_loader, val_loader if len(val_rows) else None)
     best = getattr(trainer.checkpoint_callback, "best_model_path", "") if trainer.checkpoint_callback else ""
@@ -132,7 +129,7 @@ def check_config_vae(cfg: DictConfig) -> None:
 def run_height_regressor(cfg: DictConfig) -> dict:
     from ..height import evaluation, regression, validation
     from ..height.dataset import settings_from_dict
-    from ..height.objects import DIFFICULT_OBJECTS, HEIGHT_OBJECTS
+    from ..height.objects import HEIGHT_OBJECTS
     from ..models.patch_vae import load_patch_vae
     from ..parallel import ordered_map
     from ..stability.models import save_model
@@ -148,7 +145,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
         if name not in HEIGHT_OBJECTS:
             raise ValueError(f"evaluation object {name!r} is unknown; the height objects are {sorted(HEIGHT_OBJECTS)}")
     vae = load_patch_vae(cfg.vae_path)
-    data, _ = load_dataset(cfg)
+    data = load_dataset(cfg)
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     progress, workers, seed = cfg.get("progress", True), cfg.get("workers"), int(cfg.seed)
@@ -190,7 +187,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
                                             Path(cfg.vae_path).resolve(), model_path.resolve(), float(np.median(y)) / 100)
         rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
                                            unit="scene", progress=progress) for r in scene]
-        difficult = set(ev.difficult) | (set(DIFFICULT_OBJECTS) - set(ev.seen))
+        difficult = set(ev.difficult)
         summary = evaluation.summarise(rows, difficult)
         result["evaluation"] = evaluation.markdown(summary, difficult)
         write_text_atomic(out_dir / "evaluation.md", result["evaluation"])

@@ -60,6 +60,12 @@ def check_config(cfg: DictConfig) -> None:
     deep inside Lightning): run before the default dataset is simulated or anything is written."""
     if cfg.split not in ("image", "object"):
         raise ValueError(f"split must be 'image' or 'object', got {cfg.split!r}")
+    check_trainer(cfg)
+    check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")
+
+
+def check_trainer(cfg: DictConfig) -> None:
+    """The ``trainer`` group's numbers and precision (``auto`` resolved in place for this machine)."""
     t = cfg.trainer
     for key in _TRAINER_INTS + _TRAINER_NUMBERS:
         value = t.get(key)
@@ -75,7 +81,6 @@ def check_config(cfg: DictConfig) -> None:
     if precision in ("16", "16-mixed") and device_type(t.get("accelerator")) == "cpu":
         raise ValueError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
                          "instead; choose trainer.precision=bf16-mixed or 32-true")
-    check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")
 
 
 def train(cfg: DictConfig) -> dict:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError, check_settings
+from ..io.errors import check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
@@ -179,10 +179,6 @@ def build_stability_dataset(out, settings: StabilityDatasetSettings = StabilityD
                             workers: int | None = None, shard: str | None = None, progress: bool = True) -> Path | None:
     """Simulate (or resume) the dataset; returns ``out`` once every chunk is there and joined, or
     None when other shards are still missing."""
-    out = Path(out)
-    if out.is_file():
-        _check_settings(out, settings)
-        return out
     wanted = {**asdict(settings), "physics_version": PHYSICS_VERSION}
     return build_in_chunks(out, wanted, settings.n_grasps, CHUNK, _simulate_chunk,
                            lambda paths, path: _join(paths, path, settings), workers, shard, progress)
@@ -204,14 +200,6 @@ def _join(paths: list[Path], out: Path, s: StabilityDatasetSettings) -> None:
         f.attrs["feature_names"] = json.dumps(feature_names(s.pad_grid))
         f.attrs["outcomes"] = json.dumps(list(OUTCOMES))
         f.attrs["units"] = "features: kPa per taxel, (grasp, pad left/right, row, col); forces N; mass kg"
-
-
-def _check_settings(out: Path, s: StabilityDatasetSettings) -> None:
-    import h5py
-    with h5py.File(out, "r") as f:
-        stored = json.loads(f.attrs.get("settings", "{}"))
-    if stored != json.loads(json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION})):
-        raise DataFormatError(out, "exists and was built with other settings; choose another output file")
 
 
 def dataset_summary(table: TactileTable, path) -> dict:
