@@ -11,8 +11,13 @@ class DataFormatError(ValueError):
     def __init__(self, path, message: str, line: int | None = None):
         self.path = Path(path)
         self.line = line
+        self.message = message
         where = f"{self.path}:{line}" if line is not None else str(self.path)
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):
+        # raised in a worker process, it must pickle back to the parent with its fields
+        return self.__class__, (self.path, self.message, self.line)
 
 
 def check_settings(settings, checks) -> None:
