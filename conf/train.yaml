@@ -14,6 +14,7 @@ split: image             # image | object
 folds: null              # k for k-fold; the test set is then fold `fold`
 fold: 0
 ckpt_path: null          # resume training from this checkpoint
+init_from: null          # start from this checkpoint's network weights, with a fresh optimiser (fine-tuning)
 test: true               # evaluate the best checkpoint on the test split after training
 
 paths:

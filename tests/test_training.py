@@ -371,3 +371,27 @@ def test_the_test_step_scores_known_predictions(tmp_path):
     assert s["iou_accuracy"] == pytest.approx(3 / 5)             # images 0, 1 and 3 have the predicted grasp
     assert s["force_accuracy"] == pytest.approx(2 / 3)           # of those, image 1's label is 2 N, not 14.6
     assert s["joint_accuracy"] == pytest.approx(2 / 5)
+
+
+def test_fine_tuning_starts_from_the_checkpoint_weights_with_a_fresh_optimiser(checkpoint, tiny_h5, tmp_path,
+                                                                              monkeypatch):
+    from tvgd.models.checkpoints import load_checkpoint, network_from_checkpoint
+    from tvgd.pipelines import train as train_pipeline
+    start = {}
+
+    class RecordStart(train_pipeline.L.Callback):
+        def on_train_start(self, trainer, module):
+            start.update({k: v.clone() for k, v in module.net.state_dict().items()})
+
+    original = train_pipeline.instantiate_all
+    monkeypatch.setattr(train_pipeline, "instantiate_all", lambda group: original(group) + (
+        [RecordStart()] if group is not None and "model_checkpoint" in group else []))
+    result = train(config(tmp_path, "+experiment=ggcnn_force", f"data.path={tiny_h5}", "trainer.max_steps=1",
+                          "test=false", "model.net.inputs=rgbd", f"init_from={checkpoint}"))
+    trained = network_from_checkpoint(load_checkpoint(checkpoint)).state_dict()
+    assert start and all(torch.equal(start[k], trained[k]) for k in trained)
+    assert result["global_step"] == 1                                   # the step count started again
+    # a checkpoint of another network is refused with its path
+    with pytest.raises(DataFormatError, match="is not the one configured"):
+        train(config(tmp_path / "other", "+experiment=grconvnet", f"data.path={tiny_h5}", "trainer.max_steps=1",
+                     "test=false", f"init_from={checkpoint}"))

@@ -45,6 +45,19 @@ def build_module(cfg: DictConfig, settings: dict):
                       **kwargs)
 
 
+def init_weights(module, path) -> None:
+    """Start from the network weights of the checkpoint at ``path`` (fine-tuning: the optimiser,
+    the learning-rate schedule and the step count start fresh). The networks must match."""
+    from ..io import DataFormatError
+    from ..models.checkpoints import load_checkpoint, network_from_checkpoint
+    ckpt = load_checkpoint(path)
+    if ckpt["hyper_parameters"]["net_config"] != module.hparams.net_config:
+        raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
+                                    f"configured here ({module.hparams.net_config})")
+    module.net.load_state_dict(network_from_checkpoint(ckpt, path).state_dict())
+    log.info("network weights from %s", path)
+
+
 def instantiate_all(group: DictConfig | None) -> list:
     return [hydra.utils.instantiate(c) for c in (group or {}).values() if c is not None and "_target_" in c]
 
@@ -94,6 +107,8 @@ def train(cfg: DictConfig) -> dict:
                     path, settings["output_size"], cfg.input_size)
     datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
     module = build_module(cfg, settings)
+    if cfg.get("init_from"):
+        init_weights(module, cfg.init_from)
     callbacks = instantiate_all(cfg.get("callbacks"))
     if not cfg.trainer.get("enable_progress_bar", True):   # Lightning refuses a bar callback then
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.ProgressBar)]
