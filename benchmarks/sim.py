@@ -100,7 +100,7 @@ def episodes(n: int) -> None:
 
 
 def render(n: int) -> None:
-    settings = SimDatasetSettings(image_size=(336, 336))
+    settings = SimDatasetSettings(camera=CameraConfig(image_size=(336, 336)))
     cam = CameraConfig(image_size=(336, 336))
     scenes = [make_scene(settings, i)[0] for i in range(n)]
     rows = []

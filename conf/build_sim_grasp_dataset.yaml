@@ -1,24 +1,40 @@
-# python data_tools/build_sim_grasp_dataset.py n_scenes=N out=DIR
+# python data_tools/build_sim_grasp_dataset.py n_scenes=N out=DIR [camera=cornell|jacquard] [appearance.enabled=true]
 # Simulates grasps on the MuJoCo bench and writes a tactile-augmented Cornell-format dataset.
+defaults:
+  - camera: bench        # the camera and its depth noise: bench, cornell or jacquard (conf/camera/)
+  - _self_
+
 out: ???                 # output folder (Cornell layout: 01/pcd0100r.png ..., tactile/, meta/)
 n_scenes: 32
 seed: 0
 views_per_set: 2         # scenes per object set (same objects, new arrangement) for object-wise splits
 objects_per_scene: [1, 4]
-candidates_per_object: 4 # executed grasps per object and scene
+candidates_per_object: 6 # executed grasps per object and scene (every one that holds is a positive)
 test_force: 20.0         # N, force limit of each candidate's first try
 force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin
 force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
-depth_noise: 0.0008      # m, std of the depth camera noise
 voltage_noise: 0.01      # V, std of the FSR read-out noise
-image_size: [336, 336]   # rows, cols of the top-down camera
+appearance:              # randomised looks (visual only: grasp outcomes do not change)
+  enabled: false         # false: flat colours, one light, the plain table
+  textured_objects: 0.5  # share of objects with a procedural texture
+  extra_lights: [0, 2]   # lights besides the key light
+  distractors: [0, 3]    # flat visual-only things on the table (paper, tape)
+  tilt_jitter: 3.0       # camera pose jitter: +- degrees of tilt, azimuth and roll,
+  azimuth_jitter: 8.0
+  roll_jitter: 5.0
+  height_jitter: 0.05    # +- share of the camera height
+  target_jitter: 0.02    # +- m of the aimed-at point
+  exposure: [0.75, 1.25] # gain range (and 0.9-1.1 white balance per channel)
+  rgb_noise: 0.015       # std of pixel noise, share of full scale
 pad_grid: [8, 8]         # taxels per pad (rows along the finger, cols across)
 fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibration)
   k: -0.126
   b: 5.084
 exclude_materials: []    # presets never drawn; the force-control test set's (tvgd.sim.objects.FORCE_TEST_MATERIALS):
                          # [lego_brick, metal_part, plastic_bottle, printed_part, tennis_ball, tetra_pak]
+mesh_library: null       # a mesh library from data_tools/convert_mesh_assets.py
+mesh_objects: 0.0        # share of objects drawn from mesh_library (with a material preset's physics)
 workers: null            # processes; null = all cores
 executor: null           # a Dask scheduler (tcp://host:8786) or local:N to run the work on a cluster; null = local processes
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes

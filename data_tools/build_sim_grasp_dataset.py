@@ -1,6 +1,7 @@
 """Simulate grasps on the MuJoCo bench and write a tactile-augmented Cornell-format dataset.
 
     python data_tools/build_sim_grasp_dataset.py n_scenes=200 out=data/sim_cornell
+    python data_tools/build_sim_grasp_dataset.py camera=cornell appearance.enabled=true n_scenes=200 out=data/sim_kinect
     python data_tools/build_grasp_dataset.py root=data/sim_cornell out=data/sim_cornell.h5
     python data_tools/build_sim_grasp_dataset.py --help
 
@@ -18,17 +19,30 @@ from omegaconf import DictConfig
 
 from tvgd.parallel import cluster
 from tvgd.pipelines.cli import clear_errors, setting
+from tvgd.sim.appearance import AppearanceRandomisation
+from tvgd.sim.bench import CameraConfig
+from tvgd.sim.depth_noise import DepthNoise
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
 
 def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
     ints = ("n_scenes", "seed", "views_per_set", "candidates_per_object")
-    floats = ("test_force", "force_margin", "force_tolerance", "grasp_depth", "depth_noise", "voltage_noise")
+    floats = ("test_force", "force_margin", "force_tolerance", "grasp_depth", "voltage_noise")
+    cam, noise, look = cfg.camera, cfg.depth_noise, cfg.appearance
+    camera = CameraConfig(**{k: setting(cam, k, float) for k in ("height", "fovy", "tilt", "azimuth", "roll")},
+                          image_size=setting(cam, "image_size", (tuple, int)), target=setting(cam, "target", (tuple, float)),
+                          depth_output=str(cam.depth_output))
+    depth_noise = DepthNoise(**{k: setting(noise, k, float) for k in noise if k != "inpaint"}, inpaint=bool(noise.inpaint))
+    appearance = AppearanceRandomisation(
+        enabled=bool(look.enabled), **{k: setting(look, k, (tuple, int)) for k in ("extra_lights", "distractors")},
+        exposure=setting(look, "exposure", (tuple, float)),
+        **{k: setting(look, k, float) for k in look if k not in ("enabled", "extra_lights", "distractors", "exposure")})
     return SimDatasetSettings(
         **{k: setting(cfg, k, int) for k in ints}, **{k: setting(cfg, k, float) for k in floats},
-        objects_per_scene=setting(cfg, "objects_per_scene", (tuple, int)),
-        image_size=setting(cfg, "image_size", (tuple, int)), pad_grid=setting(cfg, "pad_grid", (tuple, int)),
+        objects_per_scene=setting(cfg, "objects_per_scene", (tuple, int)), camera=camera, depth_noise=depth_noise,
+        appearance=appearance, pad_grid=setting(cfg, "pad_grid", (tuple, int)),
         fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
-        exclude_materials=tuple(cfg.exclude_materials or ()))
+        exclude_materials=tuple(cfg.exclude_materials or ()), mesh_objects=setting(cfg, "mesh_objects", float),
+        mesh_library=None if cfg.mesh_library is None else str(Path(cfg.mesh_library).resolve()))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_sim_grasp_dataset")

@@ -41,9 +41,10 @@ def h5_arrays(path) -> dict:
 
 def test_a_build_on_a_two_worker_dask_cluster_writes_the_same_files_as_the_local_build(tmp_path):
     from tvgd.datasets import BuildSettings, build_grasp_dataset
+    from tvgd.sim.bench import CameraConfig
     from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
     s = SimDatasetSettings(n_scenes=3, seed=3, objects_per_scene=(1, 2), candidates_per_object=2, force_tolerance=0.1,
-                           image_size=(96, 96))
+                           camera=CameraConfig(image_size=(96, 96)))
     h5 = BuildSettings(output_size=64, crop_size=96)
     build_sim_grasp_dataset(tmp_path / "local", s, workers=2, progress=False)
     build_grasp_dataset(tmp_path / "local", tmp_path / "local.h5", h5, workers=2, progress=False)

@@ -31,6 +31,7 @@ settled state of that model.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 
@@ -85,11 +86,41 @@ class GripperConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """A top-down RGB-D camera over the table centre (OpenCV-style pinhole, square pixels)."""
+    """An RGB-D camera over the table (OpenCV-style pinhole, square pixels, principal point at the
+    image centre).
 
-    height: float = 0.75                # above the table top
+    The optical axis passes through ``target`` on the table top. ``height`` is the camera's height
+    above the table; ``tilt`` leans the camera back from straight down (degrees), so that it looks
+    across the table towards the direction ``azimuth`` (degrees from world +y, counter-clockwise)
+    and the far side of the table is at the image's top; ``roll`` turns the image about the optical
+    axis. ``depth_output`` is what a depth pixel holds: ``"z"``, the distance along the optical
+    axis (what renderers give), or ``"range"``, the distance from the camera centre (what the
+    Cornell depth images made from point clouds hold).
+    """
+
+    height: float = 0.75                # above the table top, m
     fovy: float = 30.0                  # vertical field of view, degrees
     image_size: tuple = (336, 336)      # (rows, columns)
+    tilt: float = 0.0                   # degrees from looking straight down
+    azimuth: float = 0.0
+    roll: float = 0.0
+    target: tuple = (0.0, 0.0)          # x, y on the table where the optical axis meets it
+    depth_output: str = "z"
+
+    def __post_init__(self):
+        if len(self.image_size) != 2 or min(self.image_size) < 1:
+            raise ValueError(f"camera image_size must be (rows, cols), got {self.image_size!r}")
+        if self.height <= 0 or not 0 < self.fovy < 180:
+            raise ValueError(f"camera height must be positive and fovy in (0, 180) degrees, got {self.height} "
+                             f"and {self.fovy}")
+        if not 0 <= self.tilt < 80:
+            raise ValueError(f"camera tilt must be in [0, 80) degrees, got {self.tilt}")
+        if self.depth_output not in ("z", "range"):
+            raise ValueError(f"camera depth_output must be 'z' or 'range', got {self.depth_output!r}")
+
+    @property
+    def top_down(self) -> bool:
+        return self.tilt == 0 and self.roll == 0 and self.azimuth == 0 and tuple(self.target) == (0.0, 0.0)
 
     @property
     def intrinsics(self) -> np.ndarray:
@@ -101,32 +132,85 @@ class CameraConfig:
     @property
     def camera_to_world(self) -> np.ndarray:
         """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the world."""
-        t = np.eye(4)
-        t[:3, :3] = np.diag([1.0, -1.0, -1.0])
-        t[2, 3] = self.height
-        return t
+        t, a, r = np.deg2rad([self.tilt, self.azimuth, self.roll])
+        # straight down with image up = world +y, leaned back by the tilt about the camera's x axis
+        x, y, z = np.array([1.0, 0, 0]), np.array([0, -np.cos(t), -np.sin(t)]), np.array([0, np.sin(t), -np.cos(t)])
+        x, y = np.cos(r) * x + np.sin(r) * y, -np.sin(r) * x + np.cos(r) * y     # roll about the optical axis
+        turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        out = np.eye(4)
+        out[:3, :3] = turn @ np.stack([x, y, z], axis=1)
+        target = np.array([*self.target, 0.0])
+        out[:3, 3] = target - out[:3, 2] * self.height / np.cos(t)
+        return out
 
     def project(self, points) -> np.ndarray:
         """World points (N, 3) -> pixel coordinates (N, 2) as (column, row)."""
+        return self.project_with_depth(points)[0]
+
+    def project_with_depth(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N, 2) and the z-depth along the optical axis (N,) of world points."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
         t = self.camera_to_world
         cam = (p - t[:3, 3]) @ t[:3, :3]
         uv = cam @ self.intrinsics.T
-        return uv[:, :2] / uv[:, 2:3]
+        return uv[:, :2] / uv[:, 2:3], cam[:, 2]
+
+    def pixel_rays(self) -> np.ndarray:
+        """(H, W, 3) camera-frame rays with unit z through each pixel centre."""
+        rows, cols = self.image_size
+        k = self.intrinsics
+        v, u = np.mgrid[0:rows, 0:cols]
+        return np.stack([(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones((rows, cols))], axis=-1)
+
+    def to_output_depth(self, z_depth: np.ndarray) -> np.ndarray:
+        """A rendered z-depth image in this camera's ``depth_output`` convention."""
+        if self.depth_output == "z":
+            return z_depth
+        return (z_depth * np.linalg.norm(self.pixel_rays(), axis=-1)).astype(z_depth.dtype)
 
     def back_project(self, depth: np.ndarray) -> np.ndarray:
         """World points (H, W, 3) of a z-depth image (metres along the optical axis, as the camera
         renders it), pixel centres at integer coordinates."""
-        rows, cols = depth.shape
-        k = self.intrinsics
-        v, u = np.mgrid[0:rows, 0:cols]
-        cam = np.stack([(u - k[0, 2]) * depth / k[0, 0], (v - k[1, 2]) * depth / k[1, 1], depth], axis=-1)
+        if depth.shape != tuple(self.image_size):
+            raise ValueError(f"depth image is {depth.shape}, the camera's {tuple(self.image_size)}")
+        cam = self.pixel_rays() * depth[..., None]
         t = self.camera_to_world
         return cam @ t[:3, :3].T + t[:3, 3]
 
     def metres_to_pixels(self, length: float, z: float) -> float:
-        """Image length of a horizontal segment of ``length`` metres at height ``z``."""
+        """Image length of a horizontal segment of ``length`` metres at height ``z`` under a
+        top-down camera (for a tilted camera, project the segment's ends instead)."""
+        if not self.top_down:
+            raise ValueError("metres_to_pixels is for a top-down camera; project() the segment's ends")
         return length * self.intrinsics[0, 0] / (self.height - z)
+
+    def mjcf(self) -> str:
+        """The MuJoCo ``<camera>`` element of this camera (MuJoCo's camera looks down its -z with
+        +y up: OpenCV's frame with y and z flipped)."""
+        t = self.camera_to_world
+        x_axis, up = t[:3, 0], -t[:3, 1]
+        return f'<camera name="top" pos="{_fmt(t[:3, 3])}" xyaxes="{_fmt(x_axis)} {_fmt(up)}" fovy="{self.fovy}"/>'
+
+
+# Cameras like the real datasets'. The Cornell preset is a Kinect-like 640x480 camera (focal
+# length 580 px, the Kinect depth camera's) whose pose was fitted to the table plane of Cornell's
+# depth images: 0.71 m above the table, leaning 50 degrees, so the table is about 1.1 m away at the
+# image centre, as in those images; its depth pixels are ranges, as Cornell's depth images made
+# from the point clouds are. The Jacquard preset is Jacquard's 1024x1024 top-down view from 1.5 m
+# (the depth of the table in Jacquard's images); its 26 degree field of view makes objects of
+# 10-15 cm span 150-250 pixels, as Jacquard's objects do.
+CAMERA_PRESETS = {
+    "bench": CameraConfig(),
+    "cornell": CameraConfig(height=0.71, fovy=45.0, image_size=(480, 640), tilt=50.0, depth_output="range"),
+    "jacquard": CameraConfig(height=1.5, fovy=26.0, image_size=(1024, 1024)),
+}
+
+
+def camera_preset(name: str, **overrides) -> CameraConfig:
+    """A preset camera (``bench``, ``cornell`` or ``jacquard``) with some fields changed."""
+    if name not in CAMERA_PRESETS:
+        raise ValueError(f"unknown camera preset {name!r}; the presets are {sorted(CAMERA_PRESETS)}")
+    return dataclasses.replace(CAMERA_PRESETS[name], **overrides)
 
 
 @dataclass(frozen=True)
@@ -152,6 +236,7 @@ class Scene:
     light_dir: tuple = (0.0, 0.0, -1.0)
     light_diffuse: float = 0.7
     table_rgba: tuple = (0.45, 0.42, 0.4, 1.0)
+    appearance: object = None           # a tvgd.sim.appearance.Appearance (textures, room, lights), or plain
 
 
 @dataclass(frozen=True)
@@ -238,18 +323,21 @@ def _finger_xml(side: str, sign: float, g: GripperConfig, skin_quat: np.ndarray)
     </body>"""
 
 
-def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
+def _object_xml(i: int, placed: PlacedObject, textured: bool = False) -> tuple[str, str]:
     o = placed.obj
     # solref is a placeholder: Bench sets it from the object's stiffness once its inertia is known;
     # transparent objects go to their own visual group, which the depth image leaves out
     rgba = (*o.rgba[:3], min(o.rgba[3], 0.35)) if o.transparent else o.rgba
     group = f' group="{TRANSPARENT_GROUP}"' if o.transparent else ""
+    look = f'material="obj{i}_mat"' if textured else f'rgba="{_fmt(rgba)}"'
     common = (f'friction="{o.friction:.4g} {0.01 * o.friction:.4g} 0.0001" condim="4" '
-              f'contype="{SCENE_BIT}" conaffinity="{SCENE_BIT}" {_SOLIMP} rgba="{_fmt(rgba)}"{group}')
+              f'contype="{SCENE_BIT}" conaffinity="{SCENE_BIT}" {_SOLIMP} {look}{group}')
     asset = ""
     if o.shape == "mesh":
-        asset = f'<mesh name="obj{i}_mesh" vertex="{_fmt(o.vertices)}"/>'
-        geom = f'<geom name="obj{i}" type="mesh" mesh="obj{i}_mesh" {common}/>'
+        # one convex geom per part; the first is named obj{i}, the others obj{i}_part{k}
+        names = [object_geom_name(i, k) for k in range(len(o.convex_parts))]
+        asset = "".join(f'<mesh name="{n}_mesh" vertex="{_fmt(v)}"/>' for n, v in zip(names, o.convex_parts))
+        geom = "".join(f'<geom name="{n}" type="mesh" mesh="{n}_mesh" {common}/>' for n in names)
     else:
         geom = f'<geom name="obj{i}" type="{o.shape}" size="{_fmt(o.size)}" {common}/>'
     # an explicit inertial element puts the centre of mass where the object says
@@ -263,6 +351,10 @@ def _object_xml(i: int, placed: PlacedObject) -> tuple[str, str]:
     return asset, body
 
 
+def object_geom_name(i: int, part: int = 0) -> str:
+    return f"obj{i}" if part == 0 else f"obj{i}_part{part}"
+
+
 def _inertia_xml(o: SimObject) -> str:
     h = o.half_extents
     # solid-box inertia of the bounding box: close enough for the hold / drop outcome
@@ -270,31 +362,41 @@ def _inertia_xml(o: SimObject) -> str:
     return f'<inertial pos="{_fmt(o.com_offset)}" mass="{o.mass:.6g}" diaginertia="{_fmt(diag)}"/>'
 
 
+def _n_geoms(o: SimObject) -> int:
+    return len(o.convex_parts) if o.shape == "mesh" else 1
+
+
 def bench_xml(scene: Scene, config: BenchConfig) -> str:
     """The MJCF text of one scene."""
     g, cam = config.gripper, config.camera
     normal, across = _plate_frame(g)
     rows, cols = cam.image_size
+    look = scene.appearance
     assets, bodies = [], []
     for i, placed in enumerate(scene.objects):
-        a, b = _object_xml(i, placed)
+        a, b = _object_xml(i, placed, textured=look is not None and look.objects[i] is not None)
         assets.append(a)
         bodies.append(b)
+    # the look: textures, the room around the table, distractors, more lights (all visual only)
+    look_assets, look_world = look.mjcf(np.deg2rad(cam.azimuth)) if look is not None else ("", "")
+    table_half = TABLE_HALF if look is None else look.table_half
+    table_look = ' material="table_mat"' if look is not None else ""
+    shadows = 2048 if look is not None and look.shadows else 0
     palm_z = g.finger_length + 0.01
     plate = (f'<mesh name="pad_plate" builtin="plate" params="{g.pad_grid[1]} {g.pad_grid[0]}" '
              f'scale="{g.pad_size[1] / 2} {g.pad_size[0] / 2} 1"/>')
     fingers = "".join(_finger_xml(side, sign, g, _skin_quat(normal, across, -sign))
                       for side, sign in (("left", -1.0), ("right", 1.0)))
     # the pads touch objects through explicit pairs only, with the object's friction (solref set by Bench)
-    pairs = "".join(f'<pair name="{side}_obj{i}" geom1="{side}_pad" geom2="obj{i}" condim="4" {_SOLIMP} '
-                    f'friction="{_fmt([p.obj.friction] * 2 + [0.01 * p.obj.friction, 1e-4, 1e-4])}"/>'
-                    for i, p in enumerate(scene.objects) for side in ("left", "right"))
+    pairs = "".join(f'<pair name="{side}_{object_geom_name(i, k)}" geom1="{side}_pad" geom2="{object_geom_name(i, k)}" '
+                    f'condim="4" {_SOLIMP} friction="{_fmt([p.obj.friction] * 2 + [0.01 * p.obj.friction, 1e-4, 1e-4])}"/>'
+                    for i, p in enumerate(scene.objects) for k in range(_n_geoms(p.obj)) for side in ("left", "right"))
     return f"""
 <mujoco model="tvgd_bench">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{config.timestep}" cone="elliptic" impratio="10" integrator="implicitfast"/>
   <visual>
-    <quality offsamples="0" shadowsize="0"/>
+    <quality offsamples="0" shadowsize="{shadows}"/>
     <headlight ambient="0.15 0.15 0.15" diffuse="0.25 0.25 0.25" specular="0 0 0"/>
     <global offwidth="{max(cols, 64)}" offheight="{max(rows, 64)}"/>
     <map znear="0.01" zfar="10"/>
@@ -303,13 +405,15 @@ def bench_xml(scene: Scene, config: BenchConfig) -> str:
   <asset>
     {plate}
     {''.join(assets)}
+    {look_assets}
   </asset>
   <worldbody>
     <!-- the light's direction and colour and the table's colour are the scene's, set by Bench -->
     <light name="key" pos="0 0 1.2" dir="0 0 -1" directional="true" ambient="0.1 0.1 0.1"/>
-    <geom name="table" type="box" pos="0 0 -0.01" size="{TABLE_HALF} {TABLE_HALF} 0.01" {_SOLIMP}
+    <geom name="table" type="box" pos="0 0 -0.01" size="{table_half} {table_half} 0.01" {_SOLIMP}{table_look}
           contype="{SCENE_BIT}" conaffinity="{SCENE_BIT | FINGER_BIT}" friction="0.5 0.005 0.0005" condim="6"/>  <!-- rolling friction: round objects come to rest -->
-    <camera name="top" pos="0 0 {cam.height}" fovy="{cam.fovy}"/>
+    {cam.mjcf()}
+    {look_world}
     {''.join(bodies)}
     <body name="hand_target" mocap="true" pos="{_fmt(PARK)}"/>
     <body name="hand" pos="{_fmt(PARK)}" gravcomp="1">
@@ -401,12 +505,13 @@ class Bench:
         for i, placed in enumerate(self.scene.objects):
             k_obj = placed.obj.stiffness
             inv_obj = m.body_invweight0[self.object_body[i], 0]
-            geom = m.geom(f"obj{i}").id
-            m.geom_solref[geom] = (time_constant(inv_obj, k_obj), 1.0)            # against the rigid table
             k_pad = 1.0 / (1.0 / k_obj + 1.0 / g.pad_stiffness)                  # pad and object in series
-            for side, body in zip(("left", "right"), self.finger_body):
-                tau = time_constant(inv_obj + m.body_invweight0[body, 0], k_pad)
-                m.pair_solref[m.pair(f"{side}_obj{i}").id] = (tau, 1.0)
+            for part in range(_n_geoms(placed.obj)):
+                name = object_geom_name(i, part)
+                m.geom_solref[m.geom(name).id] = (time_constant(inv_obj, k_obj), 1.0)   # against the rigid table
+                for side, body in zip(("left", "right"), self.finger_body):
+                    tau = time_constant(inv_obj + m.body_invweight0[body, 0], k_pad)
+                    m.pair_solref[m.pair(f"{side}_{name}").id] = (tau, 1.0)
 
     def rearrange(self, scene: Scene) -> None:
         """Switch to ``scene`` without recompiling when it holds the same objects (another view of
@@ -414,6 +519,8 @@ class Bench:
         settled again. Other objects need a new ``Bench``."""
         if tuple(p.obj for p in scene.objects) != tuple(p.obj for p in self.scene.objects):
             raise ValueError("rearrange() keeps the compiled objects; this scene has other objects")
+        if scene.appearance != self.scene.appearance:
+            raise ValueError("rearrange() keeps the compiled look; this scene has another appearance")
         self.scene = scene
         mujoco.mj_resetData(self.model, self.data)
         self._lay_out()
@@ -430,7 +537,8 @@ class Bench:
         m.light_dir[self._light] = light
         m.light_pos[self._light] = -light * 1.2
         m.light_diffuse[self._light] = self.scene.light_diffuse
-        m.geom_rgba[self._table_geom] = self.scene.table_rgba
+        # a textured table shows its texture's colours
+        m.geom_rgba[self._table_geom] = self.scene.table_rgba if self.scene.appearance is None else (1, 1, 1, 1)
         self.open_fingers()
         self.park_hand()
         mujoco.mj_forward(m, d)
@@ -611,7 +719,7 @@ class Bench:
             g1, g2 = d.contact.geom1[k], d.contact.geom2[k]
             mine1, mine2 = g1 in self._gripper_geoms, g2 in self._gripper_geoms
             if mine1 != mine2:
-                found.add(m.geom(int(g2 if mine1 else g1)).name)
+                found.add(m.geom(int(g2 if mine1 else g1)).name.split("_part")[0])   # a part is its object
         return found
 
     def contacts_with_pads(self, i: int) -> np.ndarray:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,10 @@ from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, check_settings
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
+from .assets import load_mesh_library, random_mesh_object
+from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
+from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .objects import MATERIALS, random_object
 from .render import process_renderer
@@ -50,20 +53,30 @@ class SimDatasetSettings:
     seed: int = 0
     views_per_set: int = 2             # scenes per object set (same objects, new arrangement)
     objects_per_scene: tuple = (1, 4)
-    candidates_per_object: int = 4
+    candidates_per_object: int = 6
     test_force: float = 20.0           # force limit of the first try of each candidate, N
     force_margin: float = 1.25         # the label is measured at (minimal holding force) x margin
     force_tolerance: float = 0.02      # relative precision of the minimal holding force
     grasp_depth: float = 0.015         # grasp point at most this far below the object's top, m
-    depth_noise: float = 0.0008        # std of the depth camera's noise, m
     voltage_noise: float = 0.01        # std of the FSR read-out noise, V
-    image_size: tuple = (336, 336)
+    camera: CameraConfig = field(default_factory=CameraConfig)        # or a preset: camera_preset("cornell")
+    depth_noise: DepthNoise = field(default_factory=DepthNoise)       # or STRUCTURED_LIGHT
+    appearance: AppearanceRandomisation = field(default_factory=AppearanceRandomisation)
     pad_grid: tuple = (8, 8)
     fsr_k: float = -0.126
     fsr_b: float = 5.084
     exclude_materials: tuple = ()      # presets never drawn (e.g. FORCE_TEST_MATERIALS: held-out objects)
+    mesh_library: str | None = None    # a converted mesh library (tvgd.sim.assets) to draw objects from
+    mesh_objects: float = 0.0          # share of the objects that are library meshes (with a preset's physics)
 
     def __post_init__(self):
+        # the nested settings come back from JSON (the task of a worker, sim_settings.json) as dicts
+        for name, kind in (("camera", CameraConfig), ("depth_noise", DepthNoise), ("appearance", AppearanceRandomisation)):
+            value = getattr(self, name)
+            if isinstance(value, dict):
+                object.__setattr__(self, name, kind(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}))
+            elif not isinstance(value, kind):
+                raise ValueError(f"{name} must be a {kind.__name__} or a dict of its fields, got {value!r}")
         unknown = [m for m in self.exclude_materials if m not in MATERIALS]
         if unknown or len(set(self.exclude_materials)) >= len(MATERIALS):
             raise ValueError(f"exclude_materials must name some, not all, of {sorted(MATERIALS)}; got "
@@ -76,15 +89,21 @@ class SimDatasetSettings:
                    f"in (0, {GripperConfig().max_force:g}] N"),
                   (self.force_margin >= 1, "force_margin", "at least 1"),
                   (0 < self.force_tolerance < 1, "force_tolerance", "in (0, 1)"),
-                  (min(self.image_size) >= 32, "image_size", "at least 32 x 32 pixels"),
+                  (min(self.camera.image_size) >= 32, "camera.image_size", "at least 32 x 32 pixels"),
                   (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
-                  (self.depth_noise >= 0 and self.voltage_noise >= 0, "depth_noise / voltage_noise", "0 or more")]
+                  (self.voltage_noise >= 0, "voltage_noise", "0 or more"),
+                  (0 <= self.mesh_objects <= 1 and (self.mesh_objects == 0 or bool(self.mesh_library)), "mesh_objects",
+                   "in [0, 1], and above 0 only with a mesh_library")]
         check_settings(self, checks)
 
-    def bench_config(self) -> BenchConfig:
+    @property
+    def image_size(self) -> tuple:
+        return tuple(self.camera.image_size)
+
+    def bench_config(self, camera: CameraConfig | None = None) -> BenchConfig:
         # labels come from outcomes and pad forces, not from taxel maps: no mesh SDFs needed
-        return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),
-                           camera=CameraConfig(image_size=tuple(self.image_size)), mesh_sdf=False)
+        return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)), camera=camera or self.camera,
+                           mesh_sdf=False)
 
 
 def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
@@ -109,8 +128,8 @@ def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
 
 
 def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, grasp_depth: float) -> list[WorldGrasp]:
-    """Grasps around object ``i``: mostly across one of its horizontal axes near its centre, some
-    at random angles and offsets (which tend to fail and become negatives)."""
+    """Grasps around object ``i``: mostly across one of its horizontal axes, spread along the
+    other axis, some at random angles and offsets (which tend to fail and become negatives)."""
     g = bench.config.gripper
     pos, quat = bench.object_pose(i)
     rot = quat_to_matrix(quat)
@@ -123,9 +142,14 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
     for _ in range(n):
         z = max(z_nominal + rng.normal(0, 0.003), lowest)
         if rng.random() < 0.6 and axes:
+            # across one of the object's axes, anywhere along the other: as densely as Cornell's
+            # labellers mark a long object
             a = axes[rng.integers(len(axes))]
             yaw = np.arctan2(a[1], a[0]) + rng.normal(0, np.deg2rad(10))
-            offset = rng.normal(0, 0.006, 2)
+            along = np.array([-np.sin(yaw), np.cos(yaw)])
+            reach = 0.5 * support_width(bench, i, along) - g.pad_size[1] / 4
+            offset = rng.normal(0, 0.004) * np.array([np.cos(yaw), np.sin(yaw)]) + \
+                rng.uniform(-1, 1) * max(reach, 0.0) * along
         else:
             yaw = rng.uniform(-np.pi, np.pi)
             offset = rng.normal(0, 0.025, 2)
@@ -138,11 +162,22 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
 
 
 def grasp_rectangle(bench: Bench, grasp: WorldGrasp) -> tuple[np.ndarray, float, float, float]:
-    """The image rectangle of a world grasp: centre (col, row), angle, opening and jaw in pixels."""
+    """The image rectangle of a world grasp: centre (col, row), angle, opening and jaw in pixels.
+
+    The gripper's footprint (opening x pad width, horizontal at the grasp's height) is projected
+    into the image: its centre, the image direction of its opening axis (the angle, counter-clockwise
+    with rows pointing down, as Cornell's rectangles are) and the projected lengths of both axes.
+    Under a tilted camera this is the rectangle a person labelling the image would draw."""
     cam = bench.config.camera
-    centre = cam.project([grasp.position])[0]
-    return (centre, float(wrap_angle(grasp.yaw)), cam.metres_to_pixels(grasp.opening, grasp.z),
-            cam.metres_to_pixels(bench.config.gripper.pad_size[1], grasp.z))
+    opening_axis = np.array([np.cos(grasp.yaw), np.sin(grasp.yaw), 0.0])
+    jaw_axis = np.array([-opening_axis[1], opening_axis[0], 0.0])
+    centre = np.array(grasp.position)
+    half_open, half_jaw = grasp.opening / 2, bench.config.gripper.pad_size[1] / 2
+    ends = cam.project([centre, centre - half_open * opening_axis, centre + half_open * opening_axis,
+                        centre - half_jaw * jaw_axis, centre + half_jaw * jaw_axis])
+    du, dv = ends[2] - ends[1]
+    return (ends[0], float(wrap_angle(np.arctan2(-dv, du))), float(np.hypot(du, dv)),
+            float(np.linalg.norm(ends[4] - ends[3])))
 
 
 def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, fsr: FSRModel) -> list[dict]:
@@ -182,7 +217,13 @@ def make_scene(s: SimDatasetSettings, index: int):
     set_rng, scene_rng = _scene_rngs(s.seed, index, s.views_per_set)
     lo, hi = s.objects_per_scene
     allowed = sorted(set(MATERIALS) - set(s.exclude_materials))
-    objects = [random_object(set_rng, str(set_rng.choice(allowed))) for _ in range(int(set_rng.integers(lo, hi + 1)))]
+    objects = []
+    for _ in range(int(set_rng.integers(lo, hi + 1))):
+        material = str(set_rng.choice(allowed))
+        if s.mesh_objects > 0 and set_rng.random() < s.mesh_objects:
+            objects.append(random_mesh_object(set_rng, s.mesh_library, material))
+        else:
+            objects.append(random_object(set_rng, material))
     return random_scene(scene_rng, objects=objects), scene_rng
 
 
@@ -201,9 +242,17 @@ def build_scene(task) -> tuple[int, int, int]:
     s = SimDatasetSettings(**s) if isinstance(s, dict) else s
     folder, stem, meta_path = scene_paths(Path(out), index)
     scene, rng = make_scene(s, index)
-    bench = Bench(scene, s.bench_config())
-    rgb, depth = process_renderer(s.image_size).render(bench)
-    depth = depth + rng.normal(0, s.depth_noise, depth.shape).astype(np.float32)
+    camera, look = s.camera, {}
+    if s.appearance.enabled:
+        scene = replace(scene, appearance=random_appearance(rng, scene.objects, s.appearance))
+        camera = jitter_camera(rng, camera, s.appearance)
+        look = {"appearance": asdict(scene.appearance), "exposure": draw_exposure(rng, s.appearance)}
+    bench = Bench(scene, s.bench_config(camera))
+    renderer = process_renderer(camera.image_size)
+    rgb, depth, clear = renderer.render(bench, transparent_mask=True)
+    depth = camera.to_output_depth(s.depth_noise.apply(depth, camera.intrinsics[0, 0], rng, rgb, clear))
+    if look:
+        rgb = expose(rgb, look["exposure"])
     fsr = FSRModel(k=s.fsr_k, b=s.fsr_b)
     records = label_scene(bench, rng, s, fsr)
     pos, neg, pos_volts = [], [], []
@@ -221,10 +270,10 @@ def build_scene(task) -> tuple[int, int, int]:
         c, a, o, j = (np.array(v) for v in zip(*rects))
         return GraspRectangles.from_params(c, a, o, j, volts=None if volts is None else np.array(volts))
 
-    cam = bench.config.camera
-    meta = {"image": stem, "set": index // s.views_per_set, "renderer": process_renderer(s.image_size).name,
-            "camera": {"intrinsics": cam.intrinsics.tolist(), "camera_to_world": cam.camera_to_world.tolist()},
-            "objects": [{"material": p.obj.material, "shape": p.obj.shape, "size": list(p.obj.size),
+    meta = {"image": stem, "set": index // s.views_per_set, "renderer": renderer.name,
+            "camera": {**asdict(camera), "intrinsics": camera.intrinsics.tolist(),
+                       "camera_to_world": camera.camera_to_world.tolist()}, **look,
+            "objects": [{"material": p.obj.material, "shape": p.obj.shape, "asset": p.obj.asset, "size": list(p.obj.size),
                          "mass": p.obj.mass, "friction": p.obj.friction, "stiffness": p.obj.stiffness,
                          "com_offset": list(p.obj.com_offset),
                          "position": bench.object_pose(k)[0].tolist(), "quat": bench.object_pose(k)[1].tolist()}
@@ -240,6 +289,8 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
                             shard: str | None = None, progress: bool = True) -> Path:
     """Build (or resume) the dataset under ``out``; scenes in parallel, one process per core."""
     out = Path(out)
+    if settings.mesh_objects > 0:
+        load_mesh_library(settings.mesh_library)        # a missing or bad library: one error, before any work
     indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
     settings_file = out / "sim_settings.json"
     # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed
@@ -271,11 +322,26 @@ def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
 
 
 def dataset_summary(out) -> dict:
-    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces."""
+    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces, and
+    the labels per object (positives and negatives of each object of each scene, by material)."""
     metas = [json.loads(p.read_text()) for p in sorted(Path(out, "meta").glob("pcd*.json"))]
     outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
     forces = [g["label_force"] for m in metas for g in m["grasps"] if "label_force" in g]
+    per_object = {}             # material -> list of (positives, negatives), one per object and scene
+    for m in metas:
+        for k, obj in enumerate(m["objects"]):
+            mine = [g["outcome"] for g in m["grasps"] if g["object"] == k]
+            negatives = sum(o in ("dropped", "collided") for o in mine)
+            per_object.setdefault(obj["material"], []).append((len(mine) - negatives, negatives))
+    counts = np.array([c for v in per_object.values() for c in v]).reshape(-1, 2)
+    graspable = counts[counts[:, 0] > 0, 0]
     return {"scenes": len(metas), "skipped": sum(m["skipped"] for m in metas),
             **{o: outcomes.count(o) for o in OUTCOMES},
             "label_force_mean": float(np.mean(forces)) if forces else float("nan"),
-            "label_force_range": [float(np.min(forces)), float(np.max(forces))] if forces else []}
+            "label_force_range": [float(np.min(forces)), float(np.max(forces))] if forces else [],
+            "objects": len(counts), "graspable_objects": len(graspable),
+            "positives_per_graspable_object": {"mean": float(graspable.mean()), "min": int(graspable.min())}
+            if len(graspable) else {},
+            "labels_per_object": {mat: {"objects": len(v), "positives_mean": round(float(np.mean([p for p, _ in v])), 2),
+                                        "negatives_mean": round(float(np.mean([n for _, n in v])), 2)}
+                                  for mat, v in sorted(per_object.items())}}

@@ -1,7 +1,7 @@
 """The object library: shapes with physical parameters, and material presets.
 
-An object is a primitive (box, cylinder, sphere, capsule, ellipsoid) or a convex mesh, with a
-mass, a centre-of-mass offset, friction, contact stiffness and a colour. Sizes follow MuJoCo's
+An object is a primitive (box, cylinder, sphere, capsule, ellipsoid), a convex mesh or a
+compound of convex mesh parts (a mesh from an asset library, ``tvgd.sim.assets``), with a mass, a centre-of-mass offset, friction, contact stiffness and a colour. Sizes follow MuJoCo's
 ``geom size`` convention (half-sizes, radii).
 
 Friction and stiffness are the object's side of its contact with the gripper pads: the bench
@@ -86,15 +86,25 @@ class SimObject:
     material: str = "custom"
     vertices: tuple | None = field(default=None, repr=False)  # convex mesh vertices (N, 3), for shape "mesh"
     transparent: bool = False       # clear plastic or glass: depth cameras see the table through it
+    # a non-convex mesh as convex parts (each a tuple of vertices); ``vertices`` then holds them all
+    parts: tuple | None = field(default=None, repr=False)
+    asset: str = ""                 # the asset library's name of a mesh object
 
     def __post_init__(self):
         if self.shape not in SHAPES:
             raise ValueError(f"object shape must be one of {SHAPES}, got {self.shape!r}")
         if self.shape == "mesh" and (self.vertices is None or len(self.vertices) < 4):
             raise ValueError("a mesh object needs at least 4 vertices")
+        if self.parts is not None and (self.shape != "mesh" or any(len(p) < 4 for p in self.parts)):
+            raise ValueError("a compound object is a mesh whose every part has at least 4 vertices")
         if self.mass <= 0 or self.friction <= 0 or self.stiffness <= 0:
             raise ValueError(f"object mass, friction and stiffness must be positive, got {self.mass}, "
                              f"{self.friction} and {self.stiffness}")
+
+    @property
+    def convex_parts(self) -> tuple:
+        """The vertex sets of the object's convex collision geoms (one for a convex mesh)."""
+        return self.parts if self.parts is not None else (self.vertices,)
 
     @property
     def half_extents(self) -> np.ndarray:
@@ -139,19 +149,28 @@ def _volume(shape: str, size: np.ndarray, vertices=None) -> float:
     return float(ConvexHull(np.asarray(vertices)).volume)
 
 
+def compound_volume(parts) -> float:
+    """Volume of an object made of convex parts (their hulls' volumes added up)."""
+    return float(sum(_volume("mesh", None, p) for p in parts))
+
+
+def material_named(rng: np.random.Generator, material: str | Material | None) -> Material:
+    """A preset's ``Material`` by name, the given one, or (``None``) a random preset."""
+    if isinstance(material, Material):
+        return material
+    if material:
+        if material not in MATERIALS:
+            raise ValueError(f"unknown material {material!r}; the presets are {sorted(MATERIALS)}")
+        return MATERIALS[material]
+    return MATERIALS[rng.choice(sorted(MATERIALS))]
+
+
 def random_object(rng: np.random.Generator, material: str | Material | None = None,
                   shape: str | None = None) -> SimObject:
     """An object of a random (or the given) material: a preset's name or a ``Material``, with
     randomised size, mass, centre of mass, friction and colour, so that labels do not follow from
     the material name alone."""
-    if isinstance(material, Material):
-        mat = material
-    elif material:
-        if material not in MATERIALS:
-            raise ValueError(f"unknown material {material!r}; the presets are {sorted(MATERIALS)}")
-        mat = MATERIALS[material]
-    else:
-        mat = MATERIALS[rng.choice(sorted(MATERIALS))]
+    mat = material_named(rng, material)
     shape = shape or str(rng.choice(mat.shapes))
     lo, hi = mat.size_range
     r = rng.uniform(lo, hi)
@@ -169,15 +188,22 @@ def random_object(rng: np.random.Generator, material: str | Material | None = No
     else:
         vertices = convex_blob_vertices(rng, r)
         size = tuple(np.abs(vertices).max(axis=0))
-    volume = _volume(shape, np.asarray(size), vertices)
+    return with_random_physics(rng, mat, shape, size, _volume(shape, np.asarray(size), vertices), vertices)
+
+
+def with_random_physics(rng: np.random.Generator, mat: Material, shape: str, size, volume: float,
+                        vertices=None, parts=None) -> SimObject:
+    """An object of this geometry with the material's physics, randomised: mass (from the density
+    and ``volume``), centre of mass, friction, stiffness and colour."""
     mass = float(np.clip(mat.density * volume * rng.uniform(0.7, 1.3), 0.01, 1.5))
     com = rng.uniform(-0.25, 0.25, size=3) * shape_half_extents(shape, size, vertices)
     if shape in ("sphere", "ellipsoid"):
         # a round object rolls until its centre of mass is lowest: put it there from the start
         com = np.array([0.0, 0.0, -abs(com[2])])
-    com = tuple(com)
+    com = tuple(float(c) for c in com)
     rgba = tuple(np.clip(np.asarray(mat.rgba[:3]) + rng.normal(0, 0.06, 3), 0, 1)) + (1.0,)
     return SimObject(shape=shape, size=tuple(float(s) for s in size), mass=mass,
                      friction=float(mat.friction * rng.uniform(0.8, 1.2)),
                      stiffness=float(mat.stiffness * rng.uniform(0.8, 1.2)), com_offset=com, rgba=rgba,
-                     material=mat.name, vertices=None if vertices is None else tuple(map(tuple, vertices)))
+                     material=mat.name, vertices=None if vertices is None else tuple(map(tuple, vertices)),
+                     parts=None if parts is None else tuple(tuple(map(tuple, p)) for p in parts))

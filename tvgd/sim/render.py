@@ -1,4 +1,4 @@
-"""Headless RGB-D rendering of the top-down camera.
+"""Headless RGB-D rendering of the bench camera.
 
 Transparent objects show in colour but not in depth: a structured-light or time-of-flight camera
 sees the table through clear plastic and glass, so their pixels read the table behind them.
@@ -138,17 +138,22 @@ class SceneRenderer:
     def name(self) -> str:
         return self.backend.name
 
-    def render(self, bench: Bench) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, bench: Bench, transparent_mask: bool = False):
+        """(RGB, z-depth); with ``transparent_mask``, also the (H, W) mask of the pixels where a
+        clear object is in front of what the depth image shows."""
         rows, cols = bench.config.camera.image_size
         if (rows, cols) != self.image_size:
             raise ValueError(f"the bench's camera is {rows}x{cols}, this renderer {self.image_size}")
         mujoco.mj_forward(bench.model, bench.data)
         camera = bench.model.camera("top").id
         rgb, depth = self.backend.render(bench.model, bench.data, camera)
+        mask = np.zeros(depth.shape, dtype=bool)
         if any(p.obj.transparent for p in bench.scene.objects):
             # a depth camera sees through clear objects: depth from a pass without them
+            seen = depth
             _, depth = self.backend.render(bench.model, bench.data, camera, hidden_group=TRANSPARENT_GROUP)
-        return rgb, depth
+            mask = depth - seen > 1e-4
+        return (rgb, depth, mask) if transparent_mask else (rgb, depth)
 
     def close(self) -> None:
         self.backend.close()

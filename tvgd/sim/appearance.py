@@ -1,0 +1,226 @@
+"""Randomised looks for simulated scenes: textures, lights, a room around the table, distractors,
+camera pose jitter and exposure.
+
+A network trained on flat-coloured objects under one light learns the flat colours. Randomising
+everything that does not decide whether a grasp holds (domain randomisation, Tobin et al. 2017)
+makes it learn shape instead. Nothing here changes the physics: textures and lights are drawn,
+the room and the distractors (flat things lying on the table: paper, tape, a coaster) are
+visual-only geoms that nothing collides with, so every grasp outcome is the same with or without
+them.
+
+Everything is drawn from the scene's generator and written to the dataset's ``meta/`` files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+BUILTINS = ("flat", "checker", "gradient")
+MARKS = ("none", "random", "edge", "cross")
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.5g}" for v in np.ravel(values))
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A MuJoCo procedural texture: ``builtin`` pattern of two colours, optional marks (``random``
+    speckles a fraction ``random`` of the texels), repeated ``repeat`` times per metre on planes."""
+
+    builtin: str = "flat"
+    rgb1: tuple = (0.5, 0.5, 0.5)
+    rgb2: tuple = (0.5, 0.5, 0.5)
+    mark: str = "none"
+    random: float = 0.0
+    markrgb: tuple = (0.0, 0.0, 0.0)
+    repeat: float = 4.0
+
+    def __post_init__(self):
+        if self.builtin not in BUILTINS or self.mark not in MARKS:
+            raise ValueError(f"texture builtin must be one of {BUILTINS} and mark one of {MARKS}, got "
+                             f"{self.builtin!r} and {self.mark!r}")
+
+    def mjcf(self, name: str, kind: str, size: float = 1.0) -> str:
+        """``<texture>`` and ``<material>`` named ``name``; ``kind`` is ``2d`` (planes, tables) or
+        ``cube`` (objects). ``size``: the geom's extent in metres, for the repeat count."""
+        texture = (f'<texture name="{name}_tex" type="{kind}" builtin="{self.builtin}" rgb1="{_fmt(self.rgb1)}" '
+                   f'rgb2="{_fmt(self.rgb2)}" mark="{self.mark}" random="{self.random:.3g}" '
+                   f'markrgb="{_fmt(self.markrgb)}" width="128" height="128"/>')
+        reps = max(1.0, self.repeat * size)
+        repeat = f' texrepeat="{reps:.3g} {reps:.3g}"' if kind == "2d" else ""
+        return texture + f'<material name="{name}" texture="{name}_tex"{repeat} rgba="1 1 1 1" specular="0.2"/>'
+
+
+@dataclass(frozen=True)
+class Light:
+    """A directional light beside the scene's key light."""
+
+    direction: tuple
+    diffuse: tuple
+
+
+@dataclass(frozen=True)
+class Distractor:
+    """A flat visual-only thing on the table (half-sizes x, y and thickness, m)."""
+
+    shape: str
+    size: tuple
+    xy: tuple
+    yaw: float
+    rgba: tuple
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """How one scene looks beyond its objects' own colours."""
+
+    table: Texture
+    table_half: float                 # the table's visible half-size, m
+    floor: Texture                    # the room's floor, 0.75 m below the table top
+    backdrop: Texture                 # a wall behind the table
+    backdrop_distance: float          # from the table centre, m, on the camera's far side
+    objects: tuple                    # a Texture or None (the object's own colour) per object
+    lights: tuple = ()
+    distractors: tuple = ()
+    shadows: bool = True
+
+    def __post_init__(self):
+        if self.table_half < 0.3:
+            raise ValueError(f"table_half must be at least the bench table's 0.3 m, got {self.table_half}")
+
+    def mjcf(self, backdrop_yaw: float) -> tuple[str, str]:
+        """(assets, world geoms and lights). The table's material is ``table_mat``; an object's is
+        ``obj{i}_mat``. ``backdrop_yaw``: the direction (radians, from +y) the camera looks in."""
+        assets = [self.table.mjcf("table_mat", "2d", 2 * self.table_half), self.floor.mjcf("floor_mat", "2d", 6.0),
+                  self.backdrop.mjcf("backdrop_mat", "2d", 6.0)]
+        assets += [t.mjcf(f"obj{i}_mat", "cube") for i, t in enumerate(self.objects) if t is not None]
+        visual = 'contype="0" conaffinity="0" group="1"'
+        d = self.backdrop_distance
+        wall_pos = (-np.sin(backdrop_yaw) * d, np.cos(backdrop_yaw) * d, 0.0)
+        # a plane's normal is its frame's +z: turn it to face the table
+        wall_euler = (np.pi / 2, 0.0, backdrop_yaw)
+        body = [f'<geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" material="floor_mat" {visual}/>',
+                f'<geom name="backdrop" type="plane" pos="{_fmt(wall_pos)}" euler="{_fmt(wall_euler)}" size="3 3 0.1" '
+                f'material="backdrop_mat" {visual}/>']
+        for k, dis in enumerate(self.distractors):
+            hx, hy, ht = dis.size
+            size = f"{hx:.4g} {ht:.4g}" if dis.shape == "cylinder" else _fmt(dis.size)
+            body.append(f'<geom name="distractor{k}" type="{dis.shape}" pos="{_fmt((*dis.xy, ht))}" '
+                        f'euler="0 0 {dis.yaw:.4g}" size="{size}" rgba="{_fmt(dis.rgba)}" {visual}/>')
+        for k, light in enumerate(self.lights):
+            direction = np.asarray(light.direction, dtype=float)
+            body.append(f'<light name="extra{k}" pos="{_fmt(-direction * 1.2)}" dir="{_fmt(direction)}" directional="true" '
+                        f'diffuse="{_fmt(light.diffuse)}" castshadow="false"/>')
+        return "".join(assets), "\n    ".join(body)
+
+
+@dataclass(frozen=True)
+class AppearanceRandomisation:
+    """How widely looks are drawn. ``enabled=False`` keeps the plain look (flat colours, one light)."""
+
+    enabled: bool = False
+    textured_objects: float = 0.5     # share of objects with a texture instead of their flat colour
+    extra_lights: tuple = (0, 2)
+    distractors: tuple = (0, 3)
+    tilt_jitter: float = 3.0          # camera pose jitter: degrees of tilt, azimuth and roll,
+    azimuth_jitter: float = 8.0       # a share of the height and metres of the aimed-at point
+    roll_jitter: float = 5.0
+    height_jitter: float = 0.05
+    target_jitter: float = 0.02
+    exposure: tuple = (0.75, 1.25)    # per-image gain; each channel is also scaled by 0.9-1.1 (white balance)
+    rgb_noise: float = 0.015          # std of the sensor's pixel noise, as a share of full scale
+
+    def __post_init__(self):
+        lo, hi = self.exposure
+        checks = [0 <= self.textured_objects <= 1, 0 <= self.extra_lights[0] <= self.extra_lights[1] <= 4,
+                  0 <= self.distractors[0] <= self.distractors[1] <= 8, 0 < lo <= hi, self.rgb_noise >= 0,
+                  min(self.tilt_jitter, self.azimuth_jitter, self.roll_jitter, self.height_jitter,
+                      self.target_jitter) >= 0]
+        if not all(checks):
+            raise ValueError("appearance: textured_objects must be in [0, 1], extra_lights [lo, hi] within 0-4, "
+                             "distractors [lo, hi] within 0-8, exposure 0 < lo <= hi, rgb_noise and the jitters "
+                             f"0 or more; got {dataclasses.asdict(self)}")
+
+
+def _colour(rng) -> tuple:
+    return tuple(float(v) for v in rng.uniform(0, 1, 3))
+
+
+def _near(rng, rgb, spread: float) -> tuple:
+    return tuple(float(v) for v in np.clip(np.asarray(rgb) + rng.normal(0, spread, 3), 0, 1))
+
+
+def random_texture(rng: np.random.Generator, base=None) -> Texture:
+    """A random procedural texture; around colour ``base`` when given (an object keeps its hue)."""
+    rgb1 = _colour(rng) if base is None else _near(rng, base[:3], 0.08)
+    rgb2 = _near(rng, rgb1, 0.25) if rng.random() < 0.7 else _colour(rng)
+    mark = str(rng.choice(["none", "random", "random", "edge"]))
+    return Texture(builtin=str(rng.choice(BUILTINS)), rgb1=rgb1, rgb2=rgb2, mark=mark,
+                   random=float(rng.uniform(0.02, 0.3)), markrgb=_colour(rng), repeat=float(rng.uniform(1, 20)))
+
+
+def random_table(rng: np.random.Generator) -> Texture:
+    """Tables are often plain and light (Cornell's is a white board): a third are near-white."""
+    if rng.random() < 1 / 3:
+        white = _near(rng, (0.9, 0.9, 0.88), 0.04)
+        return Texture("flat", white, white, mark="random", random=float(rng.uniform(0, 0.05)),
+                       markrgb=_near(rng, white, 0.1))
+    return random_texture(rng)
+
+
+def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRandomisation,
+                      view: float = 0.25) -> Appearance:
+    """A look for the scene of ``placed_objects`` (``PlacedObject``s); distractors lie within
+    ``view`` m of the table centre, clear of the objects."""
+    objects = tuple(random_texture(rng, p.obj.rgba) if not p.obj.transparent and rng.random() < r.textured_objects
+                    else None for p in placed_objects)
+    lights = tuple(Light(direction=tuple(float(v) for v in _light_direction(rng)),
+                         diffuse=tuple(float(v) for v in rng.uniform(0.1, 0.4) * rng.uniform(0.7, 1.0, 3)))
+                   for _ in range(int(rng.integers(r.extra_lights[0], r.extra_lights[1] + 1))))
+    distractors = []
+    circles = [(np.asarray(p.xy), float(np.hypot(*p.obj.half_extents[:2])) + 0.01) for p in placed_objects]
+    for _ in range(int(rng.integers(r.distractors[0], r.distractors[1] + 1))):
+        size = (float(rng.uniform(0.01, 0.05)), float(rng.uniform(0.01, 0.05)), float(rng.uniform(0.0005, 0.002)))
+        for _ in range(50):
+            xy = rng.uniform(-view, view, 2)
+            if all(np.linalg.norm(xy - c) > rc + np.hypot(*size[:2]) for c, rc in circles):
+                shape = str(rng.choice(["box", "cylinder"]))
+                distractors.append(Distractor(shape, size, tuple(float(v) for v in xy), float(rng.uniform(-np.pi, np.pi)),
+                                              (*_colour(rng), 1.0)))
+                circles.append((xy, float(np.hypot(*size[:2]))))
+                break
+    return Appearance(table=random_table(rng), table_half=float(rng.uniform(0.35, 0.8)), floor=random_texture(rng),
+                      backdrop=random_texture(rng), backdrop_distance=float(rng.uniform(0.5, 1.2)), objects=objects,
+                      lights=lights, distractors=tuple(distractors), shadows=bool(rng.random() < 0.7))
+
+
+def _light_direction(rng) -> np.ndarray:
+    tilt, azimuth = rng.uniform(0, 1.0), rng.uniform(-np.pi, np.pi)
+    return np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)])
+
+
+def jitter_camera(rng: np.random.Generator, camera, r: AppearanceRandomisation):
+    """The camera moved a little (a real camera is never mounted twice the same way)."""
+    return dataclasses.replace(
+        camera, tilt=float(np.clip(camera.tilt + rng.uniform(-1, 1) * r.tilt_jitter, 0, 79)),
+        azimuth=float(camera.azimuth + rng.uniform(-1, 1) * r.azimuth_jitter),
+        roll=float(camera.roll + rng.uniform(-1, 1) * r.roll_jitter),
+        height=float(camera.height * (1 + rng.uniform(-1, 1) * r.height_jitter)),
+        target=tuple(float(v) for v in np.asarray(camera.target) + rng.uniform(-1, 1, 2) * r.target_jitter))
+
+
+def draw_exposure(rng: np.random.Generator, r: AppearanceRandomisation) -> dict:
+    """Gain, white balance and noise of one exposure, for ``expose`` (and for the meta file)."""
+    return {"gain": float(rng.uniform(*r.exposure)), "white_balance": [float(v) for v in rng.uniform(0.9, 1.1, 3)],
+            "noise": r.rgb_noise, "noise_seed": int(rng.integers(2 ** 31))}
+
+
+def expose(rgb: np.ndarray, exposure: dict) -> np.ndarray:
+    """``rgb`` (uint8) as a camera with this exposure records it."""
+    gains = exposure["gain"] * np.asarray(exposure["white_balance"])
+    noise = np.random.default_rng(exposure["noise_seed"]).normal(0, exposure["noise"] * 255, rgb.shape)
+    return np.clip(rgb * gains + noise, 0, 255).round().astype(np.uint8)

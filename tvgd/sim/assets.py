@@ -1,0 +1,175 @@
+"""Mesh objects from an asset library, converted once into convex parts the bench can simulate.
+
+MuJoCo collides a mesh geom as its convex hull, so a non-convex mesh must be split into convex
+parts, one geom each. The default source, ``pybullet_data/random_urdfs`` in the ``pybullet``
+wheel (``pip install tvgd[assets]``; 1,000 procedurally generated objects, zlib licence like the
+rest of Bullet), is already built of convex pieces: the conversion separates the mesh's connected
+components and keeps each one as a part. A component that is not convex (other sources) is
+replaced by its hull, and the object is marked ``hull_approximated``; objects with more than
+``max_parts`` parts are left out, as too costly to simulate.
+
+    python data_tools/convert_mesh_assets.py out=data/meshes.json            # random_urdfs
+    python data_tools/convert_mesh_assets.py source=DIR out=data/meshes.json # any folder of .obj files
+
+The library is one JSON file: each object's parts (vertices in metres, centred on the object's
+bounding box), its source file and its licence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib.util
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from ..io.atomic import write_text_atomic
+from ..io.errors import DataFormatError
+from .objects import Material, SimObject, compound_volume, material_named, with_random_physics
+
+RANDOM_URDFS_LICENCE = "zlib (Bullet Physics SDK, pybullet_data)"
+
+
+def random_urdfs_folder() -> Path:
+    """``pybullet_data/random_urdfs`` of the installed ``pybullet`` wheel."""
+    spec = importlib.util.find_spec("pybullet_data")
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError("pybullet_data is not installed: pip install 'tvgd[assets]' (the pybullet wheel ships "
+                                "random_urdfs), or give source=DIR, a folder of .obj meshes")
+    folder = Path(list(spec.submodule_search_locations)[0]) / "random_urdfs"
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no random_urdfs folder in this pybullet_data")
+    return folder
+
+
+def _urdf_scale(obj_path: Path) -> float | None:
+    """The mesh scale of the URDF beside ``obj_path`` that uses it, if there is one."""
+    for urdf in obj_path.parent.glob("*.urdf"):
+        try:
+            for mesh in ET.parse(urdf).iter("mesh"):
+                if Path(mesh.get("filename", "")).name == obj_path.name and mesh.get("scale"):
+                    return float(mesh.get("scale").split()[0])
+        except (ET.ParseError, ValueError) as e:
+            raise DataFormatError(urdf, f"cannot read its mesh scale ({e})") from None
+    return None
+
+
+def convert_mesh(path, scale: float | None = None, max_parts: int = 16) -> dict:
+    """One mesh file as convex parts: ``{"parts": [vertices, ...], "hull_approximated": bool}``,
+    or ``{"skipped": reason}``. ``scale`` (metres per mesh unit) defaults to the scale of a URDF
+    beside the file, else 1."""
+    import trimesh
+
+    path = Path(path)
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as e:           # trimesh raises many kinds on a bad file
+        raise DataFormatError(path, f"not a mesh trimesh can read ({e})") from None
+    if len(getattr(mesh, "faces", ())) == 0:
+        return {"skipped": "the mesh has no faces"}
+    scale = scale if scale is not None else (_urdf_scale(path) or 1.0)
+    mesh.apply_scale(scale)
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    pieces = [p for p in mesh.split(only_watertight=False) if _hull_volume(p) > 1e-9]
+    if not pieces:
+        return {"skipped": "no part with a volume"}
+    if len(pieces) > max_parts:
+        return {"skipped": f"{len(pieces)} parts, more than max_parts={max_parts}"}
+    approximated = any(abs(p.volume) < 0.95 * p.convex_hull.volume for p in pieces)
+    parts = [np.round(p.convex_hull.vertices, 6).tolist() for p in pieces]
+    return {"parts": parts, "hull_approximated": bool(approximated), "scale": scale}
+
+
+def _hull_volume(piece) -> float:
+    """Volume of a piece's hull; 0 for a flat or degenerate piece (a stray face or edge)."""
+    from scipy.spatial import QhullError
+    if len(piece.vertices) < 4:
+        return 0.0
+    try:
+        return float(piece.convex_hull.volume)
+    except QhullError:
+        return 0.0
+
+
+def _convert_task(task):
+    path, scale, max_parts = task
+    return convert_mesh(path, scale, max_parts)
+
+
+def build_mesh_library(out, source=None, scale: float | None = None, max_parts: int = 16,
+                       workers: int | None = None, progress: bool = True) -> Path:
+    """Convert every ``.obj`` under ``source`` (default: pybullet's random_urdfs) into the JSON
+    library ``out`` (written atomically)."""
+    from ..parallel import ordered_map
+
+    source = Path(source) if source else random_urdfs_folder()
+    files = sorted(source.rglob("*.obj"))
+    if not files:
+        raise FileNotFoundError(f"{source}: no .obj meshes under it")
+    licence = RANDOM_URDFS_LICENCE if source.name == "random_urdfs" else "as the source's"
+    objects, skipped = {}, {}
+    results = ordered_map(_convert_task, [(str(f), scale, max_parts) for f in files], workers, desc="convert meshes",
+                          unit="mesh", progress=progress)
+    for f, r in zip(files, results):
+        name = str(f.relative_to(source).with_suffix(""))
+        if "skipped" in r:
+            skipped[name] = r["skipped"]
+        else:
+            objects[name] = {**r, "file": str(f.relative_to(source))}
+    library = {"format": "tvgd mesh library 1", "source": str(source), "licence": licence, "max_parts": max_parts,
+               "objects": objects, "skipped": skipped}
+    write_text_atomic(out, json.dumps(library))
+    return Path(out)
+
+
+@functools.lru_cache(maxsize=4)
+def load_mesh_library(path) -> dict:
+    """The library's objects, ``name -> parts``, checked (cached per process)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: mesh library not found (make it with data_tools/convert_mesh_assets.py)")
+    try:
+        library = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise DataFormatError(path, f"not JSON ({e})") from None
+    if not isinstance(library, dict) or library.get("format") != "tvgd mesh library 1":
+        raise DataFormatError(path, "not a tvgd mesh library (format 'tvgd mesh library 1')")
+    objects = library.get("objects")
+    if not isinstance(objects, dict) or not objects:
+        raise DataFormatError(path, "field 'objects' must map names to parts, and hold at least one object")
+    out = {}
+    for name, entry in objects.items():
+        parts = entry.get("parts") if isinstance(entry, dict) else None
+        try:
+            arrays = tuple(np.asarray(p, dtype=float) for p in parts)
+        except (TypeError, ValueError):
+            arrays = ()
+        if not arrays or any(a.ndim != 2 or a.shape[1] != 3 or len(a) < 4 for a in arrays):
+            raise DataFormatError(path, f"object {name!r}: 'parts' must be lists of at least 4 [x, y, z] vertices")
+        out[name] = arrays
+    return out
+
+
+def random_mesh_object(rng: np.random.Generator, library_path, material: str | Material | None = None,
+                       max_width: float = 0.09) -> SimObject:
+    """A random object of the library, turned to a random resting side up and scaled by 0.6-1.0
+    (smaller if needed, so that its narrowest horizontal side fits the gripper: ``max_width``), with
+    the physics of ``material`` (a random preset when None), randomised as for primitives."""
+    library = load_mesh_library(str(library_path))
+    names = sorted(library)
+    name = names[int(rng.integers(len(names)))]
+    mat = material_named(rng, material)
+    # a random one of the six axis-aligned sides down: the same mesh gives several silhouettes
+    axes = [np.eye(3)[list(p)] for p in ((0, 1, 2), (1, 2, 0), (2, 0, 1))][int(rng.integers(3))]
+    parts = [p @ axes.T * (1 if rng.random() < 0.5 else -1) for p in library[name]]
+    every = np.concatenate(parts)
+    narrow = float(np.min(np.ptp(every[:, :2], axis=0)))
+    factor = min(rng.uniform(0.6, 1.0), max_width / max(narrow, 1e-6))
+    parts = [p * factor for p in parts]
+    every = np.concatenate(parts)
+    size = tuple(np.abs(every).max(axis=0))
+    obj = with_random_physics(rng, mat, "mesh", size, compound_volume(parts), vertices=every, parts=parts)
+    return dataclasses.replace(obj, asset=name)
