@@ -423,6 +423,12 @@ def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
     (again / "01" / "pcd0100cpos.txt").write_text("half-written")
     build_sim_grasp_dataset(again, tiny_settings(n_scenes=1), workers=1, progress=False)
     assert (again / "01/pcd0100cpos.txt").read_bytes() == (sim_root / "01/pcd0100cpos.txt").read_bytes()
+    # a larger n_scenes grows it into the build of 2; a smaller one later keeps both scenes listed
+    build_sim_grasp_dataset(again, tiny_settings(n_scenes=2), workers=1, progress=False)
+    for name in ("01/pcd0101cpos.txt", "01/pcd0101r.png", "object_ids.txt"):
+        assert (again / name).read_bytes() == (sim_root / name).read_bytes()
+    build_sim_grasp_dataset(again, tiny_settings(n_scenes=1), workers=1, progress=False)
+    assert (again / "object_ids.txt").read_bytes() == (sim_root / "object_ids.txt").read_bytes()
 
 
 def test_build_sim_grasp_dataset_cli(tmp_path):

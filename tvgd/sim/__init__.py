@@ -3,7 +3,10 @@
 - ``objects``: the object library and material presets;
 - ``bench``: scene model, gripper with tactile pads, sensor read-outs, camera geometry;
 - ``episodes``: grasp-lift-shake, force-controlled grasp, height sweep, minimal holding force;
-- ``scenes``: random scenes of 1-4 objects; ``render``: headless RGB-D of the top camera;
+- ``scenes``: random scenes of 1-4 objects; ``render``: headless RGB-D of the bench camera;
+- ``depth_noise``: what a structured-light depth camera makes of a rendered depth image;
+- ``appearance``: randomised looks (textures, lights, a room, distractors, camera jitter);
+- ``assets``: mesh libraries converted into convex parts (pybullet's random_urdfs);
 - ``grasp_dataset``: the simulated tactile-augmented Cornell-format dataset.
 
 ``MUJOCO_GL`` must be chosen before MuJoCo is first imported. The bench renders headless with EGL

@@ -17,7 +17,8 @@ Layout written under ``out`` (readable by ``tvgd.io.cornell`` unchanged)::
 
 Scenes come in object sets: the same objects in ``views_per_set`` different arrangements, as
 Cornell photographs each object in several poses. A scene whose meta file exists is done, so an
-interrupted build resumes where it stopped.
+interrupted build resumes where it stopped; each scene is seeded by its index, so running again
+with a larger ``n_scenes`` grows the dataset (the scenes built stay as they are).
 """
 
 from __future__ import annotations
@@ -293,11 +294,16 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
         load_mesh_library(settings.mesh_library)        # a missing or bad library: one error, before any work
     indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
     settings_file = out / "sim_settings.json"
-    # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed
+    # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed.
+    # Scenes are seeded by their index, so only n_scenes may differ: a larger one grows the dataset.
     wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION}, indent=1, default=list)
-    if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(wanted):
-        raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
-                                             "or the same settings to resume")
+    if settings_file.is_file():
+        before = json.loads(settings_file.read_text())
+        if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
+            raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
+                                                 "or the same settings (any n_scenes) to resume or grow it")
+        if before["n_scenes"] > settings.n_scenes:
+            wanted = json.dumps({**json.loads(wanted), "n_scenes": before["n_scenes"]}, indent=1)
     write_text_atomic(settings_file, wanted)
     todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
     if len(todo) < len(indices):
@@ -314,7 +320,7 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
 
 def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
     lines = []
-    for i in range(s.n_scenes):
+    for i in range(json.loads((out / "sim_settings.json").read_text())["n_scenes"]):   # every scene in the folder
         folder, stem, meta = scene_paths(out, i)
         if meta.is_file() and (folder / f"{stem}cpos.txt").is_file():
             lines.append(f"{image_number(i):04d} {i // s.views_per_set}")

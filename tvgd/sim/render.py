@@ -111,7 +111,7 @@ class _RayCastBackend:
 
 
 class SceneRenderer:
-    """Renders a bench's top-down camera as (RGB uint8 (H, W, 3), depth float32 metres (H, W)).
+    """Renders a bench's camera as (RGB uint8 (H, W, 3), z-depth float32 metres (H, W)).
 
     ``backend``: ``"auto"`` (OpenGL as ``MUJOCO_GL`` says, else ray casting), ``"gl"`` or ``"raycast"``.
     """

@@ -1,0 +1,231 @@
+"""Does simulated data teach grasping on real images? Train on the bench's simulated data only,
+test on real Cornell (and Jacquard) images.
+
+    python benchmarks/sim_to_real.py --real ../data/cornell --jacquard ../data/jacquard
+    python benchmarks/sim_to_real.py --real DIR --sections scaling --scenes 200 1000 5000 --steps 3000
+
+Sections (each prints a Markdown table; all of them are written to WORK/results.md and .json):
+- ablation: GG-CNN (depth) trained on ``--ablation-scenes`` simulated scenes of each data variant,
+  each leaving out one factor of realism (the Cornell camera, the structured-light depth model,
+  mesh objects, randomised looks), plus the plain bench data; IoU accuracy on all real images.
+- scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
+- finetune: GG-CNN on the first half of the real images alone, and the same after pre-training
+  on the full variant's largest set, both tested on the other half.
+
+Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
+benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
+where the CPU has bf16 units (``trainer.precision=auto``); the last checkpoint of each run is
+tested. Targets: simulated-only >= 50% IoU accuracy on real Cornell images; simulated
+pre-training + real images clearly better than the real images alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from _machine import machine
+
+from tvgd.datasets import BuildSettings, GraspH5Dataset, build_grasp_dataset
+from tvgd.evaluation import evaluate_prediction
+from tvgd.io.atomic import write_text_atomic
+from tvgd.planning import GraspPlanner
+from tvgd.sim.appearance import AppearanceRandomisation
+from tvgd.sim.bench import CameraConfig, camera_preset
+from tvgd.sim.depth_noise import STRUCTURED_LIGHT, DepthNoise
+from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, scene_paths
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+MODELS = {"ggcnn": 300, "grconvnet": 224}          # network -> input size (the papers' Cornell crops)
+
+
+def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
+    """The full variant and one variant per factor left out (same seed: the same object sets)."""
+    full = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
+                              depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
+                              mesh_library=mesh_library, mesh_objects=0.5)
+    return {"full": full,
+            "no_cornell_camera": dataclasses.replace(full, camera=CameraConfig()),
+            "no_depth_model": dataclasses.replace(full, depth_noise=DepthNoise()),
+            "no_meshes": dataclasses.replace(full, mesh_library=None, mesh_objects=0.0),
+            "no_random_looks": dataclasses.replace(full, appearance=AppearanceRandomisation()),
+            "plain_bench": SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2))}
+
+
+def subset(root: Path, images: list[str], out: Path) -> Path:
+    """A Cornell folder of some of ``root``'s images (symbolic links), e.g. the first N scenes."""
+    if out.is_dir():
+        return out
+    tmp = out.with_name(out.name + ".tmp")
+    for stem in images:
+        for f in sorted(root.rglob(f"{stem}*")):
+            target = tmp / f.relative_to(root)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if not target.exists():
+                target.symlink_to(f.resolve())
+    ids = root / "object_ids.txt"
+    if ids.is_file():
+        keep = {s[3:] for s in images}
+        (tmp / "object_ids.txt").write_text("".join(line + "\n" for line in ids.read_text().split("\n")
+                                                    if line.split(" ")[0] in keep))
+    tmp.rename(out)
+    return out
+
+
+def sim_images(root: Path, n: int) -> list[str]:
+    """Stems of the first ``n`` scenes that have an image (a scene with no positive has none)."""
+    stems = []
+    for i in range(n):
+        folder, stem, _ = scene_paths(root, i)
+        if (folder / f"{stem}r.png").is_file():
+            stems.append(stem)
+    return stems
+
+
+def h5(root: Path, out: Path, size: int, source: str = "cornell", crop: float | None = None) -> Path:
+    if not out.is_file():
+        build_grasp_dataset(root, out, BuildSettings(source=source, output_size=size, crop_size=crop), progress=False)
+    return out
+
+
+def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_from: str | None = None,
+              val_fraction: float = 0.1) -> str:
+    """Train ``model`` on ``data`` for ``steps`` (or reuse the run); the last checkpoint."""
+    from hydra import compose, initialize_config_dir
+
+    from tvgd.pipelines.train import train
+    run = work / "runs" / name
+    ckpt = run / "checkpoints" / "last.ckpt"
+    if (run / "done").is_file():
+        return str(ckpt)
+    overrides = [f"+experiment={model}", f"data.path={data}", f"paths.output_dir={run}", f"trainer.max_steps={steps}",
+                 "trainer.max_epochs=-1", "trainer.enable_progress_bar=false", "test=false",
+                 "data.test_fraction=0.0", f"data.val_fraction={val_fraction}", "trainer.log_every_n_steps=20"]
+    if init_from:
+        overrides.append(f"init_from={init_from}")
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=overrides)
+    t0 = time.perf_counter()
+    train(cfg)
+    write_text_atomic(run / "done", f"{time.perf_counter() - t0:.0f} s\n")
+    return str(ckpt)
+
+
+def iou_accuracy(ckpt: str, data: Path) -> tuple[float, int]:
+    """Top-1 IoU accuracy (%) of a checkpoint on every un-augmented image of ``data``."""
+    ds = GraspH5Dataset(data)
+    planner = GraspPlanner.from_checkpoint(ckpt, device="cpu", crop_size=ds.output_size)
+    rows = [int(r) for r in ds.rows if ds.copy[r] == 0]
+    hits = [evaluate_prediction(planner.predict_maps(ds.file["rgb"][r], ds.file["depth"][r])[0], ds.rectangles(r),
+                                width_scale=planner.width_scale)["iou_ok"] for r in rows]
+    return 100.0 * float(np.mean(hits)), len(rows)
+
+
+class Results:
+    """The rows measured so far, kept in WORK/results.json (a resumed run skips them)."""
+
+    def __init__(self, work: Path):
+        self.path = work / "results.json"
+        self.rows = json.loads(self.path.read_text()) if self.path.is_file() else {}
+
+    def get(self, key, compute):
+        if key not in self.rows:
+            self.rows[key] = compute()
+            write_text_atomic(self.path, json.dumps(self.rows, indent=1))
+        return self.rows[key]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--real", required=True, help="a real Cornell folder (e.g. 20 images of folder 01)")
+    ap.add_argument("--jacquard", help="a real Jacquard folder, tested too")
+    ap.add_argument("--work", default="data/sim_to_real")
+    ap.add_argument("--mesh-library", help="from data_tools/convert_mesh_assets.py (default: made in WORK)")
+    ap.add_argument("--sections", nargs="+", default=["ablation", "scaling", "finetune"])
+    ap.add_argument("--ablation-scenes", type=int, default=200)
+    ap.add_argument("--scenes", type=int, nargs="+", default=[200, 400])
+    ap.add_argument("--steps", type=int, default=400, help="training steps of each simulated-data run (batch 8)")
+    ap.add_argument("--finetune-steps", type=int, default=200)
+    a = ap.parse_args()
+    work = Path(a.work).resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    library = a.mesh_library
+    if library is None:
+        from tvgd.sim.assets import build_mesh_library
+        library = work / "meshes.json"
+        if not library.is_file():
+            build_mesh_library(library, progress=False)
+    library = str(Path(library).resolve())
+    results = Results(work)
+    real = Path(a.real)
+    real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
+    tests = {size: {"cornell": h5(real, work / f"real_cornell_{size}.h5", size)} for size in MODELS.values()}
+    if a.jacquard:
+        for size in MODELS.values():
+            tests[size]["jacquard"] = h5(Path(a.jacquard), work / f"real_jacquard_{size}.h5", size, "jacquard", 1024.0)
+    most = max([a.ablation_scenes, *a.scenes])
+
+    def sim_data(variant: str, n: int, size: int) -> Path:
+        root = work / "sim" / variant          # grown as larger counts are asked for
+        build_sim_grasp_dataset(root, variants(library, n)[variant], progress=False)
+        part = subset(root, sim_images(root, n), work / "sim_subsets" / f"{variant}_{n}")
+        return h5(part, work / f"{variant}_{n}_{size}.h5", size)
+
+    def sim_row(variant: str, n: int, model: str) -> dict:
+        size = MODELS[model]
+        ckpt = train_run(work, f"{model}_{variant}_{n}", model, sim_data(variant, n, size), a.steps)
+        row = {"variant": variant, "scenes": n, "model": model, "steps": a.steps}
+        for name, data in tests[size].items():
+            row[name], row[f"{name}_images"] = iou_accuracy(ckpt, data)
+        return row
+
+    tables = [f"machine: {machine()}\n"]
+    if "ablation" in a.sections:
+        rows = [results.get(f"ablation/{v}/{a.ablation_scenes}", lambda v=v: sim_row(v, a.ablation_scenes, "ggcnn"))
+                for v in variants(library, most)]
+        tables.append(table(f"GG-CNN (depth), {a.ablation_scenes} simulated scenes, {a.steps} steps; IoU accuracy "
+                            "(%) on real images", rows, "variant"))
+    if "scaling" in a.sections:
+        rows = [results.get(f"scaling/{m}/{n}", lambda m=m, n=n: sim_row("full", n, m)) for m in MODELS
+                for n in a.scenes]
+        tables.append(table(f"The full variant, {a.steps} steps; IoU accuracy (%) on real images", rows, "model"))
+    if "finetune" in a.sections:
+        half = len(real_stems) // 2
+        size = MODELS["ggcnn"]
+        train_h5 = h5(subset(real, real_stems[:half], work / "real_train"), work / f"real_train_{size}.h5", size)
+        test_h5 = h5(subset(real, real_stems[half:], work / "real_test"), work / f"real_test_{size}.h5", size)
+        pre = train_run(work, f"ggcnn_full_{most}", "ggcnn", sim_data("full", most, size), a.steps)
+
+        def finetune_row(label, init):
+            ckpt = train_run(work, f"ggcnn_real{half}_{label}", "ggcnn", train_h5, a.finetune_steps, init, 0.0)
+            acc, n = iou_accuracy(ckpt, test_h5)
+            return {"training": label, "real_train_images": half, "test_images": n, "steps": a.finetune_steps,
+                    "cornell": acc}
+        rows = [results.get("finetune/real_only", lambda: finetune_row("real_only", None)),
+                results.get(f"finetune/sim{most}_then_real", lambda: finetune_row(f"sim{most}_then_real", pre)),
+                results.get(f"finetune/sim{most}_only", lambda: {"training": f"sim{most}_only", "cornell":
+                                                                  iou_accuracy(pre, test_h5)[0]})]
+        tables.append(table(f"GG-CNN: {half} real Cornell images, with and without simulated pre-training; "
+                            f"IoU accuracy (%) on the other {len(real_stems) - half}", rows, "training"))
+    text = "\n".join(tables)
+    write_text_atomic(work / "results.md", text)
+    print(text)
+
+
+def table(title: str, rows: list[dict], first: str) -> str:
+    keys = [first] + [k for k in rows[0] if k != first]
+    lines = [f"**{title}**\n", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append("| " + " | ".join(f"{r.get(k, ''):.1f}" if isinstance(r.get(k), float) else str(r.get(k, ""))
+                                       for k in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
