@@ -252,3 +252,43 @@ def test_a_cornell_like_build_has_dense_labels_and_goes_through_the_cornell_buil
     h5 = build_grasp_dataset(out, tmp_path / "sim.h5", BuildSettings(output_size=224), workers=1, progress=False)
     ds = GraspH5Dataset(h5)
     assert len(ds) == len(list((out / "01").glob("pcd*r.png"))) and ds.file["depth"].shape[1:] == (224, 224)
+
+
+def test_a_pybullet_random_urdf_converts_and_settles_when_pybullet_is_installed():
+    pytest.importorskip("trimesh")
+    pytest.importorskip("pybullet_data", reason="pybullet (the 'assets' extra) is not installed")
+    from tvgd.sim.assets import convert_mesh, random_urdfs_folder
+    converted = convert_mesh(random_urdfs_folder() / "000" / "000.obj")
+    assert converted["scale"] == 0.015 and len(converted["parts"]) >= 2      # the URDF's scale, several pieces
+    every = np.concatenate([np.asarray(p) for p in converted["parts"]])
+    assert 0.03 < np.ptp(every, axis=0).max() < 0.2                          # a graspable size, in metres
+    parts = tuple(tuple(map(tuple, p)) for p in converted["parts"])
+    obj = SimObject("mesh", tuple(np.abs(every).max(axis=0)), mass=0.1, friction=0.8,
+                    vertices=tuple(map(tuple, every)), parts=parts)
+    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)), BenchConfig(mesh_sdf=False))
+    before = bench.object_pose(0)[0]
+    bench.reset()
+    from tvgd.sim import mujoco
+    mujoco.mj_step(bench.model, bench.data, nstep=250)                      # 0.5 s more: it stays put
+    assert np.linalg.norm(bench.object_pose(0)[0] - before) < 0.003 and bench.object_top(0) > 0.01
+
+
+def test_build_sim_grasp_dataset_cli_with_the_cornell_camera_and_random_looks(tmp_path):
+    import subprocess
+    import sys
+    repo = Path(__file__).resolve().parents[1]
+    common = [sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", "seed=1", "camera=cornell",
+              "candidates_per_object=2", "force_tolerance=0.2", "objects_per_scene=[1,1]", "progress=false", "preview=0"]
+    out = subprocess.run(common + ["appearance.enabled=true", f"out={tmp_path / 'd'}", f"hydra.run.dir={tmp_path / 'r'}"],
+                         cwd=repo, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    settings = json.loads((tmp_path / "d" / "sim_settings.json").read_text())
+    assert settings["camera"] == {**dataclasses.asdict(CAMERA_PRESETS["cornell"]), "image_size": [480, 640],
+                                  "target": [0.0, 0.0]}
+    assert settings["depth_noise"] == dataclasses.asdict(STRUCTURED_LIGHT) and settings["appearance"]["enabled"]
+    meta = json.loads((tmp_path / "d" / "meta" / "pcd0100.json").read_text())
+    assert "labels_per_object" in out.stdout and len(meta["grasps"]) == 2
+    bad = subprocess.run(common + ["camera.tilt=85", f"out={tmp_path / 'e'}", f"hydra.run.dir={tmp_path / 'r2'}"],
+                         cwd=repo, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "camera tilt must be in [0, 80) degrees" in bad.stdout + bad.stderr
+    assert "Traceback" not in bad.stderr
