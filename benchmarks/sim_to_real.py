@@ -5,7 +5,8 @@ test on real Cornell (and Jacquard) images.
     python benchmarks/sim_to_real.py --real DIR --sections scaling --scenes 200 1000 5000 --steps 3000
 
 Sections (each prints a Markdown table; all of them are written to WORK/results.md and .json):
-- ablation: GG-CNN (depth) trained on ``--ablation-scenes`` simulated scenes of each data variant,
+- ablation: GG-CNN (depth) trained on ``--ablation-scenes`` simulated scenes of each data variant
+  (``--variants``),
   each leaving out one factor of realism (the Cornell camera, the structured-light depth model,
   mesh objects, randomised looks), plus the plain bench data; IoU accuracy on all real images.
 - scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
@@ -149,8 +150,11 @@ def main() -> None:
     ap.add_argument("--sections", nargs="+", default=["ablation", "scaling", "finetune"])
     ap.add_argument("--ablation-scenes", type=int, default=200)
     ap.add_argument("--scenes", type=int, nargs="+", default=[200, 400])
-    ap.add_argument("--steps", type=int, default=400, help="training steps of each simulated-data run (batch 8)")
-    ap.add_argument("--finetune-steps", type=int, default=200)
+    ap.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS), help="for the scaling section")
+    ap.add_argument("--steps", type=int, default=1500, help="training steps (batch 8) of the scaling runs")
+    ap.add_argument("--ablation-steps", type=int, default=800)
+    ap.add_argument("--variants", nargs="+", help="of the ablation (default: all)")
+    ap.add_argument("--finetune-steps", type=int, default=300)
     a = ap.parse_args()
     work = Path(a.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
@@ -169,7 +173,6 @@ def main() -> None:
     if a.jacquard:
         for size in MODELS.values():
             tests[size]["jacquard"] = h5(Path(a.jacquard), work / f"real_jacquard_{size}.h5", size, "jacquard", 1024.0)
-    most = max([a.ablation_scenes, *a.scenes])
 
     def sim_data(variant: str, n: int, size: int) -> Path:
         root = work / "sim" / variant          # grown as larger counts are asked for
@@ -177,42 +180,53 @@ def main() -> None:
         part = subset(root, sim_images(root, n), work / "sim_subsets" / f"{variant}_{n}")
         return h5(part, work / f"{variant}_{n}_{size}.h5", size)
 
-    def sim_row(variant: str, n: int, model: str) -> dict:
+    def sim_row(variant: str, n: int, model: str, steps: int) -> dict:
         size = MODELS[model]
-        ckpt = train_run(work, f"{model}_{variant}_{n}", model, sim_data(variant, n, size), a.steps)
-        row = {"variant": variant, "scenes": n, "model": model, "steps": a.steps}
+        ckpt = train_run(work, f"{model}_{variant}_{n}_{steps}", model, sim_data(variant, n, size), steps)
+        row = {"variant": variant, "scenes": n, "model": model, "steps": steps}
         for name, data in tests[size].items():
             row[name], row[f"{name}_images"] = iou_accuracy(ckpt, data)
         return row
 
-    tables = [f"machine: {machine()}\n"]
-    if "ablation" in a.sections:
-        rows = [results.get(f"ablation/{v}/{a.ablation_scenes}", lambda v=v: sim_row(v, a.ablation_scenes, "ggcnn"))
-                for v in variants(library, most)]
-        tables.append(table(f"GG-CNN (depth), {a.ablation_scenes} simulated scenes, {a.steps} steps; IoU accuracy "
-                            "(%) on real images", rows, "variant"))
-    if "scaling" in a.sections:
-        rows = [results.get(f"scaling/{m}/{n}", lambda m=m, n=n: sim_row("full", n, m)) for m in MODELS
-                for n in a.scenes]
-        tables.append(table(f"The full variant, {a.steps} steps; IoU accuracy (%) on real images", rows, "model"))
-    if "finetune" in a.sections:
+    def ablation() -> str:
+        n, steps = a.ablation_scenes, a.ablation_steps
+        rows = [results.get(f"ablation/{v}/{n}/{steps}", lambda v=v: sim_row(v, n, "ggcnn", steps))
+                for v in (a.variants or variants(library, n))]
+        return table(f"GG-CNN (depth), {n} simulated scenes, {steps} steps; IoU accuracy (%) on real images",
+                     rows, "variant")
+
+    def scaling() -> str:
+        rows = [results.get(f"scaling/{m}/{n}/{a.steps}", lambda m=m, n=n: sim_row("full", n, m, a.steps))
+                for m in a.models for n in a.scenes]
+        return table(f"The full variant, {a.steps} steps; IoU accuracy (%) on real images", rows, "model")
+
+    def finetune() -> str:
         half = len(real_stems) // 2
         size = MODELS["ggcnn"]
         train_h5 = h5(subset(real, real_stems[:half], work / "real_train"), work / f"real_train_{size}.h5", size)
         test_h5 = h5(subset(real, real_stems[half:], work / "real_test"), work / f"real_test_{size}.h5", size)
-        pre = train_run(work, f"ggcnn_full_{most}", "ggcnn", sim_data("full", most, size), a.steps)
+        n = max(a.scenes)
+        pre = train_run(work, f"ggcnn_full_{n}_{a.steps}", "ggcnn", sim_data("full", n, size), a.steps)
 
         def finetune_row(label, init):
-            ckpt = train_run(work, f"ggcnn_real{half}_{label}", "ggcnn", train_h5, a.finetune_steps, init, 0.0)
-            acc, n = iou_accuracy(ckpt, test_h5)
-            return {"training": label, "real_train_images": half, "test_images": n, "steps": a.finetune_steps,
+            ckpt = train_run(work, f"ggcnn_real{half}_{label}_{a.finetune_steps}", "ggcnn", train_h5,
+                             a.finetune_steps, init)
+            acc, images = iou_accuracy(ckpt, test_h5)
+            return {"training": label, "real_train_images": half, "test_images": images, "steps": a.finetune_steps,
                     "cornell": acc}
-        rows = [results.get("finetune/real_only", lambda: finetune_row("real_only", None)),
-                results.get(f"finetune/sim{most}_then_real", lambda: finetune_row(f"sim{most}_then_real", pre)),
-                results.get(f"finetune/sim{most}_only", lambda: {"training": f"sim{most}_only", "cornell":
-                                                                  iou_accuracy(pre, test_h5)[0]})]
-        tables.append(table(f"GG-CNN: {half} real Cornell images, with and without simulated pre-training; "
-                            f"IoU accuracy (%) on the other {len(real_stems) - half}", rows, "training"))
+        key = f"finetune/{a.finetune_steps}"
+        rows = [results.get(f"{key}/real_only", lambda: finetune_row("real_only", None)),
+                results.get(f"{key}/sim{n}_then_real", lambda: finetune_row(f"sim{n}_then_real", pre)),
+                results.get(f"finetune/sim{n}_only/{a.steps}", lambda: {"training": f"sim{n}_only", "cornell":
+                                                                         iou_accuracy(pre, test_h5)[0]})]
+        return table(f"GG-CNN: {half} real Cornell images (one of them for validation), with and without "
+                     f"simulated pre-training; IoU accuracy (%) on the other {len(real_stems) - half}", rows, "training")
+
+    sections = {"ablation": ablation, "scaling": scaling, "finetune": finetune}
+    unknown = set(a.sections) - set(sections)
+    if unknown:
+        ap.error(f"unknown sections {sorted(unknown)}; choose from {list(sections)}")
+    tables = [f"machine: {machine()}\n"] + [sections[name]() for name in a.sections]   # in the order asked
     text = "\n".join(tables)
     write_text_atomic(work / "results.md", text)
     print(text)

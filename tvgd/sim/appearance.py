@@ -193,8 +193,9 @@ def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRan
                                               (*_colour(rng), 1.0)))
                 circles.append((xy, float(np.hypot(*size[:2]))))
                 break
-    return Appearance(table=random_table(rng), table_half=float(rng.uniform(0.35, 0.8)), floor=random_texture(rng),
-                      backdrop=random_texture(rng), backdrop_distance=float(rng.uniform(0.5, 1.2)), objects=objects,
+    # the table fills an oblique camera's crops around the objects, as Cornell's board does
+    return Appearance(table=random_table(rng), table_half=float(rng.uniform(0.6, 1.0)), floor=random_texture(rng),
+                      backdrop=random_texture(rng), backdrop_distance=float(rng.uniform(1.0, 1.6)), objects=objects,
                       lights=lights, distractors=tuple(distractors), shadows=bool(rng.random() < 0.7))
 
 
