@@ -8,7 +8,8 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
 - ablation: GG-CNN (depth) trained on ``--ablation-scenes`` simulated scenes of each data variant
   (``--variants``),
   each leaving out one factor of realism (the Cornell camera, the structured-light depth model,
-  mesh objects, randomised looks), plus the plain bench data; IoU accuracy on all real images.
+  mesh objects, randomised looks, Cornell-wide openings), plus the plain bench data; IoU accuracy
+  on all real images.
 - scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
 - finetune: GG-CNN on the first half of the real images alone, and the same after pre-training
   on the full variant's largest set, both tested on the other half.
@@ -55,7 +56,9 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
             "no_depth_model": dataclasses.replace(full, depth_noise=DepthNoise()),
             "no_meshes": dataclasses.replace(full, mesh_library=None, mesh_objects=0.0),
             "no_random_looks": dataclasses.replace(full, appearance=AppearanceRandomisation()),
-            "plain_bench": SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2))}
+            "narrow_openings": dataclasses.replace(full, opening_margin=(0.01, 0.01)),
+            # the bench's data before these factors: its own camera and depth, flat looks, primitives
+            "plain_bench": SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), opening_margin=(0.01, 0.01))}
 
 
 def subset(root: Path, images: list[str], out: Path) -> Path:

@@ -397,7 +397,8 @@ def test_simulated_dataset_round_trips_through_the_cornell_reader(sim_root):
         # every positive carries its measured voltages, which convert back to the measured grip force
         measured = np.array([g["grip_force"] for g in executed if g["outcome"] in ("held", "slipped")])
         newtons = FSRModel().volts_to_newtons(data["positives"].volts)
-        np.testing.assert_allclose(newtons, measured, atol=0.2)
+        # within 4 standard deviations of the read-out noise (0.01 V / 0.126 V/N = 0.08 N)
+        np.testing.assert_allclose(newtons, measured, atol=4 * 0.01 / 0.126)
     assert (sim_root / "object_ids.txt").read_text().split() == ["0100", "0", "0101", "0"]
 
 
