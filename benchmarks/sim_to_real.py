@@ -17,7 +17,8 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
 Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
 benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
 where the CPU has bf16 units (``trainer.precision=auto``); the last checkpoint of each run is
-tested. Targets: simulated-only >= 50% IoU accuracy on real Cornell images; simulated
+tested, and the one that did best on the simulated validation images (no real image is used to
+choose). Targets: simulated-only >= 50% IoU accuracy on real Cornell images; simulated
 pre-training + real images clearly better than the real images alone.
 """
 
@@ -120,6 +121,12 @@ def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_fr
     return str(ckpt)
 
 
+def best_checkpoint(last: str) -> str:
+    """The run's checkpoint with the best validation IoU accuracy (the ``epochNNN-iouX`` file)."""
+    found = sorted(Path(last).parent.glob("epoch*-iou*.ckpt"), key=lambda p: float(p.stem.split("iou")[1]))
+    return str(found[-1]) if found else last
+
+
 def iou_accuracy(ckpt: str, data: Path) -> tuple[float, int]:
     """Top-1 IoU accuracy (%) of a checkpoint on every un-augmented image of ``data``."""
     ds = GraspH5Dataset(data)
@@ -187,8 +194,11 @@ def main() -> None:
         size = MODELS[model]
         ckpt = train_run(work, f"{model}_{variant}_{n}_{steps}", model, sim_data(variant, n, size), steps)
         row = {"variant": variant, "scenes": n, "model": model, "steps": steps}
+        # the last checkpoint, and the best on the simulated validation images (no real image chooses)
+        best = best_checkpoint(ckpt)
         for name, data in tests[size].items():
             row[name], row[f"{name}_images"] = iou_accuracy(ckpt, data)
+            row[f"{name}_best_sim_val"] = iou_accuracy(best, data)[0]
         return row
 
     def ablation() -> str:
