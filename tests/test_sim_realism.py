@@ -44,8 +44,8 @@ def test_camera_presets_have_their_intrinsics_and_the_configs_say_the_same():
         cfg = OmegaConf.to_container(OmegaConf.load(CONF / "camera" / f"{name}.yaml"))
         camera = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg["camera"].items()}
         assert CameraConfig(**camera) == CAMERA_PRESETS[name]
-        noise = DepthNoise(**cfg["depth_noise"])
-        assert noise == (STRUCTURED_LIGHT if name == "cornell" else noise) and (name == "cornell") == noise.inpaint
+        expected = {"bench": DepthNoise(), "cornell": STRUCTURED_LIGHT, "jacquard": DepthNoise(sigma=0.0005)}[name]
+        assert DepthNoise(**cfg["depth_noise"]) == expected
     with pytest.raises(ValueError, match="unknown camera preset 'kinect'"):
         camera_preset("kinect")
     with pytest.raises(ValueError, match="tilt must be in"):

@@ -18,12 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bench import _fmt
+
 BUILTINS = ("flat", "checker", "gradient")
 MARKS = ("none", "random", "edge", "cross")
-
-
-def _fmt(values) -> str:
-    return " ".join(f"{float(v):.5g}" for v in np.ravel(values))
 
 
 @dataclass(frozen=True)
