@@ -49,10 +49,10 @@ def _corrector(vae_path: str, regressor_path: str, limits) -> HeightCorrector:
     key = (vae_path, regressor_path)
     if key not in _CORRECTOR:
         from ..models.patch_vae import load_patch_vae
-        from ..stability.models import load_model
+        from ..io.sklearn_models import load_sklearn_model
         from .regression import TRUSTED_TYPES
         torch.set_num_threads(1)
-        _CORRECTOR[key] = HeightCorrector(load_patch_vae(vae_path), load_model(regressor_path, TRUSTED_TYPES),
+        _CORRECTOR[key] = HeightCorrector(load_patch_vae(vae_path), load_sklearn_model(regressor_path, TRUSTED_TYPES),
                                           tuple(limits))
     return _CORRECTOR[key]
 

@@ -20,6 +20,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVR
 
+from ..io.sklearn_models import COMMON_TRUSTED_TYPES
+
 REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
 
 
@@ -109,8 +111,8 @@ def fold_figure(study: dict, out_png):
     return save_figure(fig, out_png)
 
 
-# what a saved height regressor may contain (``tvgd.stability.models.load_model`` refuses anything else)
-TRUSTED_TYPES = [
+# what a saved height regressor may contain (``load_sklearn_model`` refuses anything else)
+TRUSTED_TYPES = COMMON_TRUSTED_TYPES + [
     "sklearn.pipeline.Pipeline", "sklearn.preprocessing._data.StandardScaler", "sklearn.svm._classes.SVR",
     "sklearn.ensemble._forest.RandomForestRegressor", "sklearn.tree._classes.DecisionTreeRegressor",
     "sklearn.tree._tree.Tree", "sklearn.ensemble._weight_boosting.AdaBoostRegressor",
@@ -118,7 +120,5 @@ TRUSTED_TYPES = [
     "sklearn.gaussian_process.kernels.Product", "sklearn.gaussian_process.kernels.ConstantKernel",
     "sklearn.gaussian_process.kernels.RBF", "sklearn.gaussian_process.kernels.WhiteKernel",
     "sklearn.linear_model._base.LinearRegression", "sklearn.neural_network._multilayer_perceptron.MLPRegressor",
-    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer", "sklearn.utils._bunch.Bunch",
-    "numpy.ndarray", "numpy.dtype", "numpy.float64", "numpy.int64", "numpy.random._generator.Generator",
-    "numpy.random.mtrand.RandomState", "builtins.slice", "builtins.tuple",
+    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
 ]

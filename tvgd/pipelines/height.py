@@ -132,7 +132,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     from ..height.objects import HEIGHT_OBJECTS
     from ..models.patch_vae import load_patch_vae
     from ..parallel import ordered_map
-    from ..stability.models import save_model
+    from ..io.sklearn_models import save_sklearn_model
     names = tuple(cfg.regressors)
     unknown = [n for n in names if n not in regression.REGRESSOR_NAMES]
     if unknown or not names:
@@ -168,7 +168,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     regression.fold_figure(study, out_dir / "regressor_folds.png")
     chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
     model = regression.make_regressor(chosen, seed).fit(x, y).best_estimator_
-    model_path = save_model(model, out_dir / "height_regressor.skops")
+    model_path = save_sklearn_model(model, out_dir / "height_regressor.skops")
     metrics = {"regressors": {n: {"mae_cm_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
                                   "mae_cm_mean": study["mean"][n],
                                   "best_params_per_fold": [r["best_params"] for r in study["folds"]

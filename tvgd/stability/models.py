@@ -30,8 +30,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
-from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..io.sklearn_models import COMMON_TRUSTED_TYPES, load_sklearn_model, save_sklearn_model
 
 MEMBERS = ("svc", "knn", "lr")
 PAPER_MODELS = MEMBERS + ("ensemble",)
@@ -84,7 +83,12 @@ def make_model(name: str, scale: bool = True, seed: int = 0, inner_folds: int = 
 
 
 # ---- saving and loading without running code -----------------------------------------------
-TRUSTED_TYPES = [
+# every type a fitted stability model can hold. KNN (and the forest's trees) keep a KD- or ball
+# tree with its distance metric: which tree and metric depend on the feature count and on `p`, so
+# each one the models and their grids can reach is listed.
+_DISTANCES = [f"sklearn.metrics._dist_metrics.{m}Distance{bits}"
+              for m in ("Euclidean", "Manhattan", "Minkowski", "Chebyshev") for bits in (64, 32)]
+TRUSTED_TYPES = COMMON_TRUSTED_TYPES + _DISTANCES + [
     "sklearn.pipeline.Pipeline", "sklearn.preprocessing._data.StandardScaler",
     "sklearn.svm._classes.SVC", "sklearn.calibration.CalibratedClassifierCV",
     "sklearn.calibration._CalibratedClassifier", "sklearn.calibration._SigmoidCalibration",
@@ -93,36 +97,17 @@ TRUSTED_TYPES = [
     "sklearn.ensemble._voting.VotingClassifier", "sklearn.ensemble._forest.RandomForestClassifier",
     "sklearn.tree._classes.DecisionTreeClassifier", "sklearn.tree._tree.Tree",
     "sklearn.model_selection._search.GridSearchCV", "sklearn.model_selection._split.StratifiedKFold",
-    "sklearn.preprocessing._label.LabelEncoder", "sklearn.utils._bunch.Bunch",
-    "numpy.ndarray", "numpy.dtype", "numpy.float64", "numpy.int64", "numpy.ma.core.MaskedArray",
-    "numpy.random._generator.Generator", "numpy.random.mtrand.RandomState", "builtins.slice",
+    "sklearn.metrics._scorer._PassthroughScorer",       # a GridSearchCV scored by the estimator's own score
+    "sklearn.preprocessing._label.LabelEncoder",
 ]
 
 
 def save_model(model, path) -> Path:
-    """Write a fitted model with ``skops.io`` (atomically)."""
-    import skops.io as sio
-    path = Path(path)
-    with atomic_path(path, suffix=".skops") as tmp:
-        sio.dump(model, tmp)
-    return path
+    """Write a fitted stability model with ``skops.io`` (atomically)."""
+    return save_sklearn_model(model, path)
 
 
 def load_model(path, trusted: list[str] | None = None):
     """Load a model saved by ``save_model``; a file that names any type outside ``trusted``
     (default ``TRUSTED_TYPES``; a tampered or foreign file) is refused before anything in it is built."""
-    import skops.io as sio
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such model file")
-    try:
-        trusted = TRUSTED_TYPES if trusted is None else trusted
-        untrusted = [t for t in sio.get_untrusted_types(file=path) if t not in trusted]
-    except Exception as e:                       # not a zip, no schema: not a skops file
-        raise DataFormatError(path, f"not a readable skops model file ({type(e).__name__}: {e})") from None
-    if untrusted:
-        raise DataFormatError(path, f"refused: the file names types that are not trusted: {untrusted}")
-    try:
-        return sio.load(path, trusted=trusted)
-    except Exception as e:
-        raise DataFormatError(path, f"could not load the model ({type(e).__name__}: {e})") from None
+    return load_sklearn_model(path, TRUSTED_TYPES if trusted is None else trusted)
