@@ -8,21 +8,26 @@ import numpy as np
 
 from .errors import DataFormatError
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[int, list[float]]]:
     """Non-blank lines of ``path`` as (line number, floats); every line must have ``columns`` values.
 
-    ``NaN`` parses (Cornell files contain it); infinities and anything else unparsable are errors
-    naming the line. A UTF-8 byte-order mark and Windows line ends are accepted.
+    ``NaN`` parses (Cornell files contain it); infinities, values beyond float32's range (no pixel
+    coordinate or voltage is that large) and anything else unparsable are errors naming the line.
+    A UTF-8 byte-order mark and Windows line ends are accepted.
     """
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, "label file not found")
     rows = []
+    data = path.read_bytes()
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
-        raise DataFormatError(path, "not a text file (not UTF-8)") from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise DataFormatError(path, f"not a UTF-8 text file (byte 0x{data[e.start]:02x})",
+                              data[:e.start].count(b"\n") + 1) from None
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
@@ -35,6 +40,8 @@ def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[i
             raise DataFormatError(path, f"not a number in {line.strip()!r}", lineno) from None
         if any(np.isinf(v) for v in values):
             raise DataFormatError(path, f"infinite value in {line.strip()!r}", lineno)
+        if any(abs(v) > _FLOAT32_MAX for v in values):
+            raise DataFormatError(path, f"value beyond float32's range in {line.strip()!r}", lineno)
         rows.append((lineno, values))
     return rows
 

@@ -1,13 +1,20 @@
 """Tactile tables: one row per grasp, a stability label, an optional group (the object) and the
 taxel readings, read from CSV or HDF5 with errors that name the file, the line and the column.
 
-CSV: a header line, then one line per grasp. By default every numeric column other than the
-label and the group is a taxel; ``feature_columns`` takes a list of names or a glob pattern
-(``"*_biotac_*"``) instead. A column whose first row is not a number (a note, a date) is not a
-taxel; one that starts numeric and later holds text is an error.
+CSV (UTF-8, a byte-order mark is ignored): a header line of distinct names, then one line per
+grasp. By default every column other than the label and the group that holds a number is a
+taxel, and then every one of its cells must be a finite number within float32's range; a column
+with no number at all (a note, a date) is not a taxel. ``feature_columns`` takes a list of names
+or a glob pattern (``"*_biotac_*"``) instead; it may not name the label or the group.
 
 HDF5: 1-D datasets named like the columns, or a ``features`` dataset of shape (N, ...) holding
 the taxels (flattened into columns, ``map_shape`` kept), as ``build_stability_dataset`` writes.
+Every dataset the table uses is checked for its rank and length before it is read, and a
+declared size no tactile array has (or far beyond what the file stores) is refused before
+anything is allocated.
+
+Nothing is dropped or replaced silently: a table is read exactly, or refused with a
+``DataFormatError`` that names the file and the line, column or dataset.
 
 The label says stable or not; ``positive_label`` is the value that means stable (``1`` for a
 ``stable`` column, ``0`` for a ``slipped`` one).
@@ -17,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import fnmatch
+import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +33,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError
+from ..io.limits import check_hdf5_declared
 
 
 @dataclass
@@ -58,6 +67,12 @@ class TactileTable:
                 "groups": len(self.group_names)}
 
 
+# the largest finite value a taxel may hold: models and files keep readings as float32
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+# more taxels per grasp than any tactile array has: a file that declares more is refused unread
+MAX_TAXELS = 1 << 16
+
+
 def _number(text: str) -> float | None:
     try:
         return float(text)
@@ -65,19 +80,28 @@ def _number(text: str) -> float | None:
         return None
 
 
-def _select_features(names: list[str], candidates: list[str], feature_columns, path) -> list[str]:
+def _select_features(names: list[str], candidates: list[str], feature_columns, path,
+                     reserved=()) -> list[str]:
     if feature_columns is None:
         return candidates
     if isinstance(feature_columns, str):
-        chosen = [n for n in names if fnmatch.fnmatchcase(n, feature_columns)]
+        chosen = [n for n in names if fnmatch.fnmatchcase(n, feature_columns) and n not in reserved]
         if not chosen:
             raise DataFormatError(path, f"no column matches the feature pattern {feature_columns!r}")
         return chosen
-    missing = [c for c in feature_columns if c not in names]
+    chosen = list(feature_columns)
+    taken = [c for c in chosen if c in reserved]
+    if taken:
+        raise DataFormatError(path, f"feature columns {taken} are the label or group column; a model must not "
+                                    "read its own label")
+    missing = [c for c in chosen if c not in names]
     if missing:
         raise DataFormatError(path, f"feature columns {missing} not found; the columns are {names[:12]}"
                                     f"{' ...' if len(names) > 12 else ''}")
-    return list(feature_columns)
+    repeated = sorted({c for c in chosen if chosen.count(c) > 1})
+    if repeated:
+        raise DataFormatError(path, f"feature columns {repeated} are named more than once")
+    return chosen
 
 
 def _labels(raw: np.ndarray, positive_label, path, column: str) -> np.ndarray:
@@ -101,17 +125,36 @@ def read_tactile_table(path, label_column: str = "stable", group_column: str | N
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such tactile table")
+    if feature_columns is not None and not isinstance(feature_columns, str):
+        feature_columns = [str(c) for c in feature_columns]
     if path.suffix.lower() in (".h5", ".hdf5"):
         return _read_hdf5(path, label_column, group_column, feature_columns, positive_label)
     return _read_csv(path, label_column, group_column, feature_columns, positive_label)
 
 
+def _decode(path: Path) -> str:
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8-sig")          # a byte-order mark (Excel's "CSV UTF-8") is not part of the header
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise DataFormatError(path, f"byte 0x{data[e.start]:02x} is not UTF-8; save the table as UTF-8 "
+                                    "(it looks like another encoding, e.g. Latin-1 or Windows-1252)",
+                              line=line) from None
+
+
 def _read_csv(path: Path, label_column, group_column, feature_columns, positive_label) -> TactileTable:
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        rows = list(csv.reader(io.StringIO(_decode(path), newline="")))
+    except csv.Error as e:
+        raise DataFormatError(path, f"not a readable CSV table ({e})") from None
     if len(rows) < 2:
         raise DataFormatError(path, "expected a header line and at least one grasp per line")
     names = [n.strip() for n in rows[0]]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise DataFormatError(path, f"column names {repeated} appear more than once in the header; "
+                                    "each column needs its own name", line=1)
     for column in (label_column, group_column):
         if column is not None and column not in names:
             raise DataFormatError(path, f"no column {column!r}; the columns are {names[:12]}"
@@ -120,20 +163,25 @@ def _read_csv(path: Path, label_column, group_column, feature_columns, positive_
     for i, row in enumerate(body):
         if len(row) != len(names):
             raise DataFormatError(path, f"{len(row)} cells where the header has {len(names)}", line=i + 2)
-    first = body[0]
-    numeric = [n for n, v in zip(names, first) if _number(v) is not None and n not in (label_column, group_column)]
-    chosen = _select_features(names, numeric, feature_columns, path)
+    index = {n: k for k, n in enumerate(names)}
+    reserved = tuple(c for c in (label_column, group_column) if c is not None)
+    # a column is a taxel when it holds a number in any row, not only the first
+    numeric = [n for n in names if n not in reserved and any(_number(row[index[n]]) is not None for row in body)]
+    chosen = _select_features(names, numeric, feature_columns, path, reserved)
     if not chosen:
         raise DataFormatError(path, "no numeric taxel columns besides the label and the group")
-    index = {n: k for k, n in enumerate(names)}
-    cols = [index[n] for n in chosen]
-    features = np.empty((len(body), len(cols)))
-    for i, row in enumerate(body):
-        for j, c in enumerate(cols):
-            value = _number(row[c])
-            if value is None or not math.isfinite(value):
-                what = "is not a number" if value is None else "is not finite"
-                raise DataFormatError(path, f"column {chosen[j]!r}: {row[c]!r} {what}", line=i + 2)
+    features = np.empty((len(body), len(chosen)))
+    for j, name in enumerate(chosen):
+        for i, row in enumerate(body):
+            cell = row[index[name]]
+            value = _number(cell)
+            if value is None:
+                raise DataFormatError(path, f"column {name!r}: {cell!r} is not a number (every cell of a taxel "
+                                            "column must be; name the taxels with feature_columns to leave a "
+                                            "column out)", line=i + 2)
+            if not math.isfinite(value) or abs(value) > FLOAT32_MAX:
+                what = "is not finite" if not math.isfinite(value) else "is outside float32's finite range"
+                raise DataFormatError(path, f"column {name!r}: {cell!r} {what}", line=i + 2)
             features[i, j] = value
     raw_labels = [row[index[label_column]].strip() for row in body]
     numbers = [_number(v) for v in raw_labels]
@@ -143,6 +191,9 @@ def _read_csv(path: Path, label_column, group_column, feature_columns, positive_
             raise DataFormatError(path, f"label {raw_labels[bad[0]]!r} is not finite", line=bad[0] + 2)
         labels = np.array(numbers, dtype=float)
     else:
+        empty = [i for i, v in enumerate(raw_labels) if v == ""]
+        if empty:
+            raise DataFormatError(path, f"empty {label_column!r} cell", line=empty[0] + 2)
         labels = np.array(raw_labels, dtype=object).astype(str)
     groups = None
     if group_column is not None:
@@ -164,35 +215,77 @@ def _read_hdf5(path: Path, label_column, group_column, feature_columns, positive
         for column in (label_column, group_column):
             if column is not None and column not in names:
                 raise DataFormatError(path, f"no dataset {column!r}; it holds {names}")
-        n = f[label_column].shape[0]
+        label_ds = f[label_column]
+        if label_ds.ndim != 1:
+            raise DataFormatError(path, f"dataset {label_column!r} (the label) has shape {label_ds.shape}; "
+                                        "expected one value per grasp, shape (N,)")
+        n = label_ds.shape[0]
+        reserved = tuple(c for c in (label_column, group_column) if c is not None)
+        for column in reserved:
+            if f[column].shape != (n,):
+                raise DataFormatError(path, f"dataset {column!r} has shape {f[column].shape}; expected ({n},), "
+                                            f"one value per grasp like {label_column!r}")
+            check_hdf5_declared(path, column, f[column])
         map_shape = None
         if feature_columns is None and "features" in names:
-            block = f["features"][()]
-            map_shape = tuple(block.shape[1:])
-            features = block.reshape(len(block), -1).astype(np.float64)
+            ds = f["features"]
+            if ds.ndim < 2 or ds.shape[0] != n:
+                raise DataFormatError(path, f"dataset 'features' has shape {ds.shape}; expected ({n}, taxels...), "
+                                            f"one row per grasp of {label_column!r}")
+            taxels = int(np.prod(ds.shape[1:]))
+            if taxels > MAX_TAXELS:
+                raise DataFormatError(path, f"dataset 'features' declares {taxels} taxels per grasp (shape "
+                                            f"{ds.shape}); a tactile table has at most {MAX_TAXELS}: not read")
+            check_hdf5_declared(path, "features", ds)
+            if not np.issubdtype(ds.dtype, np.number):
+                raise DataFormatError(path, f"dataset 'features' holds {ds.dtype}, not numbers")
+            map_shape = tuple(ds.shape[1:])
+            features = ds[()].reshape(n, -1).astype(np.float64)
             chosen = [f"features_{k}" for k in range(features.shape[1])]
         else:
-            numeric = [k for k in names if k not in (label_column, group_column) and f[k].ndim == 1
-                       and f[k].shape[0] == n and np.issubdtype(f[k].dtype, np.number)]
-            chosen = _select_features(names, numeric, feature_columns, path)
+            numeric = [k for k in names if k not in reserved and np.issubdtype(f[k].dtype, np.number)]
+            chosen = _select_features(names, numeric, feature_columns, path, reserved)
+            for k in chosen:
+                if f[k].shape != (n,):
+                    raise DataFormatError(path, f"dataset {k!r} has shape {f[k].shape}; a taxel column needs ({n},), "
+                                                f"one value per grasp like {label_column!r} (name the taxels with "
+                                                "feature_columns to leave it out)")
+                if not np.issubdtype(f[k].dtype, np.number):
+                    raise DataFormatError(path, f"dataset {k!r} holds {f[k].dtype}, not numbers")
+            if not chosen:
+                raise DataFormatError(path, "no numeric taxel datasets besides the label and the group")
+            if len(chosen) > MAX_TAXELS:
+                raise DataFormatError(path, f"{len(chosen)} taxel datasets; a tactile table has at most {MAX_TAXELS}")
             features = np.stack([f[k][()] for k in chosen], axis=1).astype(np.float64)
-        labels = f[label_column][()]
+        labels = label_ds[()]
         groups = None if group_column is None else f[group_column].asstr()[()] \
             if f[group_column].dtype.kind in "OS" else f[group_column][()].astype(str)
         feature_names = _attr_names(f, len(chosen)) or chosen
-    if len(features) != n or (groups is not None and len(groups) != n):
-        raise DataFormatError(path, f"datasets disagree in length: label {n}, features {len(features)}")
-    bad = np.argwhere(~np.isfinite(features))
+    bad = np.argwhere(~np.isfinite(features) | (np.abs(features) > FLOAT32_MAX))
     if len(bad):
-        raise DataFormatError(path, f"row {bad[0][0]} column {feature_names[bad[0][1]]!r} is not finite")
-    labels = labels.astype(float) if np.issubdtype(labels.dtype, np.number) else labels.astype(str)
+        what = "is not finite" if not np.isfinite(features[tuple(bad[0])]) else "is outside float32's finite range"
+        raise DataFormatError(path, f"row {bad[0][0]} column {feature_names[bad[0][1]]!r} {what}")
+    if np.issubdtype(labels.dtype, np.number):
+        labels = labels.astype(float)
+        if not np.isfinite(labels).all():
+            raise DataFormatError(path, f"label {label_column!r} row {int(np.flatnonzero(~np.isfinite(labels))[0])} "
+                                        "is not finite")
+    else:
+        labels = np.array([v.decode() if isinstance(v, bytes) else str(v) for v in labels])
     return TactileTable(features, _labels(labels, positive_label, path, label_column),
                         None if groups is None else np.asarray(groups).astype(str), feature_names, str(path), map_shape)
 
 
 def _attr_names(f, count: int) -> list[str]:
+    """The taxel names stored in the file's ``feature_names`` attribute, when it names each column."""
     import json
-    names = json.loads(f.attrs.get("feature_names", "[]"))
+    raw = f.attrs.get("feature_names", "[]")
+    try:
+        names = json.loads(raw.decode() if isinstance(raw, bytes) else str(raw))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise DataFormatError(f.filename, "attribute 'feature_names' is not a JSON list of names") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise DataFormatError(f.filename, "attribute 'feature_names' is not a JSON list of names")
     return names if len(names) == count else []
 
 
