@@ -125,7 +125,7 @@ def run_task(task) -> dict:
     method, run, attempts, task_settings, settings, memory_in, memory_out = task
     ts, s = ContactTaskSettings(**task_settings), ExperimentSettings(**settings)
     if method in LEARNERS:
-        learner = InstanceLearner.load(memory_in) if memory_in else None
+        learner = InstanceLearner.load(memory_in, N_FEATURES[method], ts.correction_limits, s.k) if memory_in else None
         out, learner = run_learner(method, ts, s, run, learner)
         if memory_out:
             learner.save(memory_out, variant=method, run=run)
@@ -176,16 +176,25 @@ def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
 
 def experiment_tasks(task_settings: ContactTaskSettings, s: ExperimentSettings, out_dir: Path | None = None,
                      resume_from: Path | None = None) -> list[tuple]:
-    tasks = []
+    """One task per run. With ``resume_from``, every learner run continues its memory there; each
+    memory is checked against these settings now, before any run starts."""
+    tasks, missing = [], []
     for method in s.methods:
         for run in range(s.runs):
             memory_in = memory_out = None
             if method in LEARNERS:
                 name = f"memory_{method}_run{run}.h5"
-                if resume_from is not None and (Path(resume_from) / name).is_file():
+                if resume_from is not None:
                     memory_in = str(Path(resume_from) / name)
+                    if Path(memory_in).is_file():
+                        InstanceLearner.load(memory_in, N_FEATURES[method], task_settings.correction_limits, s.k)
+                    else:
+                        missing.append(name)
                 memory_out = None if out_dir is None else str(Path(out_dir) / name)
             tasks.append((method, run, s.attempts, asdict(task_settings), asdict(s), memory_in, memory_out))
+    if missing:
+        raise FileNotFoundError(f"{resume_from}: resume_from has no learner memory {', '.join(missing)}; it must be "
+                                "the run directory of an earlier experiment with the same methods and runs")
     if "td3" in s.methods and s.td3_long_attempts > s.attempts:
         tasks.append(("td3", 0, s.td3_long_attempts, asdict(task_settings), asdict(s), None, None))
     # longest first, so the two cores stay busy to the end

@@ -151,8 +151,15 @@ class InstanceLearner:
         return path
 
     @classmethod
-    def load(cls, path) -> "InstanceLearner":
+    def load(cls, path, n_features: int | None = None, limits=None, k: int | None = None) -> "InstanceLearner":
+        """Restore a memory saved by ``save``. Every array is checked before it is used (finite
+        features of one width, actions within the file's correction limits, rewards 0 or 1,
+        parents pointing to earlier entries). ``n_features``, ``limits`` and ``k``, when given,
+        are what the caller's settings expect: a file that disagrees is refused, naming both
+        values, instead of overriding the settings."""
         import h5py
+
+        from ..io.limits import check_hdf5_declared
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such learner memory")
@@ -161,22 +168,77 @@ class InstanceLearner:
         except OSError as e:
             raise DataFormatError(path, f"not a readable HDF5 file ({e})") from None
         with f:
-            missing = [k for k in ("features", "actions", "rewards", "parents") if k not in f]
-            if missing or "rng_state" not in f.attrs:
-                raise DataFormatError(path, f"not a learner memory: missing {missing or ['rng_state']}")
+            missing = [k for k in ("features", "actions", "rewards", "parents") if k not in f] + \
+                      [a for a in ("limits", "k", "last_failed", "rng_state") if a not in f.attrs]
+            if missing:
+                raise DataFormatError(path, f"not a learner memory: missing {missing}")
+            for name in ("features", "actions", "rewards", "parents"):
+                check_hdf5_declared(path, name, f[name])
+            file_limits = np.asarray(f.attrs["limits"], dtype=float) if np.asarray(f.attrs["limits"]).dtype.kind in "fiu" \
+                else np.array([np.nan])
+            file_k, last_failed, state_text = f.attrs["k"], f.attrs["last_failed"], f.attrs["rng_state"]
+            shapes = {name: f[name].shape for name in ("features", "actions", "rewards", "parents")}
+            _check_memory_layout(path, shapes, file_limits, file_k)
             features, actions = f["features"][()], f["actions"][()]
             rewards, parents = f["rewards"][()], f["parents"][()]
-            n = len(features)
-            if not (len(actions) == len(rewards) == len(parents) == n) or \
-                    ((parents < -1) | (parents >= np.arange(n))).any():
-                raise DataFormatError(path, "memory arrays disagree in length, or a parent is not an earlier entry")
-            learner = cls(features.shape[1], f.attrs["limits"], int(f.attrs["k"]), capacity=max(256, n))
-            state = json.loads(f.attrs["rng_state"])
-            last_failed = bool(f.attrs["last_failed"])
-        rng = np.random.default_rng()
-        rng.bit_generator.state = state
-        learner.rng = rng
+        _check_memory_values(path, features, actions, rewards, parents, file_limits)
+        file_k = int(file_k)
+        expected = {"n_features": (n_features, features.shape[1]), "k": (k, file_k),
+                    "limits": (None if limits is None else np.asarray(limits, float), file_limits)}
+        for name, (want, have) in expected.items():
+            same = want is None or (np.shape(want) == np.shape(have) and np.allclose(want, have, rtol=1e-9, atol=0))
+            if not same:
+                raise DataFormatError(path, f"the memory was made with {name} = {np.asarray(have).tolist()}, the "
+                                            f"settings ask for {np.asarray(want).tolist()}: resume with the "
+                                            "settings of the run that wrote it, or start a new memory")
+        try:
+            state = json.loads(state_text)
+            rng = np.random.default_rng()
+            rng.bit_generator.state = state
+        except (TypeError, ValueError, KeyError) as e:
+            raise DataFormatError(path, f"attribute 'rng_state' is not a saved PCG64 random state ({e})") from None
+        n = len(features)
+        learner = cls(features.shape[1], file_limits, file_k, rng=rng, capacity=max(256, n))
         for feat, act, rew, par in zip(features, actions, rewards, parents):
             learner.record(feat, act, float(rew), int(par))
-        learner.last_failed = last_failed
+        learner.last_failed = bool(last_failed)
         return learner
+
+
+def _check_memory_layout(path, shapes: dict, limits: np.ndarray, k) -> None:
+    """Shapes and attributes, before any array is read."""
+    if limits.ndim != 1 or len(limits) == 0 or not np.isfinite(limits).all() or (limits <= 0).any():
+        raise DataFormatError(path, f"attribute 'limits' must be positive finite bounds, got {limits.tolist()}")
+    if np.asarray(k).ndim or np.asarray(k).dtype.kind not in "iu" or int(k) < 1:
+        raise DataFormatError(path, f"attribute 'k' must be a positive integer, got {k!r}")
+    if len(shapes["features"]) != 2 or shapes["features"][1] < 1:
+        raise DataFormatError(path, f"dataset 'features' has shape {shapes['features']}; expected (entries, features)")
+    n = shapes["features"][0]
+    want = {"actions": (n, len(limits)), "rewards": (n,), "parents": (n,)}
+    for name, shape in want.items():
+        if shapes[name] != shape:
+            raise DataFormatError(path, f"dataset {name!r} has shape {shapes[name]}; expected {shape} "
+                                        f"({n} entries, {len(limits)} action components)")
+
+
+def _check_memory_values(path, features, actions, rewards, parents, limits) -> None:
+    for name, values in (("features", features), ("actions", actions), ("rewards", rewards)):
+        if values.dtype.kind not in "fiu":
+            raise DataFormatError(path, f"dataset {name!r} holds {values.dtype}, not numbers")
+        bad = np.flatnonzero(~np.isfinite(values.reshape(len(values), -1)).all(axis=1))
+        if len(bad):
+            raise DataFormatError(path, f"dataset {name!r}: entry {int(bad[0])} is not finite")
+    outside = np.flatnonzero((np.abs(actions) > limits * (1 + 1e-9)).any(axis=1))
+    if len(outside):
+        raise DataFormatError(path, f"dataset 'actions': entry {int(outside[0])} ({actions[outside[0]].tolist()}) "
+                                    f"is outside the correction limits {limits.tolist()}")
+    not_binary = np.flatnonzero((rewards != 0) & (rewards != 1))
+    if len(not_binary):
+        raise DataFormatError(path, f"dataset 'rewards': entry {int(not_binary[0])} is {float(rewards[not_binary[0]])!r}; "
+                                    "a reward is 0 (failed) or 1 (succeeded)")
+    if parents.dtype.kind not in "iu":
+        raise DataFormatError(path, f"dataset 'parents' holds {parents.dtype}, not entry indices")
+    backwards = np.flatnonzero((parents < -1) | (parents >= np.arange(len(parents))))
+    if len(backwards):
+        raise DataFormatError(path, f"dataset 'parents': entry {int(backwards[0])} names parent "
+                                    f"{int(parents[backwards[0]])}; a parent is an earlier entry, or -1")

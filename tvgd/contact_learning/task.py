@@ -47,8 +47,11 @@ class ContactTaskSettings:
                              f"{self.block_size}, {self.workspace}")
         if len(self.correction_limits) != 4 or min(self.correction_limits) <= 0:
             raise ValueError(f"correction_limits must be 4 positive bounds, got {self.correction_limits}")
-        if not 0 < self.touch_force and 0 < self.grasp_force:
-            raise ValueError("touch_force and grasp_force must be positive")
+        if not (0 < self.touch_force and 0 < self.grasp_force):
+            raise ValueError(f"touch_force and grasp_force must be positive, got {self.touch_force}, {self.grasp_force}")
+        if not 0 < self.success_aperture < 1:
+            raise ValueError(f"task.success_aperture must be a fraction of the full opening in (0, 1), got "
+                             f"{self.success_aperture!r}")
 
 
 @dataclass
