@@ -5,6 +5,11 @@ A training checkpoint holds tensors and plain data only (the state dict, the net
 ``torch.load(..., weights_only=True)``. Weights for sharing are a ``.safetensors`` file with a
 ``.json`` config beside it. In both, the network is named by a registry key; anything else is
 refused with a one-line ``DataFormatError``.
+
+The network a file names is first built on PyTorch's ``meta`` device, which allocates nothing,
+and its parameter names and shapes are compared with the tensors the file really stores. Only
+a file whose weights fit is built for real, so a few bytes of metadata naming a huge network
+cannot make the loader allocate gigabytes.
 """
 
 from __future__ import annotations
@@ -30,6 +35,44 @@ def _checked_spec(meta: dict, path: Path) -> dict:
     return meta["net_config"]
 
 
+def checked_network(spec: dict, shapes: dict, path, source: str = "net_config") -> torch.nn.Module:
+    """The network ``spec`` names, built only after its parameters are checked, on the ``meta``
+    device, against ``shapes`` (name -> shape of the tensors the file stores)."""
+    path = Path(path)
+    try:
+        with torch.device("meta"):
+            skeleton = build_network(spec, source=source)
+    except Exception as e:            # a negative width, a bad option: the constructor's own error
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise DataFormatError(path, f"{source} {spec} does not describe a network that can be built ({first})") from None
+    want = {k: tuple(v.shape) for k, v in skeleton.state_dict().items()}
+    missing = [k for k in want if k not in shapes]
+    extra = [k for k in shapes if k not in want]
+    wrong = [k for k in want if k in shapes and tuple(shapes[k]) != want[k]]
+    if missing or extra or wrong:
+        what = (f"missing {missing[:3]}" if missing else f"unexpected {extra[:3]}" if extra else
+                f"{wrong[0]} is {tuple(shapes[wrong[0]])} where the network has {want[wrong[0]]}")
+        raise DataFormatError(path, f"its weights do not fit the network {spec} it names ({what})")
+    return build_network(spec, source=source)
+
+
+def _check_constants(meta: dict, path: Path) -> None:
+    """The pre-/post-processing constants a checkpoint or exported config carries."""
+    import math
+
+    from ..tactile import FSRModel
+    scale = meta.get("width_scale", 150.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) or scale <= 0:
+        raise DataFormatError(path, f"width_scale must be a positive number of pixels, got {scale!r}")
+    fsr = meta.get("fsr") or {}
+    if not isinstance(fsr, dict):
+        raise DataFormatError(path, f"fsr must be a mapping of the sensor constants, got {type(fsr).__name__}")
+    try:
+        FSRModel(**fsr)
+    except (TypeError, ValueError) as e:
+        raise DataFormatError(path, f"fsr constants {fsr}: {e}") from None
+
+
 def load_checkpoint(path) -> dict:
     """A training checkpoint, loaded as tensors and plain data (no code runs), with its network
     spec checked."""
@@ -49,7 +92,18 @@ def load_checkpoint(path) -> dict:
         raise DataFormatError(path, f"not a checkpoint torch can read ({first})") from None
     if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
         raise DataFormatError(path, "no state_dict in it: not a tvgd training checkpoint")
-    _checked_spec(ckpt.get("hyper_parameters"), path)
+    state = ckpt["state_dict"]
+    not_tensors = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
+    if not_tensors:
+        raise DataFormatError(path, f"state_dict entries {not_tensors[:3]} are not tensors")
+    others = [k for k in state if not str(k).startswith("net.")]
+    if others:
+        raise DataFormatError(path, f"state_dict holds entries {others[:3]} besides the network's (net.*): "
+                                    "not a tvgd training checkpoint, or edited")
+    hp = ckpt.get("hyper_parameters")
+    spec = _checked_spec(hp, path)
+    _check_constants(hp, path)
+    checked_network(spec, {k[len("net."):]: v.shape for k, v in state.items()}, path)
     return ckpt
 
 
@@ -64,7 +118,8 @@ def _load_weights(net: torch.nn.Module, state: dict, path: Path) -> torch.nn.Mod
 def network_from_checkpoint(ckpt: dict, path="checkpoint") -> torch.nn.Module:
     """The trained network of a checkpoint returned by ``load_checkpoint``."""
     state = {k[len("net."):]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
-    return _load_weights(build_network(ckpt["hyper_parameters"]["net_config"]), state, Path(path))
+    spec = ckpt["hyper_parameters"]["net_config"]
+    return _load_weights(checked_network(spec, {k: v.shape for k, v in state.items()}, path), state, Path(path))
 
 
 def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
@@ -85,7 +140,7 @@ def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:
 
 def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
     """The network and its config from ``export_safetensors``'s pair of files."""
-    from safetensors import SafetensorError
+    from safetensors import SafetensorError, safe_open
     from safetensors.torch import load_file
 
     path = Path(path)
@@ -98,8 +153,12 @@ def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
     except (ValueError, UnicodeDecodeError) as e:
         raise DataFormatError(config, f"not valid JSON ({e})") from None
     spec = _checked_spec(meta, config)
+    _check_constants(meta, config)
     try:
+        with safe_open(str(path), "pt") as f:
+            shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
+        net = checked_network(spec, shapes, path)
         state = load_file(str(path))
     except (SafetensorError, OSError) as e:
         raise DataFormatError(path, f"not a safetensors file ({e})") from None
-    return _load_weights(build_network(spec), state, path), meta
+    return _load_weights(net, state, path), meta

@@ -60,21 +60,45 @@ def save_patch_vae(vae: PatchVAE, path) -> Path:
 
 
 def load_patch_vae(path) -> PatchVAE:
-    """A VAE saved by ``save_patch_vae`` (tensors and integers only: nothing in the file runs)."""
-    from safetensors import safe_open
+    """A VAE saved by ``save_patch_vae`` (tensors and integers only: nothing in the file runs).
+
+    The metadata is checked, and the network it describes is built on the ``meta`` device and
+    compared with the tensors the file stores, before anything is allocated."""
+    from safetensors import SafetensorError, safe_open
     from safetensors.torch import load_file
 
     from ..io.errors import DataFormatError
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such VAE file (train one with python train.py +experiment=height_vae)")
-    with safe_open(str(path), "pt") as f:
-        meta = f.metadata() or {}
+    try:
+        with safe_open(str(path), "pt") as f:
+            meta = f.metadata() or {}
+            shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
+    except (SafetensorError, OSError) as e:
+        raise DataFormatError(path, f"not a safetensors file ({e})") from None
     if "patch_vae" not in meta:
         raise DataFormatError(path, "not a patch VAE: its metadata has no 'patch_vae' entry")
-    config = json.loads(meta["patch_vae"])
-    if set(config) != {"channels", "size", "latent", "width"} or not all(isinstance(v, int) for v in config.values()):
-        raise DataFormatError(path, f"patch_vae metadata must hold the integers channels, size, latent, width; got {config}")
+    try:
+        config = json.loads(meta["patch_vae"])
+    except json.JSONDecodeError as e:
+        raise DataFormatError(path, f"patch_vae metadata is not valid JSON ({e})") from None
+    keys = ("channels", "size", "latent", "width")
+    if not isinstance(config, dict) or set(config) != set(keys) or \
+            not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in config.values()):
+        raise DataFormatError(path, f"patch_vae metadata must hold the positive integers channels, size, latent, "
+                                    f"width; got {config}")
+    try:
+        with torch.device("meta"):
+            want = {k: tuple(v.shape) for k, v in PatchVAE(**config).state_dict().items()}
+    except ValueError as e:
+        raise DataFormatError(path, f"patch_vae metadata {config}: {e}") from None
+    missing = [k for k in want if k not in shapes]
+    wrong = [k for k in shapes if k not in want or shapes[k] != want[k]]
+    if missing or wrong:
+        what = f"missing tensors {missing[:3]}" if missing else f"tensor {wrong[0]} of shape {shapes[wrong[0]]} " \
+            f"where the metadata's network has {want.get(wrong[0], 'none')}"
+        raise DataFormatError(path, f"the stored tensors do not fit the patch_vae metadata {config} ({what})")
     vae = PatchVAE(**config)
     vae.load_state_dict(load_file(str(path)))
     return vae.eval()

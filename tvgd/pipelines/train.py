@@ -45,15 +45,23 @@ def build_module(cfg: DictConfig, settings: dict):
                       **kwargs)
 
 
+def matching_checkpoint(net_config: dict, path) -> dict:
+    """The checkpoint at ``path``, checked (``load_checkpoint``), whose network is ``net_config``,
+    the one configured here; anything else is refused in one line before Lightning reads it."""
+    from ..io import DataFormatError
+    from ..models.checkpoints import load_checkpoint
+    ckpt = load_checkpoint(path)
+    if ckpt["hyper_parameters"]["net_config"] != net_config:
+        raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
+                                    f"configured here ({net_config})")
+    return ckpt
+
+
 def init_weights(module, path) -> None:
     """Start from the network weights of the checkpoint at ``path`` (fine-tuning: the optimiser,
     the learning-rate schedule and the step count start fresh). The networks must match."""
-    from ..io import DataFormatError
-    from ..models.checkpoints import load_checkpoint, network_from_checkpoint
-    ckpt = load_checkpoint(path)
-    if ckpt["hyper_parameters"]["net_config"] != module.hparams.net_config:
-        raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
-                                    f"configured here ({module.hparams.net_config})")
+    from ..models.checkpoints import network_from_checkpoint
+    ckpt = matching_checkpoint(module.hparams.net_config, path)
     module.net.load_state_dict(network_from_checkpoint(ckpt, path).state_dict())
     log.info("network weights from %s", path)
 
@@ -99,6 +107,9 @@ def check_trainer(cfg: DictConfig) -> None:
 def train(cfg: DictConfig) -> dict:
     """Fit, then (``cfg.test``) evaluate the best checkpoint; returns paths and test metrics."""
     check_config(cfg)
+    for key in ("ckpt_path", "init_from"):       # checked before any data is built or read
+        if cfg.get(key):
+            matching_checkpoint(OmegaConf.to_container(cfg.model.net, resolve=True), cfg.get(key))
     L.seed_everything(cfg.seed, workers=True)
     path = dataset_path(cfg)
     settings = dataset_settings(path)

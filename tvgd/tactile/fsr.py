@@ -26,6 +26,23 @@ class FSRModel:
     target_scale: float = 2.5
     max_force: float = 50.0          # N, the largest force the sensor reads
 
+    def __post_init__(self):
+        # k = 0 (or a zero scale) would turn every voltage into an infinite force
+        import math
+        for name in ("k", "b", "target_offset", "target_scale", "max_force"):
+            value = getattr(self, name)
+            try:
+                finite = math.isfinite(float(value))
+            except (TypeError, ValueError):
+                finite = False
+            if not finite or isinstance(value, bool):
+                raise ValueError(f"fsr.{name} must be a finite number, got {value!r}")
+        for name in ("k", "target_scale"):
+            if getattr(self, name) == 0:
+                raise ValueError(f"fsr.{name} must be non-zero (it divides every conversion), got 0")
+        if self.max_force <= 0:
+            raise ValueError(f"fsr.max_force must be a positive force in N, got {self.max_force!r}")
+
     def voltage_range(self, slack: float = 0.05) -> tuple[float, float]:
         """Read-outs (V) of 0 N to ``max_force``, widened by ``slack`` volts of read-out noise."""
         u = sorted(float(v) for v in self.newtons_to_volts([0.0, self.max_force]))
