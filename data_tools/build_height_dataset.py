@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 
 from tvgd.height.dataset import build_height_dataset, load_height_dataset
 from tvgd.height.validation import confusion, grasp_table
-from tvgd.parallel import cluster
+from tvgd.parallel import check_output_file, cluster
 from tvgd.pipelines.cli import clear_errors
 from tvgd.pipelines.height import height_data_settings
 
@@ -27,8 +27,10 @@ from tvgd.pipelines.height import height_data_settings
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_height_dataset")
 @clear_errors
 def main(cfg: DictConfig) -> None:
+    settings = height_data_settings(cfg)
+    check_output_file(cfg.out)                     # checked before the simulation
     with cluster(cfg.executor):
-        out = build_height_dataset(cfg.out, height_data_settings(cfg), workers=cfg.workers, shard=cfg.shard,
+        out = build_height_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard,
                                    progress=cfg.progress)
     if out is None:
         print("this shard is done; the dataset is joined once every shard has run")

@@ -18,7 +18,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.parallel import cluster
+from tvgd.parallel import check_output_file, cluster
 from tvgd.pipelines.cli import clear_errors
 from tvgd.pipelines.stability import stability_data_settings
 from tvgd.stability.dataset import build_stability_dataset, dataset_summary
@@ -28,8 +28,12 @@ from tvgd.stability.table import read_tactile_table, write_tactile_csv
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_stability_dataset")
 @clear_errors
 def main(cfg: DictConfig) -> None:
+    settings = stability_data_settings(cfg)
+    check_output_file(cfg.out)                     # every output is checked before the simulation
+    if cfg.csv:
+        check_output_file(cfg.csv, "csv")
     with cluster(cfg.executor):
-        out = build_stability_dataset(cfg.out, stability_data_settings(cfg), workers=cfg.workers, shard=cfg.shard,
+        out = build_stability_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard,
                                       progress=cfg.progress)
     if out is None:
         print("this shard is done; the dataset is joined once every shard has run")

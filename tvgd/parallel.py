@@ -69,6 +69,7 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
     progress bar over ``total`` items of which ``done`` were finished before (a resumed job).
     ``size(task)`` counts a task as that many items (e.g. the attempts of a run). ``fn`` and the
     tasks must be picklable (module-level functions, plain data)."""
+    check_workers(workers)
     tasks = list(tasks)
     sizes = [size(t) if size else 1 for t in tasks]
     bar = tqdm(total=total if total is not None else done + sum(sizes), initial=done, desc=desc, unit=unit,
@@ -93,6 +94,16 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
         bar.close()
 
 
+def check_workers(workers) -> None:
+    """``workers`` is None (all cores) or a positive number of processes."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be a positive number of processes, or null for all cores; got {workers!r}")
+
+
+# how long a scheduler address may take to answer before the build is refused
+CONNECT_TIMEOUT_S = 10
+
+
 @contextmanager
 def cluster(address: str | None):
     """Run every ``ordered_map`` inside the block on a Dask cluster: ``address`` is a scheduler's
@@ -110,9 +121,11 @@ def cluster(address: str | None):
     local = re.fullmatch(r"local:(\d+)", str(address))
     if not local and not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", str(address)):
         raise ValueError(f"executor must be a Dask scheduler address (tcp://host:8786) or local:N, got {address!r}")
+    if local and int(local.group(1)) < 1:
+        raise ValueError(f"executor=local:N needs at least one worker process, got {address!r}")
     target = LocalCluster(n_workers=int(local.group(1)), threads_per_worker=1, processes=True,
                           dashboard_address=None) if local else nullcontext(str(address))
-    with target as where, Client(where) as client, parallel_config(backend="dask"):
+    with target as where, _connect(Client, where, address) as client, parallel_config(backend="dask"):
         log.info("running on the Dask cluster at %s (%d worker threads)", client.scheduler.address,
                  sum(client.nthreads().values()))
         before, _on_cluster = _on_cluster, True
@@ -120,6 +133,15 @@ def cluster(address: str | None):
             yield client
         finally:
             _on_cluster = before
+
+
+def _connect(client_cls, where, address):
+    """A Dask client, or one line within ``CONNECT_TIMEOUT_S`` when no scheduler answers."""
+    try:
+        return client_cls(where, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"executor={address!r}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s "
+                         f"({type(e).__name__}); start one with `dask scheduler` or check the address") from None
 
 
 def shard_slice(n: int, shard: str | None) -> slice:
@@ -148,13 +170,11 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     settings, and refused otherwise. Returns ``out``, or None while chunks are missing.
     """
     out = Path(out)
+    check_workers(workers)
+    shard_slice(1, shard)
+    check_output_file(out)
     if out.is_file():
-        import h5py
-        with h5py.File(out, "r") as f:
-            stored = json.loads(f.attrs.get("settings", "{}"))
-        if stored != json.loads(json.dumps(settings)):
-            raise DataFormatError(out, "exists and was built with other settings; choose another output file")
-        return out
+        return _existing_output(out, settings)
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
     settings_file = parts / "settings.json"
@@ -166,6 +186,11 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
     paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
     mine = range(len(chunks))[shard_slice(len(chunks), shard)]
+    for c in mine:
+        if paths[c].is_file() and not _readable_chunk(paths[c]):
+            log.warning("%s is empty or unreadable (damaged outside the build: chunks are written whole); "
+                        "simulating it again", paths[c])
+            paths[c].unlink()
     todo = [(str(paths[c]), settings, chunks[c]) for c in mine if not paths[c].is_file()]
     for _ in ordered_map(simulate, todo, workers, desc=f"simulate {out.name}", unit=unit, progress=progress,
                          total=len(mine), done=len(mine) - len(todo)):
@@ -178,3 +203,51 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     join(paths, out)
     shutil.rmtree(parts)
     return out
+
+
+def _existing_output(out: Path, settings: dict) -> Path:
+    """A finished ``out`` is reused only when it is a readable HDF5 file built with ``settings``."""
+    import h5py
+    try:
+        with h5py.File(out, "r") as f:
+            stored = json.loads(f.attrs.get("settings", "{}"))
+    except (OSError, ValueError) as e:
+        raise DataFormatError(out, f"exists but is not a readable HDF5 dataset (truncated? {type(e).__name__}); "
+                                   "delete it to build it again, or choose another output file") from None
+    if stored != json.loads(json.dumps(settings)):
+        raise DataFormatError(out, "exists and was built with other settings; choose another output file")
+    return out
+
+
+def _readable_chunk(path: Path) -> bool:
+    import zipfile
+
+    import numpy as np
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return len(z.files) > 0
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        return False
+
+
+def check_output_file(out, setting: str = "out") -> None:
+    """An output file's path must not be a folder, and its folder must be writable."""
+    out = Path(out)
+    if out.exists() and not out.is_file():
+        raise DataFormatError(out, f"exists and is not a file (a folder?); {setting}= names the file to write")
+    if not out.exists():
+        check_writable(out.parent, setting)
+
+
+def check_writable(folder, setting: str) -> None:
+    """Refuse, before any work, an output folder that cannot be created or written (a read-only
+    disk, a file in the way): the setting's name and the folder are in the message."""
+    import tempfile
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise ValueError(f"{setting}: cannot write to the folder {folder} ({e.strerror or type(e).__name__})") from None

@@ -51,7 +51,7 @@ from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, 
                   load_jacquard_sample)
 from ..io.atomic import atomic_path, write_text_atomic
 from ..io.errors import check_settings
-from ..parallel import ordered_map, shard_slice
+from ..parallel import check_writable, ordered_map, shard_slice
 from ..tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -275,13 +275,22 @@ def _write_chunk(path: Path, settings: BuildSettings, results: list, nan_skipped
             f.attrs["nan_groups_skipped"] = nan_skipped
 
 
+def _readable_chunk(path: Path) -> bool:
+    try:
+        with h5py.File(path, "r") as f:
+            return all(key in f for key in ROW_KEYS) and "nan_groups_skipped" in f.attrs
+    except OSError:
+        return False
+
+
 def check_output_path(out) -> Path:
-    """The dataset file to write: not a folder, in a folder that can be made."""
+    """The dataset file to write: not a folder, in a folder that can be made and written."""
     out = Path(out)
     if out.is_dir():
         raise ValueError(f"out={out} is a folder; give the path of the .h5 file to write")
     if out.parent.exists() and not out.parent.is_dir():
         raise ValueError(f"out={out}: {out.parent} is not a folder")
+    check_writable(out.parent, "out")
     return out
 
 
@@ -306,6 +315,11 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
     # images are numbered within the shard, so that splits of one file see 0..n-1
     chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
     chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
+    for path in chunk_files:
+        if path.is_file() and not _readable_chunk(path):
+            log.warning("%s is empty or unreadable (damaged outside the build: chunks are written whole); "
+                        "building it again", path)
+            path.unlink()
     todo = [k for k, path in enumerate(chunk_files) if not path.is_file()]
     if len(todo) < len(chunk_files):
         log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))

@@ -68,9 +68,12 @@ class HeightDatasetSettings:
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"),
                   (self.candidates_per_scene >= 1, "candidates_per_scene", "at least 1"),
                   (len(self.offsets) >= 2, "offsets", "at least two heights"),
+                  (len(set(self.offsets)) == len(self.offsets) and all(abs(o) <= 0.1 for o in self.offsets),
+                   "offsets", "distinct heights within +-0.1 m of the heuristic's (they are metres)"),
                   (0 < self.grip_force <= GripperConfig().max_force, "grip_force",
                    f"in (0, {GripperConfig().max_force:g}] N"),
-                  (self.clearance >= 0 and self.depth_noise >= 0, "clearance", "0 or more"),
+                  (self.clearance >= 0, "clearance", "0 or more"),
+                  (self.depth_noise >= 0, "depth_noise", "0 or more (metres)"),
                   (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)")]
         check_settings(self, checks)
         allowed = set(inspect.signature(ContactArea).parameters) - {"base", "strict"}

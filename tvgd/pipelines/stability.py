@@ -10,6 +10,7 @@ Outputs in the run directory: ``metrics.json``, ``cross_validation.md``, ``ratio
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import logging
@@ -68,14 +69,26 @@ def _study_settings(cfg: DictConfig, n_groups: int):
                          progress=cfg.get("progress", True))
 
 
+def _loop_settings(cfg: DictConfig, objects: tuple):
+    from ..stability.closed_loop import ClosedLoopSettings
+    c = cfg.closed_loop
+    return ClosedLoopSettings(objects=objects, trials_per_object=setting(c, "trials_per_object", int),
+                              start_force=setting(c, "start_force", float), growth=setting(c, "growth", float),
+                              cycle_time=setting(c, "cycle_time", float), threshold=setting(c, "threshold", float),
+                              fixed_force=setting(c, "fixed_force", float), seed=setting(c, "seed", int))
+
+
 def run_stability(cfg: DictConfig) -> dict:
     from ..stability import figures, studies
+    from ..stability.dataset import STABILITY_OBJECTS
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     final_name = str(cfg.final_model)
     if final_name not in PAPER_MODELS + TUNED_MODELS:
         raise ValueError(f"final_model must be one of {PAPER_MODELS + TUNED_MODELS}, got {final_name!r}")
-    _study_settings(cfg, 0)                     # bad study settings fail before any simulation
+    _study_settings(cfg, 0)                     # bad study and loop settings fail before any simulation
+    trials = setting(cfg, "closed_loop.trials_per_object", int)
+    loop = _loop_settings(cfg, tuple(STABILITY_OBJECTS)) if trials > 0 else None
     table, bench_settings = load_table(cfg)
     s = _study_settings(cfg, len(table.group_names))
     log.info("%s", table.summary())
@@ -105,14 +118,9 @@ def run_stability(cfg: DictConfig) -> dict:
     result = {"output_dir": str(out_dir), "model": str(model_path), "cv_table": studies.cv_table(cv),
               "table1": t1, "table2": t2}
 
-    trials = int(cfg.closed_loop.trials_per_object)
     if bench_settings is not None and trials > 0:
         from ..stability import closed_loop as cl
-        c = cfg.closed_loop
-        loop = cl.ClosedLoopSettings(objects=tuple(bench_settings.objects), trials_per_object=trials,
-                                     start_force=float(c.start_force), growth=float(c.growth),
-                                     cycle_time=float(c.cycle_time), threshold=float(c.threshold),
-                                     fixed_force=float(c.fixed_force), seed=int(c.seed))
+        loop = dataclasses.replace(loop, objects=tuple(bench_settings.objects))
         trial_rows = cl.closed_loop_study(final, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
         loop_summary = cl.summarise_closed_loop(trial_rows)
         write_text_atomic(out_dir / "closed_loop.md", cl.closed_loop_table(loop_summary))

@@ -22,6 +22,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..io.errors import check_settings
 from ..parallel import ordered_map
 from ..sim.bench import Bench
 from ..sim.episodes import minimal_holding_force, run_grasp
@@ -73,8 +74,14 @@ class ClosedLoopSettings:
     seed: int = 1000                   # trials are drawn apart from the dataset's grasps (seeds 0 ...)
 
     def __post_init__(self):
-        if self.trials_per_object < 1 or self.start_force <= 0 or self.fixed_force <= 0:
-            raise ValueError("trials_per_object must be at least 1, start_force and fixed_force positive")
+        check_settings(self, [
+            (self.trials_per_object >= 1, "trials_per_object", "at least 1"),
+            (self.start_force > 0, "start_force", "a positive force in N"),
+            (self.fixed_force > 0, "fixed_force", "a positive force in N"),
+            (self.growth > 1, "growth", "above 1 (the force limit grows each cycle)"),
+            (self.cycle_time > 0, "cycle_time", "positive (seconds)"),
+            (0 < self.threshold < 1, "closed_loop.threshold", "a probability in (0, 1)", self.threshold),
+            (0 < self.force_tolerance < 1, "force_tolerance", "a fraction in (0, 1)")])
 
 
 def _trial(task) -> dict:
