@@ -6,7 +6,8 @@ import pytest
 
 from tvgd.tactile import optical_tactile_image
 from tvgd.tactile.contact import ContactArea, NoContact, delta_p
-from tvgd.tactile.optical import background_image
+from tvgd.tactile.optical import GEL_COMPLIANCE, GEL_MAX_INDENTATION, background_image, gel_indentation
+from tvgd.tactile.presses import area_ratio, iou_with_circle, load_labelled_presses
 
 
 def base_image(size=(320, 240)):
@@ -76,3 +77,105 @@ def test_the_real_digit_presses_are_found_within_half_their_radius(shared_data):
     e = ContactArea(np.rot90(base).copy())(np.rot90(cv2.imread(str(images[0]))).copy())
     x, y, _ = labels[0]
     assert np.hypot(e.center[0] - y, e.center[1] - (base.shape[1] - 1 - x)) < labels[0][2] / 2
+
+
+def test_the_real_digit_presses_meet_the_size_targets(shared_data):
+    folder = shared_data / "tactile" / "digit_presses"
+    if not folder.is_dir():
+        pytest.skip("the DIGIT presses are not present")
+    presses = load_labelled_presses(folder)
+    area = ContactArea(presses.base)
+    found = [area(img) for img in presses.images]
+    iou = [iou_with_circle(e, c, img.shape) for e, c, img in zip(found, presses.circles, presses.images)]
+    ratio = [area_ratio(e, c) for e, c in zip(found, presses.circles)]
+    assert all(e is not None for e in found)
+    assert np.median(iou) >= 0.75
+    assert np.mean([0.8 <= r <= 1.25 for r in ratio]) >= 0.8
+    # the detected region, which the ring refines, overstated them (the earlier boundary)
+    region = [area_ratio(ContactArea(presses.base, boundary="region")(img), c)
+              for img, c in zip(presses.images, presses.circles)]
+    assert np.median(region) > 1.3 and np.median(ratio) < 1.2
+
+
+def dome_press(radius_px: float, size=(240, 320), depth=0.0015, noise=1.0, seed=0, full_depth=0.001):
+    """A sphere's imprint (a dome of contact radius ``radius_px``) through the gel model: a
+    realistic blurred rim, as the bench and a real gel show it."""
+    h, w = size
+    yy, xx = np.mgrid[0:h, 0:w]
+    r2 = ((xx - w * 0.55) ** 2 + (yy - h * 0.45) ** 2) / radius_px ** 2
+    indentation = depth * np.clip(1 - r2, 0, None)           # depth - r^2 / 2R, zero at the contact's rim
+    img = optical_tactile_image(indentation, size, full_depth=full_depth).astype(float)
+    img += np.random.default_rng(seed).normal(0, noise, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("radius", [25.0, 30.0, 45.0])
+def test_a_synthetic_press_of_known_radius_has_its_area_within_10_percent(radius):
+    # radii like the real presses' (24-30 px); much smaller contacts are widened by the gel's blur
+    base = base_image((240, 320))
+    e = ContactArea(base)(dome_press(radius))
+    assert e is not None
+    assert e.area == pytest.approx(np.pi * radius ** 2, rel=0.10)
+    np.testing.assert_allclose(e.center, (320 * 0.55, 240 * 0.45), atol=1.5)
+
+
+def test_the_region_ellipse_takes_in_the_shading_around_a_small_press():
+    base = base_image((240, 320))
+    ring, region = ContactArea(base)(dome_press(25.0)), ContactArea(base, boundary="region")(dome_press(25.0))
+    assert region.area > 1.2 * np.pi * 25.0 ** 2 > ring.area
+
+
+def test_a_faint_press_gets_a_lower_confidence_than_a_crisp_one():
+    base = base_image((240, 320))
+    crisp = ContactArea(base)(dome_press(30.0))
+    faint = ContactArea(base)(dome_press(30.0, depth=0.0001, noise=2.0))
+    assert crisp is not None and faint is not None
+    assert crisp.confidence > 0.95 and faint.confidence < crisp.confidence - 0.1
+    assert 0 <= faint.confidence <= 1 and faint.contrast < crisp.contrast / 5
+
+
+def test_the_benchs_sphere_press_has_the_pads_true_contact_area():
+    from tvgd.sim.bench import Bench, BenchConfig, GripperConfig, PlacedObject, Scene
+    from tvgd.sim.episodes import WorldGrasp, run_grasp
+    from tvgd.sim.objects import SimObject
+    size, grid = (240, 320), (32, 24)
+    bench = Bench(Scene((PlacedObject(SimObject("sphere", (0.03,), 0.1, 0.8), (0.0, 0.0)),)),
+                  BenchConfig(gripper=GripperConfig(pad_grid=grid)))
+    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.08), force=5.0, object_index=0, record=False)
+    pressure = rec.grip_pressure[0]
+    true = (pressure > 0.02 * pressure.max()).sum() * size[0] * size[1] / (grid[0] * grid[1])
+    e = ContactArea(base_image(size), relative=0.15)(bench.optical_images(size, pressure=rec.grip_pressure)[0])
+    assert e is not None and e.area == pytest.approx(true, rel=0.2)
+
+
+def test_the_gel_keeps_the_shape_of_a_deep_press():
+    pressure = np.array([[0.0, 1e5, 2e5, 1e6]])
+    depth = gel_indentation(pressure)
+    assert depth.max() == pytest.approx(GEL_MAX_INDENTATION)
+    np.testing.assert_allclose(depth / depth.max(), pressure / pressure.max())    # scaled, not clipped flat
+    light = gel_indentation(pressure * 1e-3)
+    np.testing.assert_allclose(light, pressure * 1e-3 * GEL_COMPLIANCE)
+
+
+def test_labelled_presses_are_checked(tmp_path):
+    from tvgd.io import DataFormatError
+    (tmp_path / "qt_images").mkdir()
+    (tmp_path / "csv").mkdir()
+    base = base_image((320, 240))
+    cv2.imwrite(str(tmp_path / "base.png"), base)
+    cv2.imwrite(str(tmp_path / "qt_images" / "0000.png"), base)
+    (tmp_path / "csv" / "annotate.csv").write_text("10,20,5\n30,40,6\n")
+    with pytest.raises(DataFormatError, match="expected 1 rows of center_x,center_y,radius"):
+        load_labelled_presses(tmp_path)
+    (tmp_path / "csv" / "annotate.csv").write_text("10,20,5\n")
+    assert load_labelled_presses(tmp_path).circles.tolist() == [[10, 20, 5]]
+
+
+def test_a_press_over_the_whole_pad_is_no_larger_than_the_pad():
+    # a flat face pressed over the whole pad shows as a ring along the frame: the boundary ends
+    # at the frame, and the area counts only the sensor's field of view
+    size = (240, 320)
+    img = optical_tactile_image(np.full((16, 16), 0.001), size=size)
+    e = ContactArea(base_image(size), relative=0.15)(img)
+    assert e is not None
+    assert 0.5 * size[0] * size[1] < e.area <= size[0] * size[1]

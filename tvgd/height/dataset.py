@@ -35,7 +35,7 @@ from ..sim.episodes import OUTCOMES, WorldGrasp, run_grasp
 from ..sim.grasp_dataset import support_width
 from ..sim.render import process_renderer
 from ..sim.scenes import random_scene
-from ..tactile.contact import ContactArea
+from ..tactile.contact import CONTACT_AREA_VERSION, ContactArea
 from ..tactile.optical import background_image
 from .objects import HEIGHT_OBJECTS, TRAINING_OBJECTS, height_object
 from .patches import PATCH_CHANNELS, ImageGrasp, grasp_patch, initial_height
@@ -212,12 +212,13 @@ def _simulate_chunk(task) -> int:
 
 
 def settings_from_dict(d: dict) -> HeightDatasetSettings:
-    d = {k: v for k, v in d.items() if k != "physics_version"}
+    d = {k: v for k, v in d.items() if k not in ("physics_version", "contact_area_version")}
     return HeightDatasetSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 def _recorded(s: HeightDatasetSettings) -> dict:
-    return json.loads(json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION}))
+    return json.loads(json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION,
+                                  "contact_area_version": CONTACT_AREA_VERSION}))
 
 
 def build_height_dataset(out, settings: HeightDatasetSettings = HeightDatasetSettings(), workers: int | None = None,

@@ -29,8 +29,15 @@ GEL_MAX_INDENTATION = 0.0015
 
 def gel_indentation(pressure: np.ndarray, compliance: float = GEL_COMPLIANCE,
                     max_indentation: float = GEL_MAX_INDENTATION) -> np.ndarray:
-    """How far the gel sinks in (m) under a pressure map (Pa)."""
-    return np.clip(np.asarray(pressure, dtype=np.float64) * compliance, 0.0, max_indentation)
+    """How far the gel sinks in (m) under a pressure map (Pa).
+
+    A press deeper than ``max_indentation`` is scaled down as a whole rather than clipped: the
+    gel keeps the object's shape (a sphere's imprint stays a dome, not a flat-topped punch), and
+    its contact stays where the pressure is. That shape is what puts the shading's ridge inside
+    the contact's rim, as on a real sensor (see ``tvgd.tactile.contact``)."""
+    depth = np.clip(np.asarray(pressure, dtype=np.float64), 0.0, None) * compliance
+    deepest = float(depth.max()) if depth.size else 0.0
+    return depth * (max_indentation / deepest) if deepest > max_indentation else depth
 
 
 def background_image(size=(240, 320)) -> np.ndarray:
