@@ -7,7 +7,7 @@ Sections (each prints a Markdown table; ``--out`` also writes them as JSON):
 
 - speed: ``ContactArea`` on one 240 x 320 image, one core, on synthetic presses (and the real
   DIGIT frames with ``--digit``), for the region ellipse and the ring boundary. Target: <= 5 ms.
-- ``--digit FOLDER`` (labelled presses, see ``tvgd.tactile.presses``): per press, the IoU of
+- ``--digit FOLDER`` (labelled presses, see ``tvgd.io.digit_presses``): per press, the IoU of
   the ellipse with the labelled circle, the area ratio and the confidence, for the region
   ellipse and the ring boundary; summaries over presses 1-3 (calibration), 4-5 (report) and all.
 - ``--calibrate`` (with ``--digit``): the grid of ``ring_fall`` x ``ring_sigma`` scored on
@@ -33,7 +33,8 @@ from _machine import machine
 
 from tvgd.tactile import ContactArea
 from tvgd.tactile.optical import background_image
-from tvgd.tactile.presses import area_ratio, iou_with_circle, load_labelled_presses
+from tvgd.io.digit_presses import load_labelled_presses
+from tvgd.tactile.contact import area_ratio, iou_with_circle
 
 CALIBRATION, REPORT = slice(0, 3), slice(3, 5)      # presses 1-3 choose, 4-5 only report
 METHODS = {"region": {"boundary": "region"}, "ring": {}}
@@ -134,7 +135,7 @@ def calibrate(presses) -> dict:
 
 
 def load_subset(presses, part: slice):
-    from tvgd.tactile.presses import LabelledPresses
+    from tvgd.io.digit_presses import LabelledPresses
     return LabelledPresses(presses.base, presses.images[part], presses.names[part], presses.circles[part])
 
 

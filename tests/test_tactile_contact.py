@@ -7,7 +7,8 @@ import pytest
 from tvgd.tactile import optical_tactile_image
 from tvgd.tactile.contact import ContactArea, NoContact, delta_p
 from tvgd.tactile.optical import GEL_COMPLIANCE, GEL_MAX_INDENTATION, background_image, gel_indentation
-from tvgd.tactile.presses import area_ratio, iou_with_circle, load_labelled_presses
+from tvgd.io.digit_presses import load_labelled_presses
+from tvgd.tactile.contact import area_ratio, iou_with_circle
 
 
 def base_image(size=(320, 240)):

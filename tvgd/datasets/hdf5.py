@@ -11,7 +11,7 @@ import torch
 from torch.utils.data import Dataset, default_collate
 
 from ..grasp import GraspRectangles, render_grasp_maps
-from ..models.inputs import normalise_inputs
+from ..inputs import normalise_inputs
 from ..io import DataFormatError
 from ..tactile import FSRModel
 from .build import FORMAT, FORMAT_VERSION
@@ -136,7 +136,7 @@ def collate_grasps(items: list[dict]) -> dict:
 def normalise_batch(batch: dict) -> dict:
     """Network inputs from a batch of ``GraspH5Dataset`` items, on whatever device it is.
 
-    RGB and depth go through ``tvgd.models.inputs.normalise_inputs`` (the planner's own
+    RGB and depth go through ``tvgd.inputs.normalise_inputs`` (the planner's own
     normalisation); targets become float32. Already-normalised batches (float RGB) pass through.
     """
     if not batch["rgb"].dtype == torch.uint8:

@@ -1,6 +1,6 @@
 """Image-space transforms shared by the dataset builder, online augmentation and the planner.
 
-(The normalisation of network inputs is ``tvgd.models.inputs.normalise_inputs``.)
+(The normalisation of network inputs is ``tvgd.inputs.normalise_inputs``.)
 
 Everything is one 2x3 affine matrix from source pixels to output pixels, so the images and the
 rectangles move together exactly.

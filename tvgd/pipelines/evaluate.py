@@ -21,7 +21,7 @@ from ..datasets import GraspDataModule
 from ..io import atomic_path, write_text_atomic
 from ..io.figures import save_figure
 from ..lit import GraspDetectionModule
-from ..models.inputs import normalise_inputs
+from ..inputs import normalise_inputs
 from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint

@@ -19,7 +19,7 @@ from ..grasp import Grasp, GraspRectangles, detect_grasps
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
-from ..models.inputs import normalise_inputs
+from ..inputs import normalise_inputs
 from ..models.precision import resolve
 from ..tactile import FSRModel
 

@@ -223,3 +223,29 @@ def _normalised_radius(points: np.ndarray, e: Ellipse) -> np.ndarray:
     c, s = np.cos(e.angle), np.sin(e.angle)
     u, w = vx * c + vy * s, -vx * s + vy * c
     return np.sqrt((u / max(e.axes[0], 1e-6)) ** 2 + (w / max(e.axes[1], 1e-6)) ** 2)
+
+
+# ---- against labelled circles (``tvgd.io.digit_presses``) -----------------------------------------
+def ellipse_mask(e: Ellipse, shape) -> np.ndarray:
+    mask = np.zeros(shape[:2], np.uint8)
+    cv2.ellipse(mask, (e.center, (2 * e.axes[0], 2 * e.axes[1]), float(np.degrees(e.angle))), 1, -1)
+    return mask.astype(bool)
+
+
+def circle_mask(circle, shape) -> np.ndarray:
+    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
+    x, y, r = circle
+    return (xx - x) ** 2 + (yy - y) ** 2 <= r * r
+
+
+def iou_with_circle(e: Ellipse | None, circle, shape) -> float:
+    """Intersection over union of the ellipse and a labelled circle (0 when nothing was found)."""
+    if e is None:
+        return 0.0
+    a, b = ellipse_mask(e, shape), circle_mask(circle, shape)
+    return float((a & b).sum() / max((a | b).sum(), 1))
+
+
+def area_ratio(e: Ellipse | None, circle) -> float:
+    """The ellipse's area over the labelled circle's (0 when nothing was found)."""
+    return 0.0 if e is None else float(e.area / (np.pi * circle[2] ** 2))

@@ -1,4 +1,5 @@
-"""Labelled optical-tactile presses, to measure a contact-area method against hand labels.
+"""Labelled optical-tactile presses, to measure a contact-area method against hand labels
+(``tvgd.tactile.contact.iou_with_circle``, ``area_ratio``).
 
 Layout (as the digit-depth project publishes its DIGIT calibration presses): a folder with
 ``qt_images/*.png`` (one press per image), ``csv/annotate.csv`` (no header; ``center_x,
@@ -15,8 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..io.errors import DataFormatError
-from .contact import Ellipse
+from .errors import DataFormatError
 
 BASE_NAMES = ("base.png", "median_bg_DERIVED.png")
 
@@ -58,28 +58,3 @@ def load_labelled_presses(folder) -> LabelledPresses:
     if wrong:
         raise DataFormatError(folder, f"images {wrong} differ in size from the base image {base.shape[:2]}")
     return LabelledPresses(base, images, [p.name for p in paths], circles)
-
-
-def ellipse_mask(e: Ellipse, shape) -> np.ndarray:
-    mask = np.zeros(shape[:2], np.uint8)
-    cv2.ellipse(mask, (e.center, (2 * e.axes[0], 2 * e.axes[1]), float(np.degrees(e.angle))), 1, -1)
-    return mask.astype(bool)
-
-
-def circle_mask(circle, shape) -> np.ndarray:
-    yy, xx = np.mgrid[0:shape[0], 0:shape[1]]
-    x, y, r = circle
-    return (xx - x) ** 2 + (yy - y) ** 2 <= r * r
-
-
-def iou_with_circle(e: Ellipse | None, circle, shape) -> float:
-    """Intersection over union of the ellipse and a labelled circle (0 when nothing was found)."""
-    if e is None:
-        return 0.0
-    a, b = ellipse_mask(e, shape), circle_mask(circle, shape)
-    return float((a & b).sum() / max((a | b).sum(), 1))
-
-
-def area_ratio(e: Ellipse | None, circle) -> float:
-    """The ellipse's area over the labelled circle's (0 when nothing was found)."""
-    return 0.0 if e is None else float(e.area / (np.pi * circle[2] ** 2))
