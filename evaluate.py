@@ -32,14 +32,8 @@ def main(cfg: DictConfig) -> None:
         print(f"drawing: {out_dir / 'plan.png'}")
         return
     if cfg.mode == "force_control":
-        from tvgd.pipelines.force_control import ForceExperimentSettings, run_force_experiment
-        fc = cfg.force_control
-        settings = ForceExperimentSettings(objects=tuple(fc.objects), trials=int(fc.trials),
-                                           grasp_depth=float(fc.grasp_depth), opening_margin=float(fc.opening_margin),
-                                           force_tolerance=float(fc.force_tolerance), precision=str(cfg.precision),
-                                           seed=int(fc.seed))
-        r = run_force_experiment(cfg.ckpt_path, out_dir, settings, cfg.get("workers"), cfg.get("progress", True),
-                                 fc.get("figure_object"))
+        from tvgd.pipelines.force_control import run_force_control
+        r = run_force_control(cfg, out_dir)
         print(r["table"])
         print(f"metrics: {out_dir / 'metrics.json'}")
         return

@@ -81,7 +81,7 @@ class ObjectTopNet(torch.nn.Module):
 
 
 def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeypatch):
-    from tvgd.pipelines import force_control
+    from tvgd.force_control import experiment as force_control
     from tvgd.planning import GraspPlanner
     from tvgd.sim.bench import CameraConfig
 

@@ -1,0 +1,35 @@
+"""The force-control experiment's figure (the TVGD paper's Figure 8(b))."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def force_figure(trials: list[dict], name: str, out_png) -> Path:
+    """Figure 8(b): the force sequences of one object's trials without and with force control,
+    the predicted force of each dashed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io.figures import save_figure
+    ts = [t for t in trials if t["object"] == name and t["planned"]]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    colours = plt.cm.tab10(np.linspace(0, 1, 10))
+    for ax, key, title in ((axes[0], "without", "without force control (closes to the limit)"),
+                           (axes[1], "with", "with force control at the predicted force")):
+        for k, t in enumerate(ts):
+            c = colours[k % 10]
+            ax.plot(t[key]["series"]["time"], t[key]["series"]["force"], color=c, linewidth=1,
+                    label=f"trial {t['trial']} ({t[key]['outcome']})")
+            ax.axhline(t["predicted_force"], color=c, linestyle="--", linewidth=0.8)
+        ax.set_title(f"{name}: {title}", fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("fingertip force (N, mean of both pads)")
+    axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return save_figure(fig, out_png)
