@@ -57,9 +57,10 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
             "no_depth_model": dataclasses.replace(full, depth_noise=DepthNoise()),
             "no_meshes": dataclasses.replace(full, mesh_library=None, mesh_objects=0.0),
             "no_random_looks": dataclasses.replace(full, appearance=AppearanceRandomisation()),
-            "narrow_openings": dataclasses.replace(full, opening_margin=(0.01, 0.01)),
+            "narrow_openings": dataclasses.replace(full, opening_beyond_object=(0.01, 0.01)),
             # the bench's data before these factors: its own camera and depth, flat looks, primitives
-            "plain_bench": SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), opening_margin=(0.01, 0.01))}
+            "plain_bench": SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2),
+                                              opening_beyond_object=(0.01, 0.01))}
 
 
 def subset(root: Path, images: list[str], out: Path) -> Path:

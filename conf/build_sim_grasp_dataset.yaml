@@ -14,7 +14,7 @@ test_force: 20.0         # N, force limit of each candidate's first try
 force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin
 force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
-opening_margin: [0.02, 0.06]  # m, how much wider than the object the gripper opens (Cornell's labels: ~2x the width)
+opening_beyond_object: [0.02, 0.06]  # m, how much wider than the object the gripper opens (Cornell's labels: ~2x the width)
 voltage_noise: 0.01      # V, std of the FSR read-out noise
 appearance:              # randomised looks (visual only: grasp outcomes do not change)
   enabled: false         # false: flat colours, one light, the plain table

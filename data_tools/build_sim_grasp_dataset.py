@@ -39,7 +39,7 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
     return SimDatasetSettings(
         **{k: setting(cfg, k, int) for k in ints}, **{k: setting(cfg, k, float) for k in floats},
         objects_per_scene=setting(cfg, "objects_per_scene", (tuple, int)), camera=camera, depth_noise=depth_noise,
-        opening_margin=setting(cfg, "opening_margin", (tuple, float)),
+        opening_beyond_object=setting(cfg, "opening_beyond_object", (tuple, float)),
         appearance=appearance, pad_grid=setting(cfg, "pad_grid", (tuple, int)),
         fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
         exclude_materials=tuple(cfg.exclude_materials or ()), mesh_objects=setting(cfg, "mesh_objects", float),

@@ -48,7 +48,8 @@ class ContactTaskSettings:
         if len(self.correction_limits) != 4 or min(self.correction_limits) <= 0:
             raise ValueError(f"correction_limits must be 4 positive bounds, got {self.correction_limits}")
         if not (0 < self.touch_force and 0 < self.grasp_force):
-            raise ValueError(f"touch_force and grasp_force must be positive, got {self.touch_force}, {self.grasp_force}")
+            raise ValueError(f"touch_force and grasp_force must be positive, got {self.touch_force}, "
+                             f"{self.grasp_force}")
         if not 0 < self.success_aperture < 1:
             raise ValueError(f"task.success_aperture must be a fraction of the full opening in (0, 1), got "
                              f"{self.success_aperture!r}")
@@ -146,9 +147,9 @@ class ContactTask:
         dx, dy, dz, dyaw = np.clip(np.asarray(correction, float), -np.asarray(self.s.correction_limits),
                                    self.s.correction_limits)
         x, y, z = self.view()["centre"]
-        lowest = g.pad_size[0] / 2 + 0.004
+        lowest = g.lowest_grasp_height
         return WorldGrasp(float(x + dx), float(y + dy), float(max(z + dz, lowest)), float(dyaw),
-                          g.max_opening - 0.012)
+                          g.widest_grasp_opening)
 
     def touch(self) -> Touch:
         """Close lightly at the uncorrected pose and read the fingers and the e-skin."""

@@ -41,7 +41,7 @@ class ForceExperimentSettings:
     objects: tuple = tuple(FORCE_TEST_SET)
     trials: int = 10
     grasp_depth: float = 0.015         # m: the grasp point sits this far below the surface, at most half-way down
-    opening_margin: float = 0.01       # m added to the predicted opening
+    opening_beyond_prediction: float = 0.01   # m added to the predicted opening
     force_tolerance: float = 0.05      # of the minimal holding force searched per trial
     precision: str = "32"
     seed: int = 0
@@ -94,8 +94,8 @@ def run_trial(task) -> dict:
     g = bench.config.gripper
     # the simulated dataset's rule, from what the camera sees: grasp_depth below the surface, but
     # not below the object's middle (half the surface's height above the table)
-    z = max(min(z_surface - s.grasp_depth, z_surface / 2), g.pad_size[0] / 2 + 0.004)
-    opening = float(np.clip(w + s.opening_margin, 0.01, g.max_opening - 0.012))
+    z = max(min(z_surface - s.grasp_depth, z_surface / 2), g.lowest_grasp_height)
+    opening = float(np.clip(w + s.opening_beyond_prediction, 0.01, g.widest_grasp_opening))
     grasp = WorldGrasp(float(x), float(y), float(z), float(phi), opening)
     f_pred = float(np.clip(f_pred, 0.05, g.max_force))
     without = run_grasp(bench, grasp, object_index=0)                       # closes to its force limit

@@ -122,7 +122,7 @@ def candidate_grasps(bench: Bench, rng: np.random.Generator, n: int) -> list[Wor
         yaw = base_yaw + rng.normal(0, np.deg2rad(8))
         direction = np.array([np.cos(yaw), np.sin(yaw)])
         xy = pos[:2] + along * rng.uniform(-0.4, 0.4) * half_along + rng.normal(0, 0.002, 2)
-        opening = float(min(support_width(bench, 0, direction) + 0.01, g.max_opening - 0.012))
+        opening = float(min(support_width(bench, 0, direction) + 0.01, g.widest_grasp_opening))
         out.append(WorldGrasp(float(xy[0]), float(xy[1]), 0.0, float(np.arctan2(direction[1], direction[0])), opening))
     return out
 

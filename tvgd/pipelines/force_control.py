@@ -13,7 +13,7 @@ def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
     fc = cfg.force_control
     return ForceExperimentSettings(objects=tuple(fc.objects), trials=setting(fc, "trials", int),
                                    grasp_depth=setting(fc, "grasp_depth", float),
-                                   opening_margin=setting(fc, "opening_margin", float),
+                                   opening_beyond_prediction=setting(fc, "opening_beyond_prediction", float),
                                    force_tolerance=setting(fc, "force_tolerance", float),
                                    precision=str(cfg.precision), seed=setting(fc, "seed", int))
 

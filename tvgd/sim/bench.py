@@ -83,6 +83,17 @@ class GripperConfig:
     def taxel_area(self) -> float:
         return self.pad_size[0] * self.pad_size[1] / (self.pad_grid[0] * self.pad_grid[1])
 
+    @property
+    def lowest_grasp_height(self) -> float:
+        """The lowest pad-centre height of a grasp (m): the pads' lower edge stays 4 mm above the table."""
+        return self.pad_size[0] / 2 + 0.004
+
+    @property
+    def widest_grasp_opening(self) -> float:
+        """The widest opening a grasp may ask for (m): 12 mm short of the fingers' travel, so they
+        still close a little on an object that fills it."""
+        return self.max_opening - 0.012
+
 
 @dataclass(frozen=True)
 class CameraConfig:

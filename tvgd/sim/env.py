@@ -39,9 +39,9 @@ class TopDownGraspEnv(gymnasium.Env):
             "depth": spaces.Box(0.0, 10.0, (rows, cols), np.float32)})
         g = self.config.gripper
         self.action_space = spaces.Box(
-            low=np.array([-WORKSPACE - 0.03, -WORKSPACE - 0.03, g.pad_size[0] / 2 + 0.004, -np.pi / 2, 0.01, 0.5],
+            low=np.array([-WORKSPACE - 0.03, -WORKSPACE - 0.03, g.lowest_grasp_height, -np.pi / 2, 0.01, 0.5],
                          dtype=np.float32),
-            high=np.array([WORKSPACE + 0.03, WORKSPACE + 0.03, 0.15, np.pi / 2, g.max_opening - 0.012, g.max_force],
+            high=np.array([WORKSPACE + 0.03, WORKSPACE + 0.03, 0.15, np.pi / 2, g.widest_grasp_opening, g.max_force],
                           dtype=np.float32))
         self._renderer = None
         self.bench = None

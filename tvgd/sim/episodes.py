@@ -68,7 +68,7 @@ class EpisodeSettings:
     shake_translation: tuple = (0.025, 0.0, 0.015)  # amplitudes along the hand's x, y, z
     shake_rotation: tuple = (0.35, 0.25, 0.3)       # amplitudes (rad) about the hand's x, y, z
     shake_frequency: tuple = (2.5, 3.0, 2.0)        # Hz of the x / y / z components
-    opening_margin: float = 0.012      # the fingers start this much wider than the grasp's opening
+    approach_extra_opening: float = 0.012   # the fingers start this much wider than the grasp's opening
     slip_distance: float = 0.005
     slip_angle: float = np.deg2rad(10)
     record_every: int = 10             # record one sample every this many physics steps
@@ -273,7 +273,7 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     top = max(bench.object_top(i) for i in range(bench.n_objects))
     start = grasp.position.copy()
     start[2] = max(grasp.z + 0.02, top + g.pad_size[0] / 2 + s.approach_clearance)
-    half_open = min((grasp.opening + s.opening_margin) / 2, g.max_opening / 2)
+    half_open = min((grasp.opening + s.approach_extra_opening) / 2, g.max_opening / 2)
     bench.set_force_limit(g.max_force)
     bench.place_hand(start, quat)
     bench.open_fingers(half_open)

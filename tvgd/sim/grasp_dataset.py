@@ -61,7 +61,7 @@ class SimDatasetSettings:
     grasp_depth: float = 0.015         # grasp point at most this far below the object's top, m
     # how much wider than the object the gripper opens (m, drawn per candidate in [lo, hi]): Cornell's
     # labellers draw openings of about twice the object's width
-    opening_margin: tuple = (0.02, 0.06)
+    opening_beyond_object: tuple = (0.02, 0.06)
     voltage_noise: float = 0.01        # std of the FSR read-out noise, V
     camera: CameraConfig = field(default_factory=CameraConfig)        # or a preset: camera_preset("cornell")
     depth_noise: DepthNoise = field(default_factory=DepthNoise)       # or STRUCTURED_LIGHT
@@ -89,8 +89,9 @@ class SimDatasetSettings:
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"), (self.views_per_set >= 1, "views_per_set", "at least 1"),
                   (1 <= lo <= hi <= 4, "objects_per_scene", "[lo, hi] with 1 <= lo <= hi <= 4"),
                   (self.candidates_per_object >= 1, "candidates_per_object", "at least 1"),
-                  (len(self.opening_margin) == 2 and 0 <= self.opening_margin[0] <= self.opening_margin[1] <= 0.1,
-                   "opening_margin", "[lo, hi] m with 0 <= lo <= hi <= 0.1"),
+                  (len(self.opening_beyond_object) == 2
+                   and 0 <= self.opening_beyond_object[0] <= self.opening_beyond_object[1] <= 0.1,
+                   "opening_beyond_object", "[lo, hi] m with 0 <= lo <= hi <= 0.1"),
                   (0 < self.test_force <= GripperConfig().max_force, "test_force",
                    f"in (0, {GripperConfig().max_force:g}] N"),
                   (self.force_margin >= 1, "force_margin", "at least 1"),
@@ -134,10 +135,10 @@ def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
 
 
 def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, grasp_depth: float,
-                      opening_margin: tuple = (0.01, 0.01)) -> list[WorldGrasp]:
+                      opening_beyond_object: tuple = (0.01, 0.01)) -> list[WorldGrasp]:
     """Grasps around object ``i``: mostly across one of its horizontal axes, spread along the
     other axis, some at random angles and offsets (which tend to fail and become negatives); the
-    gripper opens wider than the object by ``opening_margin`` (m, [lo, hi])."""
+    gripper opens wider than the object by ``opening_beyond_object`` (m, [lo, hi])."""
     g = bench.config.gripper
     pos, quat = bench.object_pose(i)
     rot = quat_to_matrix(quat)
@@ -145,7 +146,7 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
     # the pads' centres at the object's middle (its widest part for round objects), at most
     # grasp_depth below its top, and never so low that the fingertips hit the table
     z_nominal = min(bench.object_top(i) - grasp_depth, pos[2])
-    lowest = g.pad_size[0] / 2 + 0.004
+    lowest = g.lowest_grasp_height
     out = []
     for _ in range(n):
         z = max(z_nominal + rng.normal(0, 0.003), lowest)
@@ -163,9 +164,9 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
             offset = rng.normal(0, 0.025, 2)
         direction = np.array([np.cos(yaw), np.sin(yaw)])
         width = support_width(bench, i, direction)
-        lo, hi = opening_margin
+        lo, hi = opening_beyond_object
         margin = lo if hi == lo else rng.uniform(lo, hi)
-        opening = float(min(width + margin, g.max_opening - 0.012))
+        opening = float(min(width + margin, g.widest_grasp_opening))
         out.append(WorldGrasp(float(pos[0] + offset[0]), float(pos[1] + offset[1]), float(z),
                               float(wrap_angle(yaw)), opening))
     return out
@@ -195,7 +196,7 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
     settings = EpisodeSettings()
     records = []
     for i in range(bench.n_objects):
-        for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth, s.opening_margin):
+        for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth, s.opening_beyond_object):
             first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False)
             rec = {"object": i, "grasp": asdict(grasp), "outcome": first.outcome}
             if first.collision:

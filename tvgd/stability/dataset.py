@@ -113,7 +113,7 @@ def trial_grasp(bench: Bench, location: int, rng: np.random.Generator | None = N
     axes = [rot[:2, k] / np.linalg.norm(rot[:2, k]) for k in range(3) if np.linalg.norm(rot[:2, k]) > 0.5]
     widths = [support_width(bench, 0, a) for a in axes]
     k = int(np.argmin(widths))
-    if widths[k] + 0.01 > g.max_opening - 0.012:
+    if widths[k] + 0.01 > g.widest_grasp_opening:
         return None
     opening_dir = axes[k]
     along = np.array([-opening_dir[1], opening_dir[0]])
@@ -122,7 +122,7 @@ def trial_grasp(bench: Bench, location: int, rng: np.random.Generator | None = N
     f_along, f_up = LOCATIONS[location]
     jitter = rng.normal(0, 0.002, 2) if rng is not None else np.zeros(2)
     xy = pos[:2] + along * (f_along * half_along + jitter[0])
-    lowest = g.pad_size[0] / 2 + 0.004                    # the fingertips stay above the table
+    lowest = g.lowest_grasp_height                    # the fingertips stay above the table
     z = float(np.clip(pos[2] + f_up * half_up + jitter[1], lowest, max(lowest, bench.object_top(0) - 0.004)))
     return WorldGrasp(float(xy[0]), float(xy[1]), z, float(np.arctan2(opening_dir[1], opening_dir[0])),
                       float(widths[k] + 0.01))
