@@ -6,11 +6,7 @@ import time
 
 import torch
 
-from . import GGCNN, GRConvNet, UGNet
-
-MODELS = [("ugnet_force", lambda: UGNet(force_channels=1), 336), ("ugnet_rgbd", lambda: UGNet(force_channels=0), 336),
-          ("ggcnn", lambda: GGCNN(), 300), ("ggcnn_force", lambda: GGCNN(force_channels=1), 300),
-          ("grconvnet", lambda: GRConvNet(), 224), ("grconvnet_force", lambda: GRConvNet(force_channels=1), 224)]
+from .registry import NETWORKS, PAPER_INPUT_SIZES, build_network, network_display_name
 
 
 def forward_ms(net: torch.nn.Module, size: int, repeat: int = 5) -> float:
@@ -29,9 +25,12 @@ def forward_ms(net: torch.nn.Module, size: int, repeat: int = 5) -> float:
 def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, fp32, batch 1")
     print("| model | input | parameters | forward (ms) |\n|---|---|---|---|")
-    for name, make, size in MODELS:
-        net = make()
-        print(f"| {name} | {size}x{size} | {net.n_params:,} | {forward_ms(net, size):.1f} |")
+    for name in NETWORKS:                     # every registered network, without and with its force head
+        size = PAPER_INPUT_SIZES[name]
+        for force in (0, 1):
+            spec = {"name": name, "force_channels": force}
+            net = build_network(spec)
+            print(f"| {network_display_name(spec)} | {size}x{size} | {net.n_params:,} | {forward_ms(net, size):.1f} |")
 
 
 if __name__ == "__main__":

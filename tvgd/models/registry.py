@@ -19,10 +19,9 @@ from .grconvnet import GRConvNet
 from .ugnet import UGNet
 
 NETWORKS: dict[str, type[nn.Module]] = {"ugnet": UGNet, "ggcnn": GGCNN, "grconvnet": GRConvNet}
-# checkpoints written before the registry named their class by its import path; these strings
-# are looked up, never imported
-_FORMER_TARGETS = {f"tvgd.models.{cls.__name__}": name for name, cls in NETWORKS.items()}
 DISPLAY_NAMES = {"ugnet": "UGNet", "ggcnn": "GGCNN", "grconvnet": "GRConvNet"}
+# the input size each network's paper trains at (px)
+PAPER_INPUT_SIZES = {"ugnet": 336, "ggcnn": 300, "grconvnet": 224}
 
 
 def _plain(value) -> bool:
@@ -38,12 +37,9 @@ def check_network_spec(spec, source: str = "network config") -> tuple[str, dict]
         raise ValueError(f"{source}: the network config must be a mapping, got {type(spec).__name__}")
     kwargs = dict(spec)
     name = kwargs.pop("name", None)
-    if name is None and "_target_" in kwargs:
-        target = kwargs.pop("_target_")
-        name = _FORMER_TARGETS.get(target) if isinstance(target, str) else None
-        if name is None:
-            raise ValueError(f"{source}: refusing _target_ {target!r}: networks are named by a key "
-                             f"({', '.join(NETWORKS)}), never by an import path")
+    if "_target_" in kwargs:
+        raise ValueError(f"{source}: refusing _target_ {kwargs['_target_']!r}: networks are named by a key "
+                         f"({', '.join(NETWORKS)}), never by an import path")
     if name not in NETWORKS:
         raise ValueError(f"{source}: unknown network {name!r}; known: {', '.join(NETWORKS)}")
     params = inspect.signature(NETWORKS[name]).parameters
