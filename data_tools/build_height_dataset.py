@@ -42,7 +42,7 @@ def main(cfg: DictConfig) -> None:
                          "best_offset_cm": {f"{100 * o:+.0f}": int(((data.object == name) & (data.best == k)).sum())
                                             for k, o in enumerate(offsets)}} for name in sorted(set(data.object))}
     print(json.dumps({"grasps": len(data), "no_contact_at_any_height": int((~usable).sum()),
-                      "objects": per_object, "epsilon_vs_success": confusion(grasp_table(data))}, indent=1))
+                      "objects": per_object, "epsilon_vs_kept": confusion(grasp_table(data))}, indent=1))
     print(f"dataset: {Path(out).resolve()}")
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvgd.contact_learning.experiment import windowed_success, summarise
+from tvgd.contact_learning.experiment import windowed_rate, summarise
 from tvgd.contact_learning.features import central_moments, contact_features, raw_moments
 from tvgd.contact_learning.learner import InstanceLearner
 from tvgd.io import DataFormatError
@@ -83,13 +83,13 @@ def test_a_restored_memory_makes_the_same_next_decision(tmp_path):
         InstanceLearner.load(tmp_path / "junk.h5")
 
 
-def test_windowed_success_and_the_summary():
-    w = windowed_success([1, 0, 1, 1, 1, 1], window=4)
+def test_windowed_rate_and_the_summary():
+    w = windowed_rate([1, 0, 1, 1, 1, 1], window=4)
     np.testing.assert_allclose(w, [1, 0.5, 2 / 3, 0.75, 0.75, 1.0])
-    results = [{"method": "contact", "run": r, "successes": s, "outcomes": ["held"] * 6}
+    results = [{"method": "contact", "run": r, "lifted": s, "outcomes": ["held"] * 6}
                for r, s in enumerate([[0, 0, 1, 1, 1, 1], [0, 1, 1, 1, 1, 1]])]
     _, metrics = summarise(results, window=2)
-    assert metrics["contact"]["final_window_success"] == 1.0
+    assert metrics["contact"]["final_window_lifted_rate"] == 1.0
     # mean curve with full windows: attempt 2 -> (0 + 0.5) / 2, attempt 3 -> (0.5 + 1) / 2, attempt 4 -> 1.0
     assert metrics["contact"]["first_above_0_8"] == 4
 
@@ -103,8 +103,8 @@ def test_the_task_sees_the_block_and_an_across_grasp_succeeds_where_yaw_0_fails(
     assert np.hypot(centre[0] - x, centre[1] - y) < 0.004 and abs(centre[2] - 0.04) < 0.004
     touch = task.touch()                                  # the long axis lies along the opening axis
     assert touch.collided and touch.maps.shape == (2, 9, 16)
-    assert not task.attempt([0, 0, 0, 0]).success
-    assert task.attempt([0, 0, 0, np.pi / 2]).success
+    assert not task.attempt([0, 0, 0, 0]).lifted
+    assert task.attempt([0, 0, 0, np.pi / 2]).lifted
 
 
 def test_the_environment_passes_the_gymnasium_checker():
@@ -116,7 +116,7 @@ def test_the_environment_passes_the_gymnasium_checker():
         check_env(env.unwrapped, skip_render_check=True)
         obs, info = env.reset(seed=1)
         _, reward, terminated, _, step_info = env.step(env.action_space.sample())
-        assert terminated and reward in (0.0, 1.0) and isinstance(step_info["success"], bool)
+        assert terminated and reward in (0.0, 1.0) and isinstance(step_info["lifted"], bool)
         env.close()
 
 
@@ -128,11 +128,11 @@ def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["methods"]
     assert set(metrics) == {"contact", "vision", "random", "td3"}
     for m in metrics.values():
-        assert "final_window_success" in m and "first_above_0_8" in m and m["attempts"] == 12
-    # the saved memory holds every attempt, and its rewards are the successes the metrics count
+        assert "final_window_lifted_rate" in m and "first_above_0_8" in m and m["attempts"] == 12
+    # the saved memory holds every attempt, and its rewards are the lifted the metrics count
     memory = InstanceLearner.load(tmp_path / "run" / "memory_contact_run0.h5")
-    assert memory.n == 12 and memory.rewards.mean() == pytest.approx(metrics["contact"]["success_rate"])
-    assert metrics["contact"]["final_window_success"] == pytest.approx(memory.rewards[-10:].mean())
+    assert memory.n == 12 and memory.rewards.mean() == pytest.approx(metrics["contact"]["lifted_rate"])
+    assert metrics["contact"]["final_window_lifted_rate"] == pytest.approx(memory.rewards[-10:].mean())
     for f in ("learning_curves.csv", "learning_curves.png", "block_poses.png", "memory_contact_run0.h5",
               "memory_vision_run0.h5"):
         assert (tmp_path / "run" / f).is_file(), f

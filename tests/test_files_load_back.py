@@ -313,8 +313,8 @@ def test_out_of_range_settings_are_refused_when_built():
     from tvgd.height.dataset import HeightDatasetSettings
     from tvgd.stability.closed_loop import ClosedLoopSettings
     for aperture in (2.0, -1.0):
-        with pytest.raises(ValueError, match="success_aperture"):
-            ContactTaskSettings(success_aperture=aperture)
+        with pytest.raises(ValueError, match="lifted_aperture"):
+            ContactTaskSettings(lifted_aperture=aperture)
     with pytest.raises(ValueError, match="offsets must be distinct heights within"):
         HeightDatasetSettings(offsets=(5.0, -5.0))
     with pytest.raises(ValueError, match="depth_noise must be 0 or more"):
@@ -421,3 +421,23 @@ def test_a_dask_executor_that_does_not_answer_is_one_line_within_seconds(monkeyp
         with cluster("tcp://127.0.0.1:1"):
             pass
     assert time.monotonic() - start < 15
+
+
+def test_a_killed_writes_temporary_is_removed_when_the_build_resumes(tmp_path):
+    import tempfile
+
+    from tvgd.io.atomic import remove_stale_temporaries
+    clean = _build(tmp_path / "clean.h5")
+    parts = tmp_path / "resumed.h5.parts"
+    parts.mkdir()
+    # what atomic_path leaves when its process is killed mid-write (os._exit skips its clean-up)
+    fd, stale = tempfile.mkstemp(prefix=".chunk_00000.npz.", suffix=".npz", dir=parts)
+    os.close(fd)
+    keep = parts / ".notes"                       # a hidden file that is not a temporary stays
+    keep.write_text("mine")
+    assert remove_stale_temporaries(parts) == 1 and not Path(stale).exists() and keep.exists()
+    fd, stale = tempfile.mkstemp(prefix=".chunk_00001.npz.", suffix=".npz", dir=parts)
+    os.close(fd)
+    out = _build(tmp_path / "resumed.h5")             # resumes past the stale temporary
+    with h5py.File(clean) as a, h5py.File(out) as b:
+        np.testing.assert_array_equal(a["value"][()], b["value"][()])

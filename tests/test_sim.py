@@ -179,8 +179,8 @@ def test_slip_counts_from_the_moment_the_grip_closes():
               if (rec := run_grasp(bench, across_box(), force=float(f), record=False)).lifted]
     slid = [rec for rec in caught if rec.slip_distance > 0.005]
     assert slid, "no force between the static estimate and the holding force"
-    assert all(rec.outcome == "slipped" and rec.slip_phase == "lift" for rec in slid if rec.success)
-    assert any(rec.success for rec in slid)
+    assert all(rec.outcome == "slipped" and rec.slip_phase == "lift" for rec in slid if rec.kept)
+    assert any(rec.kept for rec in slid)
     firm = run_grasp(bench, across_box(), force=3 * f_static, record=False)
     assert firm.outcome == "held" and firm.slip_phase is None and firm.slip_distance < 0.001
 
@@ -199,7 +199,7 @@ def test_grasps_that_hit_the_table_or_land_on_the_object_are_collisions():
     bench = box_bench()
     settled = bench.object_pose(0)[0]
     narrow = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.02), force=10.0)   # the box is 40 mm wide
-    assert narrow.outcome == "collided" and narrow.collision == ("obj0",) and not narrow.success
+    assert narrow.outcome == "collided" and narrow.collision == ("obj0",) and not narrow.kept
     # the episode stops at the touch: the box was neither lifted nor pushed into the table
     assert np.abs(bench.object_pose(0)[0] - settled).max() < 0.001
     low = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.0, 0.0, 0.04), force=10.0)       # pads into the table

@@ -213,7 +213,7 @@ def test_a_mesh_asset_is_converted_once_settles_and_can_be_grasped(tmp_path):
     yaw = np.pi / 2 if long_axis == 0 else 0.0
     grasp = WorldGrasp(float(pos[0] + centre[0]), float(pos[1] + centre[1]), 0.015, yaw, 0.06)
     result = run_grasp(bench, grasp, force=15.0, object_index=0, record=False)
-    assert result.success, result.outcome
+    assert result.kept, result.outcome
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "something else"}')
     with pytest.raises(DataFormatError, match="not a tvgd mesh library"):

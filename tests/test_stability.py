@@ -242,7 +242,7 @@ def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
     assert len(trials) == 4 and all(t["closed_loop"]["force"] == t["closed_loop"]["force_limits"][-1] or
                                     t["closed_loop"]["force"] == 40.0 for t in trials)
     held = np.mean([t["closed_loop"]["outcome"] == "held" for t in trials])
-    assert loop["all"]["closed_loop"]["success_rate"] == pytest.approx(held)
+    assert loop["all"]["closed_loop"]["held_rate"] == pytest.approx(held)
     assert loop["all"]["decision_ms"]["p99"] > 0
     for f in ("closed_loop.md", "closed_loop.png", "dataset_preview.png"):
         assert (tmp_path / "run" / f).is_file()

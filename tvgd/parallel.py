@@ -33,7 +33,7 @@ from typing import Callable, Iterable, Iterator
 
 from tqdm.auto import tqdm
 
-from .io.atomic import atomic_path
+from .io.atomic import atomic_path, remove_stale_temporaries
 from .io.errors import DataFormatError
 
 log = logging.getLogger(__name__)
@@ -181,6 +181,7 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(json.dumps(settings)):
         raise DataFormatError(settings_file, "these parts were simulated with other settings; use another output "
                                              "or the same settings to resume")
+    remove_stale_temporaries(parts)                    # half-written chunks of a killed run
     with atomic_path(settings_file) as tmp:
         tmp.write_text(json.dumps(settings, indent=1))
     chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]

@@ -33,6 +33,6 @@ task:
   touch_force: 2.0                  # N
   grasp_force: 15.0                 # N
   correction_limits: [0.05, 0.05, 0.0125, 1.5707963]   # |dx|, |dy|, |dz| (m), |dyaw| (rad)
-  success_aperture: 0.05            # success: aperture after the lift above this fraction of full opening
+  lifted_aperture: 0.05             # lifted: aperture after the lift above this fraction of full opening
   skin_noise: 0.3                   # kPa
   depth_noise: 0.0008               # m

@@ -1,11 +1,11 @@
 """``tvgd/ContactCorrection-v0``: the contact-learning task as a Gymnasium environment.
 
-One episode = one attempt. ``reset`` drops the block at a new pose after a success (the first
+One episode = one attempt. ``reset`` drops the block at a new pose after a lift (the first
 reset, or one given a seed, always does) and touches it at the uncorrected pose; the observation
 is the touch's feature vector (``observation="features"``: finger positions, efforts, the raw
 moments of both maps) or the touch itself (``observation="maps"``: the two e-skin maps and the
 four finger readings). ``step(action)`` grasps with the correction and ends the episode; reward
-1 for a success, else 0. The action is normalised to [-1, 1]^4 and scaled to the correction
+1 when the block was lifted, else 0. The action is normalised to [-1, 1]^4 and scaled to the correction
 limits (dx, dy, dz, dyaw: +-50 mm, +-50 mm, +-12.5 mm, +-90 degrees by default).
 
     import gymnasium, tvgd.contact_learning
@@ -43,7 +43,7 @@ class ContactCorrectionEnv(gymnasium.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.limits = np.asarray(self.settings.correction_limits, dtype=float)
         self.task: ContactTask | None = None
-        self._last_success = True
+        self._last_lifted = True
         self._touch = None
 
     def _observe(self):
@@ -58,7 +58,7 @@ class ContactCorrectionEnv(gymnasium.Env):
             if self.task is not None:
                 self.task.close()
             self.task = ContactTask(self.settings, self.np_random)
-        elif self._last_success:
+        elif self._last_lifted:
             self.task.drop()
         self._touch = self.task.touch()
         return self._observe(), {"block_pose": self.task.block_pose(), "collided": self._touch.collided}
@@ -71,9 +71,11 @@ class ContactCorrectionEnv(gymnasium.Env):
         if self.task is None:
             raise RuntimeError("call reset() before step()")
         result = self.task.attempt(self.correction(action))
-        self._last_success = result.success
-        info = {"success": result.success, "outcome": result.outcome, "aperture": result.aperture}
-        return self._observe(), float(result.success), True, False, info
+        self._last_lifted = result.lifted
+        # "is_success" is the key Gymnasium wrappers and stable-baselines3 read
+        info = {"lifted": result.lifted, "is_success": result.lifted, "outcome": result.outcome,
+                "aperture": result.aperture}
+        return self._observe(), float(result.lifted), True, False, info
 
     def render(self):
         if self.task is None:

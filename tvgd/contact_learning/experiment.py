@@ -1,6 +1,6 @@
 """The learning experiment: runs of the instance-based learner (contact or vision features), a
 random-correction baseline and a TD3 baseline (stable-baselines3) on the same task, and their
-success rate in a sliding window of attempts.
+lifted rate (the block still between the fingers after the lift) in a sliding window of attempts.
 
 Every run is one process-level task with its own seeds, so runs go in parallel and the same
 seed gives the same curves.
@@ -54,35 +54,35 @@ def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentS
     if learner is None:
         learner = InstanceLearner(N_FEATURES[variant], task_settings.correction_limits, s.k,
                                   rng=np.random.default_rng(_task_seed(s, variant, run) + [1]))
-    successes, outcomes, reused = [], [], []
+    lifted, outcomes, reused = [], [], []
     for t in range(s.attempts):
-        if t > 0 and successes[-1]:
-            task.drop()                                   # a new pose after each success
+        if t > 0 and lifted[-1]:
+            task.drop()                                   # a new pose after each lift
         feature = task.touch().features() if variant == "contact" else task.vision_features()
         decision = learner.decide(feature)
         result = task.attempt(decision.action)
-        learner.record(feature, decision.action, float(result.success), decision.parent)
-        successes.append(result.success)
+        learner.record(feature, decision.action, float(result.lifted), decision.parent)
+        lifted.append(result.lifted)
         outcomes.append(result.outcome)
         reused.append(decision.parent >= 0)
         if progress is not None:
             progress()
     task.close()
-    return {"method": variant, "run": run, "successes": successes, "outcomes": outcomes, "reused": reused,
+    return {"method": variant, "run": run, "lifted": lifted, "outcomes": outcomes, "reused": reused,
             "poses": task.poses}, learner
 
 
 def run_random(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int) -> dict:
     task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, "random", run)))
-    successes, outcomes = [], []
+    lifted, outcomes = [], []
     for t in range(s.attempts):
-        if t > 0 and successes[-1]:
+        if t > 0 and lifted[-1]:
             task.drop()
         result = task.attempt(task.random_correction())
-        successes.append(result.success)
+        lifted.append(result.lifted)
         outcomes.append(result.outcome)
     task.close()
-    return {"method": "random", "run": run, "successes": successes, "outcomes": outcomes, "poses": task.poses}
+    return {"method": "random", "run": run, "lifted": lifted, "outcomes": outcomes, "poses": task.poses}
 
 
 def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int, attempts: int) -> dict:
@@ -97,12 +97,12 @@ def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
     from .env import ContactCorrectionEnv
 
     torch.set_num_threads(1)
-    log: dict = {"successes": [], "outcomes": []}
+    log: dict = {"lifted": [], "outcomes": []}
 
     class Record(gymnasium.Wrapper):
         def step(self, action):
             out = super().step(action)
-            log["successes"].append(bool(out[4]["success"]))
+            log["lifted"].append(bool(out[4]["lifted"]))
             log["outcomes"].append(out[4]["outcome"])
             return out
 
@@ -116,7 +116,7 @@ def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
     poses = env.unwrapped.task.poses if env.unwrapped.task is not None else []
     venv.close()
     return {"method": "td3" if attempts == s.attempts else "td3_long", "run": run,
-            "successes": log["successes"][:attempts], "outcomes": log["outcomes"][:attempts], "poses": poses}
+            "lifted": log["lifted"][:attempts], "outcomes": log["outcomes"][:attempts], "poses": poses}
 
 
 def run_task(task) -> dict:
@@ -135,9 +135,9 @@ def run_task(task) -> dict:
     return run_td3(ts, s, run, attempts)
 
 
-def windowed_success(successes, window: int) -> np.ndarray:
+def windowed_rate(lifted, window: int) -> np.ndarray:
     """Success rate over the last ``window`` attempts after each attempt (fewer at the start)."""
-    x = np.asarray(successes, dtype=float)
+    x = np.asarray(lifted, dtype=float)
     c = np.concatenate([[0.0], np.cumsum(x)])
     t = np.arange(1, len(x) + 1)
     start = np.maximum(t - window, 0)
@@ -145,31 +145,31 @@ def windowed_success(successes, window: int) -> np.ndarray:
 
 
 def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
-    """Per method: the mean windowed curve over its runs, ``final_window_success`` (the
-    windowed success after the last attempt, averaged over runs) and ``first_above_0_8`` (the
+    """Per method: the mean windowed curve over its runs, ``final_window_lifted_rate`` (the
+    windowed lifted rate after the last attempt, averaged over runs) and ``first_above_0_8`` (the
     first attempt, counted from 1, with a full window at which the mean curve exceeds 0.8, or
     None)."""
     curves, metrics = {}, {}
     for method in dict.fromkeys(r["method"] for r in results):
-        runs = [windowed_success(r["successes"], window) for r in results if r["method"] == method]
+        runs = [windowed_rate(r["lifted"], window) for r in results if r["method"] == method]
         n = min(len(c) for c in runs)
         mean = np.mean([c[:n] for c in runs], axis=0)
         above = np.flatnonzero(mean[window - 1:] > 0.8)
         curves[method] = {"mean": mean, "runs": [c[:n] for c in runs]}
         all_outcomes = [o for r in results if r["method"] == method for o in r["outcomes"]]
         metrics[method] = {
-            "final_window_success": float(np.mean([c[-1] for c in runs])),
+            "final_window_lifted_rate": float(np.mean([c[-1] for c in runs])),
             "first_above_0_8": int(above[0] + window) if len(above) else None,
-            "success_rate": float(np.mean([s for r in results if r["method"] == method for s in r["successes"]])),
+            "lifted_rate": float(np.mean([s for r in results if r["method"] == method for s in r["lifted"]])),
             "runs": len(runs), "attempts": n,
             "outcomes": {o: all_outcomes.count(o) for o in sorted(set(all_outcomes))}}
         mine = [r for r in results if r["method"] == method and "reused" in r]
         if mine:
             # how often a reused correction worked, and a random one (what bounds the learner)
-            succ = np.concatenate([r["successes"] for r in mine]).astype(bool)
+            succ = np.concatenate([r["lifted"] for r in mine]).astype(bool)
             reused = np.concatenate([r["reused"] for r in mine]).astype(bool)
-            metrics[method]["reused_success"] = float(succ[reused].mean()) if reused.any() else None
-            metrics[method]["random_success"] = float(succ[~reused].mean()) if (~reused).any() else None
+            metrics[method]["reused_lifted_rate"] = float(succ[reused].mean()) if reused.any() else None
+            metrics[method]["random_lifted_rate"] = float(succ[~reused].mean()) if (~reused).any() else None
             metrics[method]["reused_fraction"] = float(reused.mean())
     return curves, metrics
 

@@ -18,7 +18,7 @@ COLOURS = {"contact": "tab:blue", "vision": "tab:green", "random": "tab:gray", "
 
 
 def learning_curves(curves: dict, window: int, out_png, budget: int | None = None) -> Path:
-    """Windowed success per attempt: the mean over runs (thick) and each run (thin). Runs longer
+    """Windowed lifted rate per attempt: the mean over runs (thick) and each run (thin). Runs longer
     than ``budget`` (a longer TD3 run) get a second panel over their whole length."""
     budget = budget or min(len(c["mean"]) for c in curves.values())
     longer = {m: c for m, c in curves.items() if len(c["mean"]) > budget}
@@ -38,7 +38,7 @@ def learning_curves(curves: dict, window: int, out_png, budget: int | None = Non
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    axes[0, 0].set_ylabel(f"success rate (last {window} attempts)")
+    axes[0, 0].set_ylabel(f"lifted rate (last {window} attempts)")
     axes[0, 0].set_title(f"the first {budget} attempts", fontsize=9)
     if longer:
         axes[0, 1].set_title("the longer budget", fontsize=9)

@@ -10,8 +10,8 @@ it fails whenever the block lies more along x than across it. One attempt:
    an approach that lands on the block stops there, and that is what the touch records;
 2. grasp: from above, at the uncorrected pose plus the correction (dx, dy, dz, dyaw), close with
    the grasp force and lift (then the bench's shake, whose outcome is recorded too);
-3. success when the aperture after the lift is above 5% of the full opening: the block is still
-   between the fingers. After a success the block is dropped at a new pose.
+3. lifted when the aperture after the lift is above 5% of the full opening: the block is still
+   between the fingers (``lifted_rate`` counts these). After a lift the block is dropped at a new pose.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class ContactTaskSettings:
     touch_force: float = 2.0                      # N, the touch's closing force
     grasp_force: float = 15.0                     # N, the corrected grasp's
     correction_limits: tuple = (0.05, 0.05, 0.0125, np.pi / 2)   # |dx|, |dy|, |dz| (m), |dyaw| (rad)
-    success_aperture: float = 0.05                # fraction of the full opening
+    lifted_aperture: float = 0.05                # fraction of the full opening
     skin_offset: float = 2.0                      # kPa, the largest per-taxel offset of the e-skin at rest
     skin_noise: float = 0.3                       # kPa, read-out noise
     depth_noise: float = 0.0008                   # m
@@ -50,9 +50,9 @@ class ContactTaskSettings:
         if not (0 < self.touch_force and 0 < self.grasp_force):
             raise ValueError(f"touch_force and grasp_force must be positive, got {self.touch_force}, "
                              f"{self.grasp_force}")
-        if not 0 < self.success_aperture < 1:
-            raise ValueError(f"task.success_aperture must be a fraction of the full opening in (0, 1), got "
-                             f"{self.success_aperture!r}")
+        if not 0 < self.lifted_aperture < 1:
+            raise ValueError(f"task.lifted_aperture must be a fraction of the full opening in (0, 1), got "
+                             f"{self.lifted_aperture!r}")
 
 
 @dataclass
@@ -68,7 +68,7 @@ class Touch:
 
 @dataclass
 class AttemptResult:
-    success: bool
+    lifted: bool                       # the block is still between the fingers after the lift
     outcome: str                       # the bench's: held / slipped / dropped / collided
     aperture: float                    # m, after the lift
 
@@ -166,9 +166,9 @@ class ContactTask:
         rec = run_grasp(self.bench, self._grasp(correction), force=self.s.grasp_force, object_index=0)
         lift = np.flatnonzero(rec.series["phase"] == PHASES.index("lift")) if rec.series else []
         aperture = float(rec.series["finger_pos"][lift[-1]].sum()) if len(lift) else 0.0
-        success = rec.outcome != "collided" and aperture > self.s.success_aperture * self.config.gripper.max_opening
+        lifted = rec.outcome != "collided" and aperture > self.s.lifted_aperture * self.config.gripper.max_opening
         self.bench.reset()
-        return AttemptResult(bool(success), rec.outcome, aperture)
+        return AttemptResult(bool(lifted), rec.outcome, aperture)
 
     def random_correction(self) -> np.ndarray:
         limits = np.asarray(self.s.correction_limits)

@@ -49,7 +49,7 @@ from ..grasp import render_grasp_maps
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
-from ..io.atomic import atomic_path, write_text_atomic
+from ..io.atomic import atomic_path, remove_stale_temporaries, write_text_atomic
 from ..io.errors import check_settings
 from ..parallel import check_writable, ordered_map, shard_slice
 from ..tactile import FSRModel
@@ -256,8 +256,7 @@ def _parts_folder(parts: Path, manifest: dict) -> None:
         except ValueError:
             old = {}
         if old == manifest:
-            for stale in parts.glob(".*"):              # temporaries of a killed write
-                stale.unlink()
+            remove_stale_temporaries(parts)             # temporaries of a killed write
             return
         why = [k for k in manifest if old.get(k) != manifest[k]] or ["unreadable manifest"]
         log.warning("discarding %s: it was made with another %s; starting afresh", parts, ", ".join(why))

@@ -27,7 +27,7 @@ from ..evaluation import force_quality, force_reduce_rate
 from ..io.atomic import write_text_atomic
 from ..parallel import ordered_map
 from ..sim.bench import Bench, BenchConfig, Scene
-from ..sim.episodes import WorldGrasp, minimal_holding_force, run_grasp
+from ..sim.episodes import WorldGrasp, kept, minimal_holding_force, run_grasp
 from ..sim.objects import FORCE_TEST_SET, random_object
 from ..sim.render import process_renderer
 from ..sim.scenes import place_objects
@@ -104,8 +104,7 @@ def run_trial(task) -> dict:
     phases = {}
     for key, rec in (("without", without), ("with", with_)):
         forces = _lifted_forces(rec)
-        held = rec.outcome in ("held", "slipped")
-        phases[key] = {"outcome": rec.outcome, "dropped": not held,
+        phases[key] = {"outcome": rec.outcome, "dropped": not kept(rec.outcome),
                        "fq": force_quality(forces, f_pred) if len(forces) else None,
                        "mean_force": float(forces.mean()) if len(forces) else None,
                        "series": {"time": (rec.series["time"] - rec.series["time"][0]).tolist() if rec.series else [],

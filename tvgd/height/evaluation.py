@@ -5,7 +5,7 @@ the difficult objects kept out of training. Each candidate is grasped on the ben
 heuristic height z_i, at z_i + the predicted correction (clipped to the range of heights the
 dataset tried) and, as the control, at z_i + the training data's median correction, which tells
 how much of the gain a constant offset gives without looking at the patch; all with the dataset's
-grip force. Success = lifted and kept, stable = ``held``.
+grip force. Kept = held or slipped (``kept_rate``), held = without slipping (``held_rate``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from ..sim.bench import Bench
-from ..sim.episodes import WorldGrasp, run_grasp
+from ..sim.episodes import WorldGrasp, held, kept, run_grasp
 from .dataset import HeightDatasetSettings, candidate_grasps, heuristic_and_patch, make_scene, observe, settings_from_dict
 
 
@@ -90,12 +90,13 @@ def evaluation_tasks(s: HeightDatasetSettings, objects, scenes_per_object: int, 
 
 
 def summarise(rows: list[dict], difficult) -> dict:
-    """Success and stability per object, without and with the correction, and per group."""
+    """``kept_rate`` (held or slipped) and ``held_rate`` per object, without and with the correction,
+    and per group."""
     def rates(sel):
         out = {"grasps": len(sel)}
         for key in ("without", "with", "constant"):
-            out[f"success_{key}"] = float(np.mean([r[key] in ("held", "slipped") for r in sel])) if sel else None
-            out[f"stable_{key}"] = float(np.mean([r[key] == "held" for r in sel])) if sel else None
+            out[f"kept_rate_{key}"] = float(np.mean([kept(r[key]) for r in sel])) if sel else None
+            out[f"held_rate_{key}"] = float(np.mean([held(r[key]) for r in sel])) if sel else None
         out["mean_correction_cm"] = float(np.mean([100 * r["correction"] for r in sel])) if sel else None
         return out
     objects = {name: rates([r for r in rows if r["object"] == name]) for name in dict.fromkeys(r["object"] for r in rows)}
@@ -104,22 +105,23 @@ def summarise(rows: list[dict], difficult) -> dict:
     for group, names in groups.items():
         if names:   # the mean over objects, so each object weighs the same
             summary[group] = {k: float(np.mean([objects[n][k] for n in names]))
-                              for k in ("success_without", "success_with", "success_constant", "stable_without",
-                                        "stable_with", "stable_constant")}
+                              for k in (f"{rate}_{key}" for rate in ("kept_rate", "held_rate")
+                                        for key in ("without", "with", "constant"))}
     return {"objects": objects, "groups": summary}
 
 
 def markdown(result: dict, difficult) -> str:
-    lines = ["Success / stable (%) at the heuristic height z_i (without), with the predicted correction (with), "
-             "and with the training data's median correction (constant)", "",
-             "| object | kind | grasps | success without | success with | success constant | stable without | "
-             "stable with | stable constant | mean correction (cm) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["Kept (held or slipped) / held (%) at the heuristic height z_i (without), with the predicted correction "
+             "(with), and with the training data's median correction (constant)", "",
+             "| object | kind | grasps | kept without | kept with | kept constant | held without | "
+             "held with | held constant | mean correction (cm) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, o in result["objects"].items():
         kind = "difficult, unseen" if name in difficult else "seen, new poses"
         lines.append(f"| {name} | {kind} | {o['grasps']} | " + " | ".join(
-            f"{100 * o[f'{m}_{k}']:.0f}" for m in ("success", "stable") for k in ("without", "with", "constant"))
+            f"{100 * o[f'{m}_{k}']:.0f}" for m in ("kept_rate", "held_rate") for k in ("without", "with", "constant"))
             + f" | {o['mean_correction_cm']:+.2f} |")
     for group, g in result["groups"].items():
         lines.append(f"| **mean, {group}** | | | " + " | ".join(
-            f"{100 * g[f'{m}_{k}']:.1f}" for m in ("success", "stable") for k in ("without", "with", "constant")) + " | |")
+            f"{100 * g[f'{m}_{k}']:.1f}" for m in ("kept_rate", "held_rate") for k in ("without", "with", "constant"))
+            + " | |")
     return "\n".join(lines) + "\n"

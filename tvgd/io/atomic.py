@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -38,6 +39,22 @@ def atomic_path(path, suffix: str | None = None):
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+# the names atomic_path gives its temporaries: ".<target name>.<8 random characters><suffix>"
+_TEMPORARY = re.compile(r"^\..+\.[a-z0-9_]{8}\.[A-Za-z0-9]+$")
+
+
+def remove_stale_temporaries(folder) -> int:
+    """Delete the temporaries of writes that never finished under ``folder`` (a process killed with
+    ``kill -9``, or ended with ``os._exit``, cannot remove its own); returns how many. A resumed
+    build calls it first, so its output ends up as an uninterrupted build's."""
+    removed = 0
+    for path in Path(folder).rglob(".*"):
+        if path.is_file() and _TEMPORARY.match(path.name):
+            path.unlink(missing_ok=True)
+            removed += 1
+    return removed
 
 
 def write_text_atomic(path, text: str) -> None:

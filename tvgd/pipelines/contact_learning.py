@@ -2,7 +2,7 @@
 
 Runs the instance-based learner (``variant=contact``, ``vision`` or ``both``), the random and TD3
 baselines, ``runs`` times ``attempts`` attempts each (in parallel processes), and writes in the
-run directory: ``metrics.json`` (per method ``final_window_success``, ``first_above_0_8``),
+run directory: ``metrics.json`` (per method ``final_window_lifted_rate``, ``first_above_0_8``),
 ``learning_curves.csv`` / ``.png``, ``block_poses.png`` and each learner run's memory
 (``memory_<variant>_run<k>.h5``; ``resume_from=<an earlier run directory>`` continues them).
 """
@@ -39,7 +39,7 @@ def settings_from_config(cfg: DictConfig) -> tuple[ContactTaskSettings, Experime
                                touch_force=setting(t, "touch_force", float),
                                grasp_force=setting(t, "grasp_force", float),
                                correction_limits=setting(t, "correction_limits", (tuple, float)),
-                               success_aperture=setting(t, "success_aperture", float),
+                               lifted_aperture=setting(t, "lifted_aperture", float),
                                skin_noise=setting(t, "skin_noise", float), depth_noise=setting(t, "depth_noise", float))
     experiment = ExperimentSettings(methods=learners + baselines, runs=setting(cfg, "runs", int),
                                     attempts=setting(cfg, "attempts", int), window=setting(cfg, "window", int),
@@ -68,7 +68,7 @@ def run_contact_learning(cfg: DictConfig) -> dict:
 
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(["method", "attempt", "mean_window_success", *[f"run{k}" for k in range(s.runs)]])
+    writer.writerow(["method", "attempt", "mean_window_lifted_rate", *[f"run{k}" for k in range(s.runs)]])
     for method, c in curves.items():
         for t, value in enumerate(c["mean"]):
             writer.writerow([method, t + 1, f"{value:.4f}", *[f"{run[t]:.4f}" for run in c["runs"]]])
@@ -79,12 +79,12 @@ def run_contact_learning(cfg: DictConfig) -> dict:
                         f"{first['method']} run {first['run']}: {len(first['poses'])} block poses")
     summary = {"methods": metrics, "attempts": s.attempts, "runs": s.runs, "window": s.window}
     write_text_atomic(out_dir / "metrics.json", json.dumps(summary, indent=1))
-    lines = ["| method | runs | attempts | final windowed success | first attempt above 0.8 | success rate |",
+    lines = ["| method | runs | attempts | final windowed lifted rate | first attempt above 0.8 | lifted rate |",
              "|---|---|---|---|---|---|"]
     for method, m in metrics.items():
         first_above = "–" if m["first_above_0_8"] is None else m["first_above_0_8"]
-        lines.append(f"| {method} | {m['runs']} | {m['attempts']} | {m['final_window_success']:.2f} | {first_above} | "
-                     f"{m['success_rate']:.2f} |")
+        lines.append(f"| {method} | {m['runs']} | {m['attempts']} | {m['final_window_lifted_rate']:.2f} | {first_above} | "
+                     f"{m['lifted_rate']:.2f} |")
     table = "\n".join(lines) + "\n"
     write_text_atomic(out_dir / "results.md", table)
     return {"output_dir": str(out_dir), "metrics": summary, "table": table}

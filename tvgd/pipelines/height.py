@@ -150,7 +150,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     progress, workers, seed = cfg.get("progress", True), cfg.get("workers"), int(cfg.seed)
 
-    # Tables I, II and Figure 10: does the contact area predict success?
+    # Tables I, II and Figure 10: does the contact area predict whether a grasp keeps the object?
     t = validation.grasp_table(data)
     conf, objects = validation.confusion(t), validation.per_object(t)
     write_text_atomic(out_dir / "epsilon_validation.md", validation.markdown(conf, objects))

@@ -25,6 +25,7 @@ starts at the static estimate m g / (2 mu)), from which the simulated dataset's 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Protocol
 
 import numpy as np
@@ -33,7 +34,27 @@ from ..tactile.fsr import FSRModel
 from . import mujoco
 from .bench import Bench, quat_to_matrix, yaw_quat
 
-OUTCOMES = ("held", "slipped", "dropped", "collided")
+class Outcome(str, Enum):
+    """What a grasp did with the object: the one vocabulary of every method. The values are the
+    strings that records, files and tables hold (``Outcome.HELD == "held"``)."""
+
+    HELD = "held"                      # lifted, shaken and still in the hand, without slipping
+    SLIPPED = "slipped"                # still in the hand after the shake, but it slid
+    DROPPED = "dropped"                # lost on the lift or the shake
+    COLLIDED = "collided"              # the gripper hit something on its way down: no grasp
+
+
+OUTCOMES = tuple(o.value for o in Outcome)
+
+
+def kept(outcome) -> bool:
+    """Whether a grasp kept the object: held or slipped (the ``kept_rate`` of every method)."""
+    return outcome in (Outcome.HELD, Outcome.SLIPPED)
+
+
+def held(outcome) -> bool:
+    """Whether a grasp held the object without slipping (the ``held_rate``)."""
+    return outcome == Outcome.HELD
 
 
 @dataclass(frozen=True)
@@ -89,8 +110,9 @@ class EpisodeRecord:
     grip_pressure: np.ndarray | None = field(default=None, repr=False)  # (2, rows, cols) Pa when the grip closed, before the lift
 
     @property
-    def success(self) -> bool:
-        return self.outcome in ("held", "slipped")
+    def kept(self) -> bool:
+        """Held or slipped (``tvgd.sim.episodes.kept``)."""
+        return kept(self.outcome)
 
     def save(self, path) -> None:
         """Write the outcome and the time series to a ``.npz`` file (plain arrays: it loads

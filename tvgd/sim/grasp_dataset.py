@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..grasp import GraspRectangles, wrap_angle
-from ..io.atomic import write_text_atomic
+from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, check_settings
 from ..parallel import ordered_map, shard_slice
@@ -203,13 +203,13 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
                 rec["collision"] = list(first.collision)
             if first.slip_phase:
                 rec["slip_phase"] = first.slip_phase
-            if first.success:
+            if first.kept:
                 bracket = holding_force_bracket(bench, grasp, s.force_tolerance, high=s.test_force, settings=settings,
                                                 object_index=i, high_holds=first.outcome == "held")
                 f_min = None if bracket is None else bracket[1]
                 f_label = s.test_force if f_min is None else min(f_min * s.force_margin, s.test_force)
                 measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False)
-                if not measured.success:          # the search is not exact: fall back to the first try
+                if not measured.kept:          # the search is not exact: fall back to the first try
                     measured, f_label = first, s.test_force
                 volts = fsr.newtons_to_volts(measured.grip_force) + rng.normal(0, s.voltage_noise, 2)
                 rec.update(minimal_force=f_min, minimal_force_bracket=None if bracket is None else list(bracket),
@@ -315,6 +315,7 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
         if before["n_scenes"] > settings.n_scenes:
             wanted = json.dumps({**json.loads(wanted), "n_scenes": before["n_scenes"]}, indent=1)
     write_text_atomic(settings_file, wanted)
+    remove_stale_temporaries(out)                      # half-written files of a killed run
     todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
     if len(todo) < len(indices):
         log.info("resuming %s: %d of %d scenes done", out, len(indices) - len(todo), len(indices))

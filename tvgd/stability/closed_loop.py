@@ -25,7 +25,7 @@ import numpy as np
 from ..io.errors import check_settings
 from ..parallel import ordered_map
 from ..sim.bench import Bench
-from ..sim.episodes import minimal_holding_force, run_grasp
+from ..sim.episodes import held, minimal_holding_force, run_grasp
 from .dataset import (LOCATIONS, STABILITY_OBJECTS, StabilityDatasetSettings, taxel_readings, trial_bench,
                       trial_grasp)
 from .fast import compile_predictor
@@ -122,7 +122,7 @@ def closed_loop_study(model, settings: ClosedLoopSettings = ClosedLoopSettings()
 
 
 def summarise_closed_loop(trials: list[dict]) -> dict:
-    """Per object and overall, per method: success rate (held), mean final force, median force over
+    """Per object and overall, per method: ``held_rate`` (held without slipping), mean final force, median force over
     the minimal holding force; plus the decision latency of the loop."""
     out = {}
     names = list(dict.fromkeys(t["object"] for t in trials)) + ["all"]
@@ -133,7 +133,7 @@ def summarise_closed_loop(trials: list[dict]) -> dict:
             forces = np.array([t[m]["force"] for t in ts])
             minimal = np.array([np.nan if t["minimal_force"] is None else t["minimal_force"] for t in ts])
             ratio = forces / minimal
-            row[m] = {"success_rate": float(np.mean([t[m]["outcome"] == "held" for t in ts])),
+            row[m] = {"held_rate": float(np.mean([held(t[m]["outcome"]) for t in ts])),
                       "mean_force": float(forces.mean()),
                       "force_over_minimal": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else None}
         row["trials"] = len(ts)
@@ -151,7 +151,7 @@ def closed_loop_table(summary: dict) -> str:
 
     def cell(r):
         ratio = "–" if r["force_over_minimal"] is None else f"{r['force_over_minimal']:.2f}"
-        return f"{100 * r['success_rate']:.0f} / {r['mean_force']:.2f} / {ratio}"
+        return f"{100 * r['held_rate']:.0f} / {r['mean_force']:.2f} / {ratio}"
     for name, row in summary.items():
         lines.append(f"| {name} | {row['trials']} | " + " | ".join(cell(row[m]) for m in METHODS) +
                      f" | {row['mean_cycles']:.1f} |")

@@ -1,0 +1,88 @@
+"""One word, one meaning, across the methods: a grasp's ``Outcome`` is held, slipped, dropped or
+collided; "kept" is held or slipped; every rate is named for what it counts."""
+
+import pytest
+
+from tvgd.sim.episodes import OUTCOMES, Outcome, held, kept
+
+# what each method's summary may call a rate
+RATES = {"held_rate", "kept_rate", "lifted_rate", "found_rate"}
+
+
+def _keys(tree):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield str(k)
+            yield from _keys(v)
+    elif isinstance(tree, (list, tuple)):
+        for v in tree:
+            yield from _keys(v)
+
+
+def _check_words(summary):
+    keys = set(_keys(summary))
+    assert not {k for k in keys if "success" in k or "stable" in k}, keys
+    rates = {k for k in keys if "rate" in k}
+    assert all(any(r in k for r in RATES) for k in rates), rates
+
+
+def test_the_outcomes_and_kept():
+    assert OUTCOMES == ("held", "slipped", "dropped", "collided")
+    assert [kept(o) for o in OUTCOMES] == [True, True, False, False]
+    assert [held(o) for o in OUTCOMES] == [True, False, False, False]
+    assert kept(Outcome.SLIPPED) and Outcome.HELD == "held"
+
+
+def test_the_closed_loop_counts_held_grasps():
+    from tvgd.stability.closed_loop import METHODS, summarise_closed_loop
+    outcomes = ["held", "slipped", "dropped"]
+    trials = [{"object": "box", "minimal_force": 2.0, **{m: {"force": 4.0, "outcome": o} for m in METHODS}}
+              for o in outcomes]
+    for t in trials:
+        t["closed_loop"].update(cycles=3, decision_ms=[0.1])
+    summary = summarise_closed_loop(trials)
+    _check_words(summary)
+    assert summary["all"]["closed_loop"]["held_rate"] == pytest.approx(1 / 3)
+
+
+def test_the_height_evaluation_counts_kept_and_held_grasps():
+    from tvgd.height.evaluation import summarise
+    rows = [{"object": "egg", "without": o, "with": "held", "constant": "dropped", "correction": -0.01}
+            for o in ("held", "slipped", "dropped", "collided")]
+    summary = summarise(rows, difficult=())
+    _check_words(summary)
+    egg = summary["objects"]["egg"]
+    assert egg["kept_rate_without"] == 0.5 and egg["held_rate_without"] == 0.25
+    assert egg["kept_rate_with"] == 1.0 and egg["kept_rate_constant"] == 0.0
+
+
+def test_the_height_validation_counts_kept_grasps():
+    import numpy as np
+
+    from tvgd.height.validation import confusion, per_object
+    t = {"object": np.array(["egg"] * 4), "found": np.array([True, True, False, False]),
+         "kept": np.array([True, False, True, False]), "held": np.array([True, False, False, False]),
+         "epsilon": np.array([10.0, 5.0, 0.0, 0.0]), "collided": 0}
+    conf, objects = confusion(t), per_object(t)
+    _check_words(conf)
+    _check_words(objects)
+    assert conf["found_kept"] == conf["none_not_kept"] == 1 and objects["egg"]["kept_rate"] == 0.5
+
+
+def test_contact_learning_counts_lifted_blocks():
+    from tvgd.contact_learning.experiment import summarise
+    results = [{"method": "random", "run": 0, "lifted": [True, False, True, True], "outcomes": ["held"] * 4}]
+    _, metrics = summarise(results, window=2)
+    _check_words(metrics)
+    assert metrics["random"]["lifted_rate"] == 0.75 and metrics["random"]["final_window_lifted_rate"] == 1.0
+
+
+def test_force_control_counts_drops_over_every_trial():
+    from tvgd.force_control.experiment import summarise
+    phase = {"outcome": "dropped", "dropped": True, "fq": None, "mean_force": None}
+    trials = [{"object": "tennis_ball", "trial": 0, "planned": True, "predicted_force": 2.0, "minimal_force": 1.0,
+               "without": dict(phase), "with": dict(phase)},
+              {"object": "tennis_ball", "trial": 1, "planned": False}]
+    summary = summarise(trials)
+    _check_words(summary)
+    assert summary["objects"]["tennis_ball"]["drops_with"] == 2
