@@ -14,48 +14,13 @@ import hydra
 from omegaconf import DictConfig
 
 from tvgd.pipelines.cli import clear_errors
-from tvgd.pipelines.train import train
+from tvgd.pipelines.registry import run_pipeline
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 @clear_errors
 def main(cfg: DictConfig) -> None:
-    if cfg.get("pipeline") == "stability":
-        from tvgd.pipelines.stability import run_stability
-        result = run_stability(cfg)
-        print(f"run directory: {result['output_dir']}\nmodel: {result['model']}")
-        for key in ("cv_table", "table1", "table2", "closed_loop"):
-            if key in result:
-                print(result[key])
-        return
-    if cfg.get("pipeline") == "contact_learning":
-        from tvgd.pipelines.contact_learning import run_contact_learning
-        result = run_contact_learning(cfg)
-        print(f"run directory: {result['output_dir']}")
-        print(result["table"])
-        return
-    if cfg.get("pipeline") == "height_vae":
-        from tvgd.pipelines.height import run_height_vae
-        result = run_height_vae(cfg)
-        print(f"run directory: {result['output_dir']}\nvae: {result['vae']}")
-        print(f"tensorboard: tensorboard --logdir {result['output_dir']}/tensorboard")
-        return
-    if cfg.get("pipeline") == "height_regressor":
-        from tvgd.pipelines.height import run_height_regressor
-        result = run_height_regressor(cfg)
-        print(f"run directory: {result['output_dir']}\nregressor: {result['model']}")
-        for key in ("epsilon", "table", "evaluation"):
-            if key in result:
-                print(result[key])
-        return
-    result = train(cfg)
-    print(f"run directory: {result['output_dir']}")
-    for key in ("best_checkpoint", "last_checkpoint"):
-        if result.get(key):
-            print(f"{key.replace('_', ' ')}: {result[key]}")
-    print(f"tensorboard: tensorboard --logdir {result['output_dir']}/tensorboard")
-    if result.get("metrics", {}).get("table"):      # written by the first process
-        print(result["metrics"]["table"])
+    print(run_pipeline(cfg)["report"])
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 # python evaluate.py ckpt_path=CKPT            (metrics on the checkpoint's test split)
 # python evaluate.py +experiment=plan ckpt_path=CKPT image=RGB.png depth=D.tiff
 task_name: evaluate
-mode: test          # test | plan
+pipeline: grasp_test   # grasp_test | plan | force_control (tvgd.pipelines.registry)
 ckpt_path: ???
 data_path: null     # default: the dataset recorded in the checkpoint
 split: null         # image | object; default: the checkpoint's
@@ -13,6 +13,9 @@ batch_size: null    # test batch size; default: 1 on a CPU (fastest there), else
 image: null
 depth: null
 n_grasps: 3
+
+paths:
+  output_dir: ${hydra:runtime.output_dir}
 
 hydra:
   run:

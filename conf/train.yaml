@@ -8,6 +8,7 @@ defaults:
   - _self_
 
 task_name: train
+pipeline: grasp_training  # the experiments set their own (tvgd.pipelines.registry)
 seed: 0
 input_size: 336          # network input; the default dataset is built at this size
 split: image             # image | object

@@ -16,6 +16,7 @@ from omegaconf import DictConfig
 
 from tvgd.pipelines.cli import clear_errors, setting
 from tvgd.sim.assets import build_mesh_library
+from tvgd.errors import SettingsError
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="convert_mesh_assets")
@@ -24,7 +25,7 @@ def main(cfg: DictConfig) -> None:
     scale = None if cfg.scale is None else setting(cfg, "scale", float)
     max_parts = setting(cfg, "max_parts", int)
     if max_parts < 1 or (scale is not None and scale <= 0):
-        raise ValueError(f"max_parts must be at least 1 and scale positive, got {max_parts} and {scale}")
+        raise SettingsError(f"max_parts must be at least 1 and scale positive, got {max_parts} and {scale}")
     out = build_mesh_library(cfg.out, cfg.source, scale=scale, max_parts=max_parts, workers=cfg.workers,
                              progress=cfg.progress)
     library = json.loads(Path(out).read_text())

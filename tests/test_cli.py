@@ -103,3 +103,46 @@ def test_training_and_evaluation_settings_are_checked_before_any_work(tmp_path):
     assert "Traceback" not in r.stderr and not cache.exists()
     r = run("evaluate.py", "ckpt_path=nothing.ckpt", "precision=16", f"hydra.run.dir={tmp_path / 'eval'}")
     assert r.returncode == 2 and "precision must be 'auto', '32' or 'bf16'" in r.stderr + r.stdout
+
+
+def test_only_the_projects_own_errors_become_one_line(caplog):
+    from tvgd.errors import DataFormatError, SettingsError
+    from tvgd.pipelines.cli import clear_errors
+
+    def raising(exc):
+        @clear_errors
+        def run():
+            raise exc
+        return run
+    for exc in (SettingsError("trials must be at least 1, got 0"), DataFormatError("x.csv", "bad", line=3)):
+        with pytest.raises(SystemExit) as e:
+            raising(exc)()
+        assert e.value.code == 2
+    # an error from inside numpy is a bug, not the user's mistake: it keeps its traceback
+    with pytest.raises(ValueError, match="could not broadcast"):
+        raising(ValueError("could not broadcast input array from shape (3,) into shape (2,)"))()
+    assert "a bug in tvgd" in caplog.text
+    assert issubclass(SettingsError, ValueError)              # callers that catch ValueError still work
+
+
+def test_the_pipeline_registry_refuses_an_unknown_name():
+    from omegaconf import OmegaConf
+
+    from tvgd.errors import SettingsError
+    from tvgd.pipelines.registry import PIPELINES, run_pipeline
+    assert {"grasp_training", "stability", "contact_learning", "height_vae", "height_regressor", "grasp_test",
+            "plan", "force_control"} == set(PIPELINES)
+    with pytest.raises(SettingsError, match="pipeline must be one of"):
+        run_pipeline(OmegaConf.create({"pipeline": "tvgd.pipelines.train.train"}))
+    with pytest.raises(SettingsError, match="planning needs image=RGB.png and depth=D.tiff"):
+        run_pipeline(OmegaConf.create({"pipeline": "plan", "image": None, "depth": None}))
+
+
+def test_the_patch_datamodule_serves_its_split():
+    from tvgd.datasets import PatchDataModule
+    patches = np.arange(10 * 2 * 8 * 8, dtype=np.float32).reshape(10, 2, 8, 8)
+    dm = PatchDataModule(patches, train_rows=[0, 1, 2, 3, 4, 5, 6], val_rows=[7, 8, 9], batch_size=3)
+    train = [b[0] for b in dm.train_dataloader()]
+    assert [len(b) for b in train] == [3, 3]                       # the incomplete last batch is dropped
+    val = np.concatenate([b[0].numpy() for b in dm.val_dataloader()])
+    np.testing.assert_array_equal(val, patches[7:])

@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1] / "tvgd"
 
 # lowest first; a package may import from any layer below its own, never from its own or above
 LAYERS = [
+    {"errors"},                                         # the two exceptions for bad input
     {"tactile"},                                        # sensor models (the FSR, optical images, contact area)
     {"grasp"},                                          # planar grasp geometry and the Cornell metric
     {"io"},                                             # readers and writers of every file

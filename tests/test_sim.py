@@ -474,7 +474,11 @@ def test_gymnasium_environment_follows_the_api():
     np.testing.assert_array_equal(obs["depth"], again["depth"])
     bench = env.unwrapped.bench
     pos = bench.object_pose(0)[0]
-    _, reward, terminated, truncated, info = env.step(np.array([pos[0], pos[1], max(pos[2], 0.016), 0.0, 0.1, 10.0]))
+    grasp = np.array([pos[0], pos[1], max(pos[2], 0.016), 0.0, 0.1, 10.0])
+    action = env.unwrapped.action_from_grasp(grasp)
+    assert env.action_space.contains(action) and env.unwrapped.metadata["render_fps"] > 0
+    np.testing.assert_allclose(env.unwrapped.grasp_from_action(action), grasp, atol=1e-6)
+    _, reward, terminated, truncated, info = env.step(action)
     assert terminated and not truncated and info["outcome"] in ("held", "slipped", "dropped", "collided")
     assert reward == pytest.approx({"held": 1.0, "slipped": 0.5}.get(info["outcome"], 0.0) - 0.1)
     env.close()

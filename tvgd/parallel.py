@@ -34,7 +34,7 @@ from typing import Callable, Iterable, Iterator
 from tqdm.auto import tqdm
 
 from .io.atomic import atomic_path, remove_stale_temporaries
-from .io.errors import DataFormatError
+from .io.errors import DataFormatError, SettingsError
 
 log = logging.getLogger(__name__)
 _watching = False
@@ -97,7 +97,7 @@ def ordered_map(fn: Callable, tasks: Iterable, workers: int | None = None, desc:
 def check_workers(workers) -> None:
     """``workers`` is None (all cores) or a positive number of processes."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ValueError(f"workers must be a positive number of processes, or null for all cores; got {workers!r}")
+        raise SettingsError(f"workers must be a positive number of processes, or null for all cores; got {workers!r}")
 
 
 # how long a scheduler address may take to answer before the build is refused
@@ -117,12 +117,12 @@ def cluster(address: str | None):
         from distributed import Client, LocalCluster
         from joblib import parallel_config
     except ImportError:
-        raise ValueError(f"executor={address!r} needs Dask: pip install 'tvgd[cluster]'") from None
+        raise SettingsError(f"executor={address!r} needs Dask: pip install 'tvgd[cluster]'") from None
     local = re.fullmatch(r"local:(\d+)", str(address))
     if not local and not re.fullmatch(r"(tcp|tls|inproc|ucx)://\S+", str(address)):
-        raise ValueError(f"executor must be a Dask scheduler address (tcp://host:8786) or local:N, got {address!r}")
+        raise SettingsError(f"executor must be a Dask scheduler address (tcp://host:8786) or local:N, got {address!r}")
     if local and int(local.group(1)) < 1:
-        raise ValueError(f"executor=local:N needs at least one worker process, got {address!r}")
+        raise SettingsError(f"executor=local:N needs at least one worker process, got {address!r}")
     target = LocalCluster(n_workers=int(local.group(1)), threads_per_worker=1, processes=True,
                           dashboard_address=None) if local else nullcontext(str(address))
     with target as where, _connect(Client, where, address) as client, parallel_config(backend="dask"):
@@ -140,8 +140,8 @@ def _connect(client_cls, where, address):
     try:
         return client_cls(where, timeout=f"{CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as e:
-        raise ValueError(f"executor={address!r}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s "
-                         f"({type(e).__name__}); start one with `dask scheduler` or check the address") from None
+        raise SettingsError(f"executor={address!r}: no Dask scheduler answered within {CONNECT_TIMEOUT_S} s "
+                            f"({type(e).__name__}); start one with `dask scheduler` or check the address") from None
 
 
 def shard_slice(n: int, shard: str | None) -> slice:
@@ -150,7 +150,7 @@ def shard_slice(n: int, shard: str | None) -> slice:
         return slice(0, n)
     m = re.fullmatch(r"(\d+)/(\d+)", str(shard))
     if not m or not 0 <= int(m.group(1)) < int(m.group(2)):
-        raise ValueError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
+        raise SettingsError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
     i, k = int(m.group(1)), int(m.group(2))
     return slice(i * n // k, (i + 1) * n // k)
 
@@ -251,4 +251,5 @@ def check_writable(folder, setting: str) -> None:
         os.close(fd)
         os.unlink(probe)
     except OSError as e:
-        raise ValueError(f"{setting}: cannot write to the folder {folder} ({e.strerror or type(e).__name__})") from None
+        raise SettingsError(f"{setting}: cannot write to the folder {folder} "
+                            f"({e.strerror or type(e).__name__})") from None

@@ -2,7 +2,7 @@
 # The force-control experiment on the bench: FQ without / with force control and FRR per object.
 #   python evaluate.py +experiment=force_control ckpt_path=CKPT
 task_name: force_control
-mode: force_control
+pipeline: force_control
 workers: null            # processes; null = all cores
 progress: true
 force_control:

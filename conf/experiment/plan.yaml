@@ -1,4 +1,4 @@
 # @package _global_
 # evaluate.py: plan grasps on one RGB-D pair and draw them (image=..., depth=...)
 task_name: plan
-mode: plan
+pipeline: plan

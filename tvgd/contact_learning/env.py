@@ -20,6 +20,7 @@ from gymnasium import spaces
 
 from .features import contact_feature_names
 from .task import ContactTask, ContactTaskSettings
+from ..errors import SettingsError
 
 
 class ContactCorrectionEnv(gymnasium.Env):
@@ -28,7 +29,7 @@ class ContactCorrectionEnv(gymnasium.Env):
     def __init__(self, observation: str = "features", settings: ContactTaskSettings | None = None,
                  render_mode: str | None = None):
         if observation not in ("features", "maps"):
-            raise ValueError(f"observation must be 'features' or 'maps', got {observation!r}")
+            raise SettingsError(f"observation must be 'features' or 'maps', got {observation!r}")
         self.settings = settings or ContactTaskSettings()
         self.observation = observation
         self.render_mode = render_mode

@@ -16,6 +16,7 @@ import numpy as np
 from .features import contact_feature_names
 from .learner import InstanceLearner
 from .task import ContactTask, ContactTaskSettings
+from ..errors import SettingsError
 
 METHODS = ("contact", "vision", "random", "td3")
 LEARNERS = ("contact", "vision")
@@ -37,9 +38,9 @@ class ExperimentSettings:
     def __post_init__(self):
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
-            raise ValueError(f"methods must be among {list(METHODS)}, got {list(self.methods)}")
+            raise SettingsError(f"methods must be among {list(METHODS)}, got {list(self.methods)}")
         if self.runs < 1 or self.attempts < 1 or self.window < 1 or self.k < 1:
-            raise ValueError("runs, attempts, window and k must be at least 1")
+            raise SettingsError("runs, attempts, window and k must be at least 1")
 
 
 def _task_seed(s: ExperimentSettings, method: str, run: int, prior: int = 0) -> list[int]:

@@ -25,6 +25,7 @@ from ..sim.bench import (Bench, BenchConfig, CameraConfig, GripperConfig, Placed
 from ..sim.episodes import PHASES, WorldGrasp, run_grasp
 from ..sim.objects import MATERIALS, SimObject
 from .features import contact_features, vision_features
+from ..errors import SettingsError
 
 
 @dataclass(frozen=True)
@@ -43,16 +44,16 @@ class ContactTaskSettings:
 
     def __post_init__(self):
         if len(self.block_size) != 3 or min(self.block_size) <= 0 or self.workspace < 0:
-            raise ValueError(f"block_size must be 3 positive half-extents and workspace >= 0, got "
-                             f"{self.block_size}, {self.workspace}")
+            raise SettingsError(f"block_size must be 3 positive half-extents and workspace >= 0, got "
+                                f"{self.block_size}, {self.workspace}")
         if len(self.correction_limits) != 4 or min(self.correction_limits) <= 0:
-            raise ValueError(f"correction_limits must be 4 positive bounds, got {self.correction_limits}")
+            raise SettingsError(f"correction_limits must be 4 positive bounds, got {self.correction_limits}")
         if not (0 < self.touch_force and 0 < self.grasp_force):
-            raise ValueError(f"touch_force and grasp_force must be positive, got {self.touch_force}, "
-                             f"{self.grasp_force}")
+            raise SettingsError(f"touch_force and grasp_force must be positive, got {self.touch_force}, "
+                                f"{self.grasp_force}")
         if not 0 < self.lifted_aperture < 1:
-            raise ValueError(f"task.lifted_aperture must be a fraction of the full opening in (0, 1), got "
-                             f"{self.lifted_aperture!r}")
+            raise SettingsError(f"task.lifted_aperture must be a fraction of the full opening in (0, 1), got "
+                                f"{self.lifted_aperture!r}")
 
 
 @dataclass

@@ -50,7 +50,7 @@ from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
 from ..io.atomic import atomic_path, remove_stale_temporaries, write_text_atomic
-from ..io.errors import check_settings
+from ..io.errors import SettingsError, check_settings
 from ..parallel import check_writable, ordered_map, shard_slice
 from ..tactile import FSRModel
 
@@ -286,9 +286,9 @@ def check_output_path(out) -> Path:
     """The dataset file to write: not a folder, in a folder that can be made and written."""
     out = Path(out)
     if out.is_dir():
-        raise ValueError(f"out={out} is a folder; give the path of the .h5 file to write")
+        raise SettingsError(f"out={out} is a folder; give the path of the .h5 file to write")
     if out.parent.exists() and not out.parent.is_dir():
-        raise ValueError(f"out={out}: {out.parent} is not a folder")
+        raise SettingsError(f"out={out}: {out.parent} is not a folder")
     check_writable(out.parent, "out")
     return out
 

@@ -12,6 +12,7 @@ from torch.utils.data import DataLoader
 
 from .hdf5 import GraspH5Dataset, collate_grasps, normalise_batch, open_grasp_file
 from .splits import Split, split_images
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -37,9 +38,9 @@ class GraspDataModule(L.LightningDataModule):
                  num_workers: int = 0, pin_memory: bool | None = None, persistent_workers: bool = True):
         super().__init__()
         if split not in ("image", "object"):
-            raise ValueError(f"split must be 'image' or 'object', got {split!r}")
+            raise SettingsError(f"split must be 'image' or 'object', got {split!r}")
         if batch_size < 1:
-            raise ValueError(f"data.batch_size must be at least 1, got {batch_size!r}")
+            raise SettingsError(f"data.batch_size must be at least 1, got {batch_size!r}")
         self.save_hyperparameters()
         self.split_info: Split | None = None
         self.datasets: dict[str, GraspH5Dataset] = {}

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.model_selection import GroupKFold, GroupShuffleSplit, KFold, train_test_split
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +33,7 @@ def _holdout(idx, groups, fraction, mode, seed):
         return np.sort(rest), np.sort(held)
     if mode == "object":
         if len(np.unique(groups)) < 2:
-            raise ValueError("object-wise split needs at least 2 objects, found 1")
+            raise SettingsError("object-wise split needs at least 2 objects, found 1")
         splitter = GroupShuffleSplit(n_splits=1, test_size=fraction, random_state=seed)
         rest, held = next(splitter.split(idx, groups=groups))
         return idx[rest], idx[held]
@@ -54,7 +55,7 @@ def split_images(object_ids, mode: str = "image", test_fraction: float = 0.1, va
     n = len(object_ids)
     idx = np.arange(n)
     if mode not in ("image", "object"):
-        raise ValueError(f"split must be 'image' or 'object', got {mode!r}")
+        raise SettingsError(f"split must be 'image' or 'object', got {mode!r}")
     kind = mode
     if mode == "object" and (object_ids < 0).any():
         kind = "blocks"
@@ -66,7 +67,7 @@ def split_images(object_ids, mode: str = "image", test_fraction: float = 0.1, va
         note = "image-wise split (shuffled images)"
     if folds is not None:
         if not 0 <= fold < folds:
-            raise ValueError(f"fold must be in 0..{folds - 1}, got {fold}")
+            raise SettingsError(f"fold must be in 0..{folds - 1}, got {fold}")
         if kind == "image":
             splitter = KFold(folds, shuffle=True, random_state=seed).split(idx)
         elif kind == "object":

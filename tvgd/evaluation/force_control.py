@@ -8,6 +8,7 @@ of an uncontrolled grasp (closing to the gripper's limit) force control at the p
 from __future__ import annotations
 
 import numpy as np
+from ..errors import SettingsError
 
 
 def force_quality(force_samples, predicted_force: float) -> float:
@@ -15,14 +16,15 @@ def force_quality(force_samples, predicted_force: float) -> float:
     over the predicted force (N)."""
     samples = np.asarray(force_samples, dtype=np.float64)
     if samples.size == 0 or not np.isfinite(samples).all():
-        raise ValueError(f"force_samples must be a non-empty array of finite forces, got shape {samples.shape}")
+        raise SettingsError(f"force_samples must be a non-empty array of finite forces, got shape {samples.shape}")
     if not np.isfinite(predicted_force) or predicted_force <= 0:
-        raise ValueError(f"predicted_force must be a positive number of newtons, got {predicted_force!r}")
+        raise SettingsError(f"predicted_force must be a positive number of newtons, got {predicted_force!r}")
     return float(samples.mean() / predicted_force)
 
 
 def force_reduce_rate(fq_with: float, fq_without: float) -> float:
     """1 - FQ_with / FQ_without."""
     if not (np.isfinite(fq_with) and np.isfinite(fq_without)) or fq_without <= 0:
-        raise ValueError(f"FQ values must be finite and FQ without control positive, got {fq_with!r}, {fq_without!r}")
+        raise SettingsError(f"FQ values must be finite and FQ without control positive, got {fq_with!r}, "
+                            f"{fq_without!r}")
     return float(1.0 - fq_with / fq_without)

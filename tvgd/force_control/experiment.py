@@ -32,6 +32,7 @@ from ..sim.objects import FORCE_TEST_SET, random_object
 from ..sim.render import process_renderer
 from ..sim.scenes import place_objects
 from .figures import force_figure
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -49,9 +50,9 @@ class ForceExperimentSettings:
     def __post_init__(self):
         unknown = [o for o in self.objects if o not in FORCE_TEST_SET]
         if unknown or not self.objects:
-            raise ValueError(f"objects must be among {list(FORCE_TEST_SET)}, got {list(self.objects)}")
+            raise SettingsError(f"objects must be among {list(FORCE_TEST_SET)}, got {list(self.objects)}")
         if self.trials < 1:
-            raise ValueError(f"trials must be at least 1, got {self.trials}")
+            raise SettingsError(f"trials must be at least 1, got {self.trials}")
 
 
 _PLANNERS: dict = {}
@@ -160,7 +161,7 @@ def _check_checkpoint(ckpt_path: str) -> None:
     from ..models.checkpoints import load_checkpoint
     hp = load_checkpoint(ckpt_path)["hyper_parameters"]
     if not (hp.get("net_config") or {}).get("force_channels"):
-        raise ValueError(f"{ckpt_path}: this network has no force head; the experiment needs a grasp + force model")
+        raise SettingsError(f"{ckpt_path}: this network has no force head; the experiment needs a grasp + force model")
 
 
 def run_force_experiment(ckpt_path, out_dir, settings: ForceExperimentSettings = ForceExperimentSettings(),

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from .rectangles import GraspRectangles, angle_difference, _params_from_corners
+from ..errors import SettingsError
 
 _EPS = 1e-9
 
@@ -32,7 +33,7 @@ def _as_corners(x) -> np.ndarray:
         return x.corners
     arr = np.asarray(x, dtype=np.float64)
     if arr.shape[-2:] != (4, 2):
-        raise ValueError(f"expected corner arrays of shape (..., 4, 2) in (x, y) pixels, got {arr.shape}")
+        raise SettingsError(f"expected corner arrays of shape (..., 4, 2) in (x, y) pixels, got {arr.shape}")
     return arr
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
+from ..errors import SettingsError
 
 
 def wrap_angle(phi: np.ndarray | float) -> np.ndarray | float:
@@ -76,7 +77,7 @@ class GraspRectangle:
     def __init__(self, corners):
         corners = np.asarray(corners, dtype=np.float64)
         if corners.shape != (4, 2):
-            raise ValueError(f"a grasp rectangle needs 4x2 corners, got shape {corners.shape}")
+            raise SettingsError(f"a grasp rectangle needs 4x2 corners, got shape {corners.shape}")
         self.corners = corners
 
     @property
@@ -116,12 +117,12 @@ class GraspRectangles:
     def __init__(self, corners=None, volts=None):
         corners = np.zeros((0, 4, 2)) if corners is None else np.asarray(corners, dtype=np.float64)
         if corners.ndim != 3 or corners.shape[1:] != (4, 2):
-            raise ValueError(f"rectangles need shape (N, 4, 2), got {corners.shape}")
+            raise SettingsError(f"rectangles need shape (N, 4, 2), got {corners.shape}")
         if volts is None:
             volts = np.full((len(corners), 2), np.nan)
         volts = np.asarray(volts, dtype=np.float64)
         if volts.shape != (len(corners), 2):
-            raise ValueError(f"volts need shape ({len(corners)}, 2), got {volts.shape}")
+            raise SettingsError(f"volts need shape ({len(corners)}, 2), got {volts.shape}")
         self.corners = corners
         self.volts = volts
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError, check_settings
+from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, run_grasp
@@ -64,7 +64,7 @@ class HeightDatasetSettings:
     def __post_init__(self):
         unknown = [o for o in self.objects if o not in HEIGHT_OBJECTS]
         if unknown or not self.objects:
-            raise ValueError(f"objects must be among {sorted(HEIGHT_OBJECTS)}, got {list(self.objects)}")
+            raise SettingsError(f"objects must be among {sorted(HEIGHT_OBJECTS)}, got {list(self.objects)}")
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"),
                   (self.candidates_per_scene >= 1, "candidates_per_scene", "at least 1"),
                   (len(self.offsets) >= 2, "offsets", "at least two heights"),
@@ -78,8 +78,8 @@ class HeightDatasetSettings:
         check_settings(self, checks)
         allowed = set(inspect.signature(ContactArea).parameters) - {"base", "strict"}
         if not isinstance(self.contact_area, dict) or set(self.contact_area) - allowed:
-            raise ValueError(f"contact_area must map ContactArea parameters ({', '.join(sorted(allowed))}) to values, "
-                             f"got {self.contact_area!r}")
+            raise SettingsError(f"contact_area must map ContactArea parameters ({', '.join(sorted(allowed))}) to "
+                                f"values, got {self.contact_area!r}")
 
     def bench_config(self) -> BenchConfig:
         return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)),

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..sim.objects import MATERIALS, Material, SimObject, random_object
+from ..errors import SettingsError
 
 # name -> (material, shape, transparent)
 TRAINING_OBJECTS: dict[str, tuple[Material, str, bool]] = {
@@ -37,7 +38,7 @@ PLATE_THICKNESS = (0.003, 0.005)    # half-heights of the thin plate (m): 6-10 m
 def height_object(rng, name: str) -> SimObject:
     """A random instance of one of ``HEIGHT_OBJECTS``."""
     if name not in HEIGHT_OBJECTS:
-        raise ValueError(f"unknown object {name!r}; the height objects are {sorted(HEIGHT_OBJECTS)}")
+        raise SettingsError(f"unknown object {name!r}; the height objects are {sorted(HEIGHT_OBJECTS)}")
     material, shape, transparent = HEIGHT_OBJECTS[name]
     obj = random_object(rng, material, shape)
     changes = {"material": name, "transparent": transparent}

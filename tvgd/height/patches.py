@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from ..errors import SettingsError
 
 PATCH_CHANNELS = ("red", "green", "blue", "height", "normal_x", "normal_y", "normal_z")
 HEIGHT_UNIT = 0.05          # the height channel is metres / HEIGHT_UNIT (1 = 5 cm above the table)
@@ -44,7 +45,7 @@ def strip_heights(height_map: np.ndarray, grasp: ImageGrasp) -> np.ndarray:
     """The height-map values inside the grasp's oriented strip (opening x jaw), finite ones only."""
     h = np.asarray(height_map, dtype=np.float64)
     if h.ndim != 2:
-        raise ValueError(f"the height map must be 2-D, got shape {h.shape}")
+        raise SettingsError(f"the height map must be 2-D, got shape {h.shape}")
     along, across = _axes(grasp.angle)
     half = max(grasp.opening, grasp.jaw) / 2 + 1
     cx, cy = grasp.center
@@ -72,10 +73,10 @@ def grasp_patch(rgb: np.ndarray, height_map: np.ndarray, grasp: ImageGrasp, crop
     ``metres_per_pixel`` is the image's scale at the table, for the normals."""
     rgb, h = np.asarray(rgb), np.asarray(height_map, dtype=np.float32)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[:2] != h.shape:
-        raise ValueError(f"rgb must be H x W x 3 and the height map H x W, got {rgb.shape} and {h.shape}")
+        raise SettingsError(f"rgb must be H x W x 3 and the height map H x W, got {rgb.shape} and {h.shape}")
     if crop <= 1 or size < 4 or metres_per_pixel <= 0:
-        raise ValueError(f"crop must exceed 1 pixel, size be at least 4, metres_per_pixel positive; got {crop}, "
-                         f"{size}, {metres_per_pixel}")
+        raise SettingsError(f"crop must exceed 1 pixel, size be at least 4, metres_per_pixel positive; got {crop}, "
+                            f"{size}, {metres_per_pixel}")
     along, across = _axes(grasp.angle)
     step = crop / size                                   # image pixels per patch pixel
     centre = np.asarray(grasp.center, dtype=np.float64)

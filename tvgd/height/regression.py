@@ -21,6 +21,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVR
 
 from ..io.sklearn_models import COMMON_TRUSTED_TYPES
+from ..errors import SettingsError
 
 REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
 
@@ -41,7 +42,7 @@ def make_regressor(name: str, seed: int = 0, inner_folds: int = 3) -> GridSearch
                 {"model__hidden_layer_sizes": [(32,), (64, 32)], "model__alpha": [1e-4, 1e-2]}),
     }
     if name not in models:
-        raise ValueError(f"unknown regressor {name!r}; choose from {', '.join(REGRESSOR_NAMES)}")
+        raise SettingsError(f"unknown regressor {name!r}; choose from {', '.join(REGRESSOR_NAMES)}")
     model, grid = models[name]
     return GridSearchCV(Pipeline([("scale", StandardScaler()), ("model", model)]), grid,
                         scoring="neg_mean_absolute_error", cv=inner_folds, n_jobs=1)
@@ -50,7 +51,7 @@ def make_regressor(name: str, seed: int = 0, inner_folds: int = 3) -> GridSearch
 def outer_folds(groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     n_groups = len(np.unique(groups))
     if n_groups < folds:
-        raise ValueError(f"{folds}-fold cross-validation needs at least {folds} scenes, the data has {n_groups}")
+        raise SettingsError(f"{folds}-fold cross-validation needs at least {folds} scenes, the data has {n_groups}")
     return list(GroupKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(groups)), groups=groups))
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from ..grasp import GraspRectangles
 from ._text import group_rows, read_number_rows
 from .atomic import write_text_atomic
-from .errors import DataFormatError
+from .errors import DataFormatError, SettingsError
 from ..tactile.fsr import FSRModel
 from .force import attach_forces, force_label_path, read_force_labels, write_force_labels
 from .images import check_same_size, read_depth, read_rgb, write_depth, write_rgb
@@ -132,7 +132,7 @@ def write_cornell_sample(root, stem: str, rgb, depth, positives: GraspRectangles
                          negatives: GraspRectangles | None = None) -> None:
     """Write one image in the Cornell + TVGD force layout (voltages from ``positives.volts``)."""
     if not re.fullmatch(r"pcd\d+", stem):
-        raise ValueError(f"Cornell file stems look like 'pcd0100', got {stem!r}")
+        raise SettingsError(f"Cornell file stems look like 'pcd0100', got {stem!r}")
     root = Path(root)
     write_rgb(root / f"{stem}r.png", rgb)
     write_depth(root / f"{stem}d.tiff", depth)

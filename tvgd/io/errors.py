@@ -1,31 +1,5 @@
-"""One exception type for every bad input file, always naming the file."""
+"""The exceptions for bad input (defined in ``tvgd.errors``, below every package that raises them)."""
 
-from __future__ import annotations
+from ..errors import DataFormatError, SettingsError, check_settings
 
-from pathlib import Path
-
-
-class DataFormatError(ValueError):
-    """A data file is missing, unreadable or not in the expected format."""
-
-    def __init__(self, path, message: str, line: int | None = None):
-        self.path = Path(path)
-        self.line = line
-        self.message = message
-        where = f"{self.path}:{line}" if line is not None else str(self.path)
-        super().__init__(f"{where}: {message}")
-
-    def __reduce__(self):
-        # raised in a worker process, it must pickle back to the parent with its fields
-        return self.__class__, (self.path, self.message, self.line)
-
-
-def check_settings(settings, checks) -> None:
-    """Raise ``ValueError("<name> must be <expected>, got <value>")`` for the first failed check.
-    A check is ``(ok, name, expected)`` or ``(ok, name, expected, value)``; without a value, the
-    setting's attribute named by ``name`` (up to a space) is shown."""
-    for check in checks:
-        ok, name, expected = check[:3]
-        if not ok:
-            value = check[3] if len(check) > 3 else getattr(settings, name.split(" ")[0], None)
-            raise ValueError(f"{name} must be {expected}, got {value!r}")
+__all__ = ["DataFormatError", "SettingsError", "check_settings"]

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from .atomic import atomic_path
-from .errors import DataFormatError
+from .errors import DataFormatError, SettingsError
 
 
 def _imread(path: Path, what: str, kind: str) -> np.ndarray:
@@ -80,7 +80,7 @@ def check_same_size(rgb: np.ndarray, depth: np.ndarray, rgb_path, depth_path) ->
 def write_rgb(path, rgb: np.ndarray) -> None:
     rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"write_rgb needs (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        raise SettingsError(f"write_rgb needs (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
             raise OSError(f"{path}: OpenCV could not write the image")
@@ -89,7 +89,7 @@ def write_rgb(path, rgb: np.ndarray) -> None:
 def write_depth(path, depth: np.ndarray) -> None:
     depth = np.asarray(depth, dtype=np.float32)
     if depth.ndim != 2:
-        raise ValueError(f"write_depth needs (H, W), got {depth.shape}")
+        raise SettingsError(f"write_depth needs (H, W), got {depth.shape}")
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), depth):
             raise OSError(f"{path}: OpenCV could not write the TIFF")

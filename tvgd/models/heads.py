@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import nn
+from ..errors import SettingsError
 
 HEADS = ("q", "cos2", "sin2", "width")
 
@@ -32,7 +33,7 @@ class GraspNet(nn.Module):
         try:
             return {"depth": 1, "rgb": 3, "rgbd": 4}[inputs]
         except KeyError:
-            raise ValueError(f"inputs must be 'depth', 'rgb' or 'rgbd', got {inputs!r}") from None
+            raise SettingsError(f"inputs must be 'depth', 'rgb' or 'rgbd', got {inputs!r}") from None
 
     @property
     def n_params(self) -> int:

@@ -12,13 +12,14 @@ from pathlib import Path
 
 import torch
 from torch import nn
+from ..errors import SettingsError
 
 
 class PatchVAE(nn.Module):
     def __init__(self, channels: int = 7, size: int = 32, latent: int = 16, width: int = 32):
         super().__init__()
         if size % 8 or size < 8:
-            raise ValueError(f"the patch size must be a multiple of 8, got {size}")
+            raise SettingsError(f"the patch size must be a multiple of 8, got {size}")
         self.config = {"channels": channels, "size": size, "latent": latent, "width": width}
         w, s = width, size // 8
 

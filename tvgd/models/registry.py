@@ -17,6 +17,7 @@ from torch import nn
 from .ggcnn import GGCNN
 from .grconvnet import GRConvNet
 from .ugnet import UGNet
+from ..errors import SettingsError
 
 NETWORKS: dict[str, type[nn.Module]] = {"ugnet": UGNet, "ggcnn": GGCNN, "grconvnet": GRConvNet}
 DISPLAY_NAMES = {"ugnet": "UGNet", "ggcnn": "GGCNN", "grconvnet": "GRConvNet"}
@@ -34,22 +35,22 @@ def check_network_spec(spec, source: str = "network config") -> tuple[str, dict]
     """``(name, constructor arguments)`` of a spec, or a ValueError that names ``source`` and the
     offending entry."""
     if not isinstance(spec, Mapping):
-        raise ValueError(f"{source}: the network config must be a mapping, got {type(spec).__name__}")
+        raise SettingsError(f"{source}: the network config must be a mapping, got {type(spec).__name__}")
     kwargs = dict(spec)
     name = kwargs.pop("name", None)
     if "_target_" in kwargs:
-        raise ValueError(f"{source}: refusing _target_ {kwargs['_target_']!r}: networks are named by a key "
-                         f"({', '.join(NETWORKS)}), never by an import path")
+        raise SettingsError(f"{source}: refusing _target_ {kwargs['_target_']!r}: networks are named by a key "
+                            f"({', '.join(NETWORKS)}), never by an import path")
     if name not in NETWORKS:
-        raise ValueError(f"{source}: unknown network {name!r}; known: {', '.join(NETWORKS)}")
+        raise SettingsError(f"{source}: unknown network {name!r}; known: {', '.join(NETWORKS)}")
     params = inspect.signature(NETWORKS[name]).parameters
     for key, value in kwargs.items():
         if key not in params:
-            raise ValueError(f"{source}: network {name!r} takes no argument {key!r} "
-                             f"(it takes {', '.join(params)})")
+            raise SettingsError(f"{source}: network {name!r} takes no argument {key!r} "
+                                f"(it takes {', '.join(params)})")
         if not _plain(value):
-            raise ValueError(f"{source}: argument {key!r} of network {name!r} must be a number, string, "
-                             f"boolean or list of them, got {type(value).__name__}")
+            raise SettingsError(f"{source}: argument {key!r} of network {name!r} must be a number, string, "
+                                f"boolean or list of them, got {type(value).__name__}")
     return name, kwargs
 
 

@@ -8,15 +8,16 @@ import sys
 
 from omegaconf.errors import MissingMandatoryValue
 
-from ..io import DataFormatError
+from ..errors import DataFormatError, SettingsError
 
 log = logging.getLogger("tvgd")
 
 
 def clear_errors(fn):
     """Bad input ends the program with one line naming the file, field or value and what was
-    expected (exit status 2), not a traceback. ``ValueError`` is how the project's functions
-    refuse a bad argument or setting, before any work starts."""
+    expected (exit status 2), not a traceback: the project's own ``DataFormatError`` (a bad file)
+    and ``SettingsError`` (a bad setting), a missing file or a missing mandatory setting. Anything
+    else is a bug, not the user's mistake: it keeps its traceback, with a line saying so."""
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
@@ -28,9 +29,12 @@ def clear_errors(fn):
             key = getattr(e, "full_key", None) or "a required setting"
             log.error("missing setting: %s must be given on the command line (%s=...)", key, key)
             sys.exit(2)
-        except ValueError as e:
+        except SettingsError as e:
             log.error("bad setting: %s", e)
             sys.exit(2)
+        except Exception:
+            log.error("an unexpected error, which is a bug in tvgd: please report it with the traceback below")
+            raise
     return wrapper
 
 
@@ -50,4 +54,4 @@ def setting(cfg, key: str, kind: type):
     except (TypeError, ValueError):
         noun = {int: "integer", float: "number"}.get(element, element.__name__)
         what = f"a list of {noun}s" if isinstance(kind, tuple) else f"an {noun}" if noun[0] in "aeiou" else f"a {noun}"
-        raise ValueError(f"{key} must be {what}, got {value!r}") from None
+        raise SettingsError(f"{key} must be {what}, got {value!r}") from None

@@ -23,6 +23,7 @@ from ..contact_learning.task import ContactTaskSettings
 from ..io.atomic import write_text_atomic
 from ..parallel import ordered_map
 from .cli import setting
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +31,7 @@ log = logging.getLogger(__name__)
 def settings_from_config(cfg: DictConfig) -> tuple[ContactTaskSettings, ExperimentSettings]:
     variant = str(cfg.variant)
     if variant not in ("contact", "vision", "both"):
-        raise ValueError(f"variant must be contact, vision or both, got {variant!r}")
+        raise SettingsError(f"variant must be contact, vision or both, got {variant!r}")
     learners = LEARNERS if variant == "both" else (variant,)
     baselines = tuple(cfg.baselines or ())
     t = cfg.task

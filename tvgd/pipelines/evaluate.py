@@ -25,6 +25,7 @@ from ..inputs import normalise_inputs
 from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -127,7 +128,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
     precision = str(precision)               # a command line's 32 arrives as a number
     if precision not in ("auto", "32", "bf16"):
-        raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
+        raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
     device = device_type(accelerator)
     precision = resolve(precision, device, "inference")
     ckpt = load_checkpoint(ckpt_path)
@@ -137,7 +138,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     if split:
         dm_hp["split"] = split
     if "path" not in dm_hp:
-        raise ValueError(f"{ckpt_path}: checkpoint records no dataset; pass data_path=")
+        raise SettingsError(f"{ckpt_path}: checkpoint records no dataset; pass data_path=")
     dm_hp.update(online_augment=False, num_workers=0)
     if batch_size:
         dm_hp["batch_size"] = int(batch_size)
@@ -148,7 +149,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
     if len(dm.datasets["test"]) == 0:
-        raise ValueError(f"{dm_hp['path']}: the test split is empty")
+        raise SettingsError(f"{dm_hp['path']}: the test split is empty")
     module = module_from_checkpoint(ckpt, ckpt_path)
     module.hparams.log_images = n_figures
     trainer = L.Trainer(accelerator=accelerator, devices=devices, logger=False, enable_checkpointing=False,

@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ..io.atomic import write_text_atomic
 from .cli import setting
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -83,8 +84,8 @@ def run_height_vae(cfg: DictConfig) -> dict:
     import hydra
     import lightning as L
     import torch
-    from torch.utils.data import DataLoader, TensorDataset
 
+    from ..datasets.patches import PatchDataModule
     from ..lit.height_vae import PatchVAEModule
     from ..models.patch_vae import PatchVAE, save_patch_vae
     from .train import check_trainer, instantiate_all
@@ -95,17 +96,17 @@ def run_height_vae(cfg: DictConfig) -> dict:
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     train_rows, val_rows = scene_split(data.scene, float(cfg.val_fraction), int(cfg.seed))
-    patches = torch.from_numpy(data.patch)
-    bs = setting(cfg, "batch_size", int)
-    train_loader = DataLoader(TensorDataset(patches[train_rows]), batch_size=bs, shuffle=True, drop_last=len(train_rows) > bs)
-    val_loader = DataLoader(TensorDataset(patches[val_rows]), batch_size=bs)
-    vae = PatchVAE(channels=patches.shape[1], size=patches.shape[2], latent=setting(cfg, "vae.latent", int),
+    datamodule = PatchDataModule(data.patch, train_rows, val_rows, setting(cfg, "batch_size", int))
+    vae = PatchVAE(channels=data.patch.shape[1], size=data.patch.shape[2], latent=setting(cfg, "vae.latent", int),
                    width=setting(cfg, "vae.width", int))
     module = PatchVAEModule(vae, lr=setting(cfg, "lr", float), beta=setting(cfg, "beta", float),
                             log_images=setting(cfg, "log_images", int))
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
                                       logger=instantiate_all(cfg.get("logger")) or False)
-    trainer.fit(module, train_loader, val_loader if len(val_rows) else None)
+    if len(val_rows):
+        trainer.fit(module, datamodule=datamodule)
+    else:                                        # no validation split: Lightning would still ask for it
+        trainer.fit(module, datamodule.train_dataloader())
     best = getattr(trainer.checkpoint_callback, "best_model_path", "") if trainer.checkpoint_callback else ""
     if best:
         state = torch.load(best, map_location="cpu", weights_only=True)["state_dict"]
@@ -121,9 +122,9 @@ def run_height_vae(cfg: DictConfig) -> dict:
 def check_config_vae(cfg: DictConfig) -> None:
     for key, kind in (("batch_size", int), ("vae.latent", int), ("vae.width", int), ("lr", float), ("beta", float)):
         if setting(cfg, key, kind) <= 0:
-            raise ValueError(f"{key} must be positive, got {setting(cfg, key, kind)!r}")
+            raise SettingsError(f"{key} must be positive, got {setting(cfg, key, kind)!r}")
     if not 0 <= float(cfg.val_fraction) < 1:
-        raise ValueError(f"val_fraction must be in [0, 1), got {cfg.val_fraction!r}")
+        raise SettingsError(f"val_fraction must be in [0, 1), got {cfg.val_fraction!r}")
 
 
 def run_height_regressor(cfg: DictConfig) -> dict:
@@ -136,14 +137,15 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     names = tuple(cfg.regressors)
     unknown = [n for n in names if n not in regression.REGRESSOR_NAMES]
     if unknown or not names:
-        raise ValueError(f"regressors must be among {list(regression.REGRESSOR_NAMES)}, got {list(names)}")
+        raise SettingsError(f"regressors must be among {list(regression.REGRESSOR_NAMES)}, got {list(names)}")
     final = str(cfg.final_regressor)
     if final != "best" and final not in names:
-        raise ValueError(f"final_regressor must be 'best' or one of {list(names)}, got {final!r}")
+        raise SettingsError(f"final_regressor must be 'best' or one of {list(names)}, got {final!r}")
     ev = cfg.evaluation
     for name in list(ev.seen) + list(ev.difficult):
         if name not in HEIGHT_OBJECTS:
-            raise ValueError(f"evaluation object {name!r} is unknown; the height objects are {sorted(HEIGHT_OBJECTS)}")
+            raise SettingsError(f"evaluation object {name!r} is unknown; the height objects are "
+                                f"{sorted(HEIGHT_OBJECTS)}")
     vae = load_patch_vae(cfg.vae_path)
     data = load_dataset(cfg)
     out_dir = Path(cfg.paths.output_dir)

@@ -22,6 +22,7 @@ from ..io.atomic import write_text_atomic
 from ..stability.models import PAPER_MODELS, TUNED_MODELS, make_model, save_model
 from ..stability.table import read_tactile_table
 from .cli import setting
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -41,12 +42,12 @@ def load_table(cfg: DictConfig):
     d = cfg.data
     if d.kind == "table":
         if not d.get("path"):
-            raise ValueError("data.path must name the tactile table (.csv or .h5)")
+            raise SettingsError("data.path must name the tactile table (.csv or .h5)")
         columns = d.get("feature_columns")
         columns = OmegaConf.to_container(columns) if OmegaConf.is_list(columns) else columns
         return read_tactile_table(d.path, d.label_column, d.get("group_column"), columns, d.positive_label), None
     if d.kind != "bench":
-        raise ValueError(f"data.kind must be 'bench' or 'table', got {d.kind!r}")
+        raise SettingsError(f"data.kind must be 'bench' or 'table', got {d.kind!r}")
     from ..stability.dataset import build_stability_dataset, default_dataset_path
     s = stability_data_settings(d)
     path = Path(d.path) if d.get("path") else default_dataset_path(cfg.paths.cache_dir, s)
@@ -85,7 +86,7 @@ def run_stability(cfg: DictConfig) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     final_name = str(cfg.final_model)
     if final_name not in PAPER_MODELS + TUNED_MODELS:
-        raise ValueError(f"final_model must be one of {PAPER_MODELS + TUNED_MODELS}, got {final_name!r}")
+        raise SettingsError(f"final_model must be one of {PAPER_MODELS + TUNED_MODELS}, got {final_name!r}")
     _study_settings(cfg, 0)                     # bad study and loop settings fail before any simulation
     trials = setting(cfg, "closed_loop.trials_per_object", int)
     loop = _loop_settings(cfg, tuple(STABILITY_OBJECTS)) if trials > 0 else None

@@ -15,6 +15,7 @@ from ..models import build_network
 from ..models.precision import device_type, resolve
 from ..models.registry import check_network_spec, network_display_name
 from .default_data import default_grasp_dataset
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +81,7 @@ def check_config(cfg: DictConfig) -> None:
     """One-line errors for settings that would otherwise fail after the work has started (or
     deep inside Lightning): run before the default dataset is simulated or anything is written."""
     if cfg.split not in ("image", "object"):
-        raise ValueError(f"split must be 'image' or 'object', got {cfg.split!r}")
+        raise SettingsError(f"split must be 'image' or 'object', got {cfg.split!r}")
     check_trainer(cfg)
     check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")
 
@@ -94,14 +95,14 @@ def check_trainer(cfg: DictConfig) -> None:
             (key in _TRAINER_NUMBERS and isinstance(value, float))
         if not ok:
             kind = "an integer" if key in _TRAINER_INTS else "a number"
-            raise ValueError(f"trainer.{key} must be {kind} or null, got {value!r}")
+            raise SettingsError(f"trainer.{key} must be {kind} or null, got {value!r}")
     precision = str(t.get("precision"))
     if precision == "auto":
         with open_dict(cfg):
             cfg.trainer.precision = precision = resolve("auto", device_type(t.get("accelerator")), "training")
     if precision in ("16", "16-mixed") and device_type(t.get("accelerator")) == "cpu":
-        raise ValueError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
-                         "instead; choose trainer.precision=bf16-mixed or 32-true")
+        raise SettingsError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
+                            "instead; choose trainer.precision=bf16-mixed or 32-true")
 
 
 def train(cfg: DictConfig) -> dict:

@@ -22,6 +22,7 @@ from ..models.checkpoints import load_checkpoint, load_safetensors, network_from
 from ..inputs import normalise_inputs
 from ..models.precision import resolve
 from ..tactile import FSRModel
+from ..errors import SettingsError
 
 
 def _planner_settings(meta: dict) -> dict:
@@ -40,9 +41,9 @@ class GraspPlanner:
         # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
         precision = str(precision)
         if precision not in ("auto", "32", "bf16"):
-            raise ValueError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
+            raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
         if not depth_scale > 0:
-            raise ValueError(f"depth_scale is metres per depth unit (0.001 for millimetres), got {depth_scale!r}")
+            raise SettingsError(f"depth_scale is metres per depth unit (0.001 for millimetres), got {depth_scale!r}")
         self.depth_scale = float(depth_scale)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         precision = resolve(precision, self.device.type, "inference")
@@ -65,21 +66,21 @@ class GraspPlanner:
     def check_inputs(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Depth in metres (float32) after the checks; a ValueError says what is wrong."""
         if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise ValueError(f"rgb must be an H x W x 3 uint8 array, got "
-                             f"{getattr(rgb, 'shape', type(rgb))} {getattr(rgb, 'dtype', '')}")
+            raise SettingsError(f"rgb must be an H x W x 3 uint8 array, got "
+                                f"{getattr(rgb, 'shape', type(rgb))} {getattr(rgb, 'dtype', '')}")
         if not isinstance(depth, np.ndarray) or depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
-            raise ValueError(f"depth must be an H x W float array in metres, got "
-                             f"{getattr(depth, 'shape', type(depth))} {getattr(depth, 'dtype', '')}")
+            raise SettingsError(f"depth must be an H x W float array in metres, got "
+                                f"{getattr(depth, 'shape', type(depth))} {getattr(depth, 'dtype', '')}")
         if rgb.shape[:2] != depth.shape:
-            raise ValueError(f"rgb is {rgb.shape[1]}x{rgb.shape[0]} but depth is {depth.shape[1]}x{depth.shape[0]}")
+            raise SettingsError(f"rgb is {rgb.shape[1]}x{rgb.shape[0]} but depth is {depth.shape[1]}x{depth.shape[0]}")
         bad = ~np.isfinite(depth)
         if bad.any():
-            raise ValueError(f"depth has {int(bad.sum())} NaN / inf pixels; inpaint them first "
-                             "(tvgd.io.inpaint_depth(depth, ~np.isfinite(depth)))")
+            raise SettingsError(f"depth has {int(bad.sum())} NaN / inf pixels; inpaint them first "
+                                "(tvgd.io.inpaint_depth(depth, ~np.isfinite(depth)))")
         metres = depth.astype(np.float32) * self.depth_scale
         problem = depth_unit_problem(metres)
         if problem:
-            raise ValueError(f"{problem}; pass depth_scale=0.001 to GraspPlanner for millimetres")
+            raise SettingsError(f"{problem}; pass depth_scale=0.001 to GraspPlanner for millimetres")
         return metres
 
     def _autocast(self):
@@ -97,7 +98,7 @@ class GraspPlanner:
             center = ((w - 1) / 2, (h - 1) / 2)
         c = np.asarray(center, dtype=np.float64)
         if c.shape != (2,) or not np.isfinite(c).all() or not (0 <= c[0] <= w - 1 and 0 <= c[1] <= h - 1):
-            raise ValueError(f"center must be an (x, y) pixel of the {w}x{h} image, got {center!r}")
+            raise SettingsError(f"center must be an (x, y) pixel of the {w}x{h} image, got {center!r}")
         m = crop_matrix(clamped_center(c, depth.shape, self.crop_size), self.crop_size, self.output_size)
         rgb_c, depth_c = warp_rgbd(rgb, depth, m, self.output_size)
         x_rgb, x_depth = normalise_inputs(torch.from_numpy(rgb_c).permute(2, 0, 1)[None].to(self.device),
@@ -136,11 +137,11 @@ class GraspPlanner:
         k = np.asarray(intrinsics, dtype=np.float64)
         t = np.asarray(camera_to_robot, dtype=np.float64)
         if k.shape != (3, 3) or t.shape != (4, 4):
-            raise ValueError(f"intrinsics must be 3x3 and camera_to_robot 4x4, got {k.shape} and {t.shape}")
+            raise SettingsError(f"intrinsics must be 3x3 and camera_to_robot 4x4, got {k.shape} and {t.shape}")
         depth = np.asarray(depth, dtype=np.float64) * depth_scale
         problem = depth_unit_problem(depth)
         if problem:
-            raise ValueError(f"{problem}; pass depth_scale=0.001 for millimetres")
+            raise SettingsError(f"{problem}; pass depth_scale=0.001 for millimetres")
         k_inv = np.linalg.inv(k)
         out = []
         h, w = depth.shape
@@ -151,8 +152,8 @@ class GraspPlanner:
             patch = depth[max(row - r, 0):row + r + 1, max(col - r, 0):col + r + 1]
             valid = patch[np.isfinite(patch) & (patch > 0)]
             if valid.size == 0:
-                raise ValueError(f"grasp {i} at pixel ({u:.0f}, {v:.0f}) has no valid depth within "
-                                 f"{window}x{window} pixels: cannot place it in the robot frame")
+                raise SettingsError(f"grasp {i} at pixel ({u:.0f}, {v:.0f}) has no valid depth within "
+                                    f"{window}x{window} pixels: cannot place it in the robot frame")
             z = float(np.median(valid))
             opening_dir = np.array([np.cos(g.angle), -np.sin(g.angle)]) * g.opening / 2
             pts = np.array([[u, v], [u, v] - opening_dir, [u, v] + opening_dir])

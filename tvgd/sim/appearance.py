@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bench import _fmt
+from ..errors import SettingsError
 
 BUILTINS = ("flat", "checker", "gradient")
 MARKS = ("none", "random", "edge", "cross")
@@ -39,8 +40,8 @@ class Texture:
 
     def __post_init__(self):
         if self.builtin not in BUILTINS or self.mark not in MARKS:
-            raise ValueError(f"texture builtin must be one of {BUILTINS} and mark one of {MARKS}, got "
-                             f"{self.builtin!r} and {self.mark!r}")
+            raise SettingsError(f"texture builtin must be one of {BUILTINS} and mark one of {MARKS}, got "
+                                f"{self.builtin!r} and {self.mark!r}")
 
     def mjcf(self, name: str, kind: str, size: float = 1.0) -> str:
         """``<texture>`` and ``<material>`` named ``name``; ``kind`` is ``2d`` (planes, tables) or
@@ -88,7 +89,7 @@ class Appearance:
 
     def __post_init__(self):
         if self.table_half < 0.3:
-            raise ValueError(f"table_half must be at least the bench table's 0.3 m, got {self.table_half}")
+            raise SettingsError(f"table_half must be at least the bench table's 0.3 m, got {self.table_half}")
 
     def mjcf(self, backdrop_yaw: float) -> tuple[str, str]:
         """(assets, world geoms and lights). The table's material is ``table_mat``; an object's is
@@ -139,9 +140,9 @@ class AppearanceRandomisation:
                   min(self.tilt_jitter, self.azimuth_jitter, self.roll_jitter, self.height_jitter,
                       self.target_jitter) >= 0]
         if not all(checks):
-            raise ValueError("appearance: textured_objects must be in [0, 1], extra_lights [lo, hi] within 0-4, "
-                             "distractors [lo, hi] within 0-8, exposure 0 < lo <= hi, rgb_noise and the jitters "
-                             f"0 or more; got {dataclasses.asdict(self)}")
+            raise SettingsError("appearance: textured_objects must be in [0, 1], extra_lights [lo, hi] within 0-4, "
+                                "distractors [lo, hi] within 0-8, exposure 0 < lo <= hi, rgb_noise and the jitters "
+                                f"0 or more; got {dataclasses.asdict(self)}")
 
 
 def _colour(rng) -> tuple:

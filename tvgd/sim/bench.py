@@ -39,6 +39,7 @@ import numpy as np
 
 from . import mujoco  # noqa: F401  (sets MUJOCO_GL before the first import)
 from .objects import SimObject
+from ..errors import SettingsError
 
 # Bumped whenever a change to the bench changes what an episode measures, so that datasets and
 # caches labelled under older physics are rebuilt rather than reused.
@@ -74,10 +75,10 @@ class GripperConfig:
 
     def __post_init__(self):
         if len(self.pad_grid) != 2 or min(self.pad_grid) < 1:
-            raise ValueError(f"pad_grid must be (rows, cols) of at least 1 taxel, got {self.pad_grid!r}")
+            raise SettingsError(f"pad_grid must be (rows, cols) of at least 1 taxel, got {self.pad_grid!r}")
         positive = ("pad_thickness", "pad_stiffness", "max_opening", "max_force", "close_speed")
         if min(self.pad_size) <= 0 or min(getattr(self, k) for k in positive) <= 0:
-            raise ValueError(f"pad_size, {', '.join(positive)} must be positive")
+            raise SettingsError(f"pad_size, {', '.join(positive)} must be positive")
 
     @property
     def taxel_area(self) -> float:
@@ -120,14 +121,14 @@ class CameraConfig:
 
     def __post_init__(self):
         if len(self.image_size) != 2 or min(self.image_size) < 1:
-            raise ValueError(f"camera image_size must be (rows, cols), got {self.image_size!r}")
+            raise SettingsError(f"camera image_size must be (rows, cols), got {self.image_size!r}")
         if self.height <= 0 or not 0 < self.fovy < 180:
-            raise ValueError(f"camera height must be positive and fovy in (0, 180) degrees, got {self.height} "
-                             f"and {self.fovy}")
+            raise SettingsError(f"camera height must be positive and fovy in (0, 180) degrees, got {self.height} "
+                                f"and {self.fovy}")
         if not 0 <= self.tilt < 80:
-            raise ValueError(f"camera tilt must be in [0, 80) degrees, got {self.tilt}")
+            raise SettingsError(f"camera tilt must be in [0, 80) degrees, got {self.tilt}")
         if self.depth_output not in ("z", "range"):
-            raise ValueError(f"camera depth_output must be 'z' or 'range', got {self.depth_output!r}")
+            raise SettingsError(f"camera depth_output must be 'z' or 'range', got {self.depth_output!r}")
 
     @property
     def top_down(self) -> bool:
@@ -183,7 +184,7 @@ class CameraConfig:
         """World points (H, W, 3) of a z-depth image (metres along the optical axis, as the camera
         renders it), pixel centres at integer coordinates."""
         if depth.shape != tuple(self.image_size):
-            raise ValueError(f"depth image is {depth.shape}, the camera's {tuple(self.image_size)}")
+            raise SettingsError(f"depth image is {depth.shape}, the camera's {tuple(self.image_size)}")
         cam = self.pixel_rays() * depth[..., None]
         t = self.camera_to_world
         return cam @ t[:3, :3].T + t[:3, 3]
@@ -192,7 +193,7 @@ class CameraConfig:
         """Image length of a horizontal segment of ``length`` metres at height ``z`` under a
         top-down camera (for a tilted camera, project the segment's ends instead)."""
         if not self.top_down:
-            raise ValueError("metres_to_pixels is for a top-down camera; project() the segment's ends")
+            raise SettingsError("metres_to_pixels is for a top-down camera; project() the segment's ends")
         return length * self.intrinsics[0, 0] / (self.height - z)
 
     def mjcf(self) -> str:
@@ -220,7 +221,7 @@ CAMERA_PRESETS = {
 def camera_preset(name: str, **overrides) -> CameraConfig:
     """A preset camera (``bench``, ``cornell`` or ``jacquard``) with some fields changed."""
     if name not in CAMERA_PRESETS:
-        raise ValueError(f"unknown camera preset {name!r}; the presets are {sorted(CAMERA_PRESETS)}")
+        raise SettingsError(f"unknown camera preset {name!r}; the presets are {sorted(CAMERA_PRESETS)}")
     return dataclasses.replace(CAMERA_PRESETS[name], **overrides)
 
 
@@ -529,9 +530,9 @@ class Bench:
         an object set): the objects are re-posed, the light and table re-coloured, and the scene
         settled again. Other objects need a new ``Bench``."""
         if tuple(p.obj for p in scene.objects) != tuple(p.obj for p in self.scene.objects):
-            raise ValueError("rearrange() keeps the compiled objects; this scene has other objects")
+            raise SettingsError("rearrange() keeps the compiled objects; this scene has other objects")
         if scene.appearance != self.scene.appearance:
-            raise ValueError("rearrange() keeps the compiled look; this scene has another appearance")
+            raise SettingsError("rearrange() keeps the compiled look; this scene has another appearance")
         self.scene = scene
         mujoco.mj_resetData(self.model, self.data)
         self._lay_out()

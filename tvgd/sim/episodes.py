@@ -33,6 +33,7 @@ import numpy as np
 from ..tactile.fsr import FSRModel
 from . import mujoco
 from .bench import Bench, quat_to_matrix, yaw_quat
+from ..errors import SettingsError
 
 class Outcome(str, Enum):
     """What a grasp did with the object: the one vocabulary of every method. The values are the
@@ -275,17 +276,17 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
     limit = g.max_force if force is None else float(force)
     if not 0 < limit <= g.max_force:
-        raise ValueError(f"force must be in (0, {g.max_force:g}] N (the gripper's limit), got {force!r}")
+        raise SettingsError(f"force must be in (0, {g.max_force:g}] N (the gripper's limit), got {force!r}")
     if not 0 < grasp.opening <= g.max_opening:
-        raise ValueError(f"grasp opening must be in (0, {g.max_opening:g}] m, got {grasp.opening!r}")
+        raise SettingsError(f"grasp opening must be in (0, {g.max_opening:g}] m, got {grasp.opening!r}")
     if not 0 <= obj < bench.n_objects:
-        raise ValueError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
+        raise SettingsError(f"object_index must be in [0, {bench.n_objects}), got {obj}")
     if close_to is not None and not 0 <= close_to <= g.max_opening / 2:
-        raise ValueError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
+        raise SettingsError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
     if sum(x is not None for x in (grip_controller, close_to, force_setpoint)) > 1:
-        raise ValueError("pass at most one of close_to, grip_controller and force_setpoint")
+        raise SettingsError("pass at most one of close_to, grip_controller and force_setpoint")
     if force_setpoint is not None and not 0 < force_setpoint <= g.max_force:
-        raise ValueError(f"force_setpoint must be in (0, {g.max_force:g}] N, got {force_setpoint!r}")
+        raise SettingsError(f"force_setpoint must be in (0, {g.max_force:g}] N, got {force_setpoint!r}")
     # a force-limited close holds with its set-point past closed, so the servo saturates at the limit
     # (for a controlled grip at any limit up to the maximum)
     hold_target = close_to if close_to is not None else \
@@ -481,7 +482,7 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
     The search starts at the static estimate m g / (2 mu), which cannot hold, doubles until a force
     holds, then bisects in log space."""
     if not 0 < tolerance < 1:
-        raise ValueError(f"tolerance is relative, in (0, 1), got {tolerance!r}")
+        raise SettingsError(f"tolerance is relative, in (0, 1), got {tolerance!r}")
     hi = bench.config.gripper.max_force if high is None else float(high)
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
 

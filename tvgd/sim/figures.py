@@ -15,6 +15,7 @@ from matplotlib.patches import Polygon  # noqa: E402
 from ..io.figures import save_figure  # noqa: E402
 from ..io.cornell import find_cornell_samples, load_cornell_sample  # noqa: E402
 from .episodes import PHASES, EpisodeRecord  # noqa: E402
+from ..errors import SettingsError
 
 
 def dataset_preview(root, out_png, n: int = 4) -> Path:
@@ -47,7 +48,7 @@ def episode_figure(record: EpisodeRecord, out_png) -> Path:
     and both pads' pressure maps at the end of the lift."""
     s = record.series
     if not s:
-        raise ValueError("the episode was run with record=False: nothing to draw")
+        raise SettingsError("the episode was run with record=False: nothing to draw")
     t, phase = s["time"], s["phase"]
     fig = plt.figure(figsize=(11, 4.2))
     grid = fig.add_gridspec(2, 3, width_ratios=[2.4, 1, 1])

@@ -33,7 +33,7 @@ import numpy as np
 from ..grasp import GraspRectangles, wrap_angle
 from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
-from ..io.errors import DataFormatError, check_settings
+from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
 from .assets import load_mesh_library, random_mesh_object
@@ -80,11 +80,11 @@ class SimDatasetSettings:
             if isinstance(value, dict):
                 object.__setattr__(self, name, kind(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}))
             elif not isinstance(value, kind):
-                raise ValueError(f"{name} must be a {kind.__name__} or a dict of its fields, got {value!r}")
+                raise SettingsError(f"{name} must be a {kind.__name__} or a dict of its fields, got {value!r}")
         unknown = [m for m in self.exclude_materials if m not in MATERIALS]
         if unknown or len(set(self.exclude_materials)) >= len(MATERIALS):
-            raise ValueError(f"exclude_materials must name some, not all, of {sorted(MATERIALS)}; got "
-                             f"{list(self.exclude_materials)}")
+            raise SettingsError(f"exclude_materials must name some, not all, of {sorted(MATERIALS)}; got "
+                                f"{list(self.exclude_materials)}")
         lo, hi = self.objects_per_scene
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"), (self.views_per_set >= 1, "views_per_set", "at least 1"),
                   (1 <= lo <= hi <= 4, "objects_per_scene", "[lo, hi] with 1 <= lo <= hi <= 4"),

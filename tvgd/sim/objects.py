@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from ..errors import SettingsError
 
 SHAPES = ("box", "cylinder", "sphere", "capsule", "ellipsoid", "mesh")
 
@@ -92,14 +93,14 @@ class SimObject:
 
     def __post_init__(self):
         if self.shape not in SHAPES:
-            raise ValueError(f"object shape must be one of {SHAPES}, got {self.shape!r}")
+            raise SettingsError(f"object shape must be one of {SHAPES}, got {self.shape!r}")
         if self.shape == "mesh" and (self.vertices is None or len(self.vertices) < 4):
-            raise ValueError("a mesh object needs at least 4 vertices")
+            raise SettingsError("a mesh object needs at least 4 vertices")
         if self.parts is not None and (self.shape != "mesh" or any(len(p) < 4 for p in self.parts)):
-            raise ValueError("a compound object is a mesh whose every part has at least 4 vertices")
+            raise SettingsError("a compound object is a mesh whose every part has at least 4 vertices")
         if self.mass <= 0 or self.friction <= 0 or self.stiffness <= 0:
-            raise ValueError(f"object mass, friction and stiffness must be positive, got {self.mass}, "
-                             f"{self.friction} and {self.stiffness}")
+            raise SettingsError(f"object mass, friction and stiffness must be positive, got {self.mass}, "
+                                f"{self.friction} and {self.stiffness}")
 
     @property
     def convex_parts(self) -> tuple:
@@ -160,7 +161,7 @@ def material_named(rng: np.random.Generator, material: str | Material | None) ->
         return material
     if material:
         if material not in MATERIALS:
-            raise ValueError(f"unknown material {material!r}; the presets are {sorted(MATERIALS)}")
+            raise SettingsError(f"unknown material {material!r}; the presets are {sorted(MATERIALS)}")
         return MATERIALS[material]
     return MATERIALS[rng.choice(sorted(MATERIALS))]
 

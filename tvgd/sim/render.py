@@ -18,6 +18,7 @@ import numpy as np
 
 from . import mujoco
 from .bench import TRANSPARENT_GROUP, Bench
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -120,7 +121,7 @@ class SceneRenderer:
         rows, cols = image_size
         self.image_size = (rows, cols)
         if backend not in ("auto", "gl", "raycast"):
-            raise ValueError(f"render backend must be 'auto', 'gl' or 'raycast', got {backend!r}")
+            raise SettingsError(f"render backend must be 'auto', 'gl' or 'raycast', got {backend!r}")
         self.backend = None
         if backend in ("auto", "gl") and os.environ.get("MUJOCO_GL", "").lower() not in ("disable", "disabled", "off"):
             try:
@@ -143,7 +144,7 @@ class SceneRenderer:
         clear object is in front of what the depth image shows."""
         rows, cols = bench.config.camera.image_size
         if (rows, cols) != self.image_size:
-            raise ValueError(f"the bench's camera is {rows}x{cols}, this renderer {self.image_size}")
+            raise SettingsError(f"the bench's camera is {rows}x{cols}, this renderer {self.image_size}")
         mujoco.mj_forward(bench.model, bench.data)
         camera = bench.model.camera("top").id
         rgb, depth = self.backend.render(bench.model, bench.data, camera)

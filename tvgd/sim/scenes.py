@@ -6,6 +6,7 @@ import numpy as np
 
 from .bench import PlacedObject, Scene, quat_to_matrix, yaw_quat
 from .objects import SimObject, random_object
+from ..errors import SettingsError
 
 WORKSPACE = 0.11     # object centres within +-WORKSPACE m of the table centre (the camera sees +-0.2 m)
 
@@ -43,8 +44,8 @@ def place_objects(rng: np.random.Generator, objects, layouts: int = 50, tries: i
         if len(placed) == len(objects):
             return tuple(placed)
     radii = [round(footprint_radius(o, resting_quat(o, 0.0)), 3) for o in objects]
-    raise ValueError(f"could not place {len(objects)} objects with footprint radii {radii} m "
-                     f"apart within +-{WORKSPACE} m of the table centre")
+    raise SettingsError(f"could not place {len(objects)} objects with footprint radii {radii} m "
+                        f"apart within +-{WORKSPACE} m of the table centre")
 
 
 def random_scene(rng: np.random.Generator, objects=None, n_objects: tuple = (1, 4)) -> Scene:

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..io.errors import check_settings
+from ..io.errors import SettingsError, check_settings
 from ..parallel import ordered_map
 from ..sim.bench import Bench
 from ..sim.episodes import held, minimal_holding_force, run_grasp
@@ -50,8 +50,8 @@ class StabilityController:
 
     def __post_init__(self):
         if self.growth <= 1 or self.cycle_time <= 0 or not 0 < self.threshold < 1:
-            raise ValueError(f"growth must be above 1, cycle_time positive and threshold in (0, 1), got "
-                             f"{self.growth}, {self.cycle_time}, {self.threshold}")
+            raise SettingsError(f"growth must be above 1, cycle_time positive and threshold in (0, 1), got "
+                                f"{self.growth}, {self.cycle_time}, {self.threshold}")
 
     def next_force(self, bench: Bench, cycle: int, force: float) -> float | None:
         t0 = time.perf_counter()

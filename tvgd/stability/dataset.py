@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import check_settings
+from ..io.errors import SettingsError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
@@ -66,7 +66,7 @@ class StabilityDatasetSettings:
     def __post_init__(self):
         unknown = [o for o in self.objects if o not in STABILITY_OBJECTS]
         if unknown or not self.objects:
-            raise ValueError(f"objects must be among {list(STABILITY_OBJECTS)}, got {list(self.objects)}")
+            raise SettingsError(f"objects must be among {list(STABILITY_OBJECTS)}, got {list(self.objects)}")
         checks = [(self.grasps_per_object >= 1, "grasps_per_object", "at least 1"),
                   (self.force_spread > 1, "force_spread", "above 1"),
                   (0 < self.force_tolerance < 1, "force_tolerance", "in (0, 1)"),

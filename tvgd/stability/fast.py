@@ -23,12 +23,13 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
+from ..errors import SettingsError
 
 
 def _stable_column(model) -> int:
     classes = list(model.classes_)
     if sorted(classes) != [0, 1]:
-        raise ValueError(f"a stability model predicts classes 0 and 1, this one {classes}")
+        raise SettingsError(f"a stability model predicts classes 0 and 1, this one {classes}")
     return classes.index(1)
 
 

@@ -31,6 +31,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
 from ..io.sklearn_models import COMMON_TRUSTED_TYPES, load_sklearn_model, save_sklearn_model
+from ..errors import SettingsError
 
 MEMBERS = ("svc", "knn", "lr")
 PAPER_MODELS = MEMBERS + ("ensemble",)
@@ -58,7 +59,7 @@ def _member(name: str, seed: int):
         return LogisticRegression(C=1.0, max_iter=2000)
     if name == "forest":
         return RandomForestClassifier(n_estimators=100, random_state=seed, n_jobs=1)
-    raise ValueError(f"unknown stability model member {name!r}")
+    raise SettingsError(f"unknown stability model member {name!r}")
 
 
 def _pipeline(estimator, scale: bool) -> Pipeline:
@@ -79,7 +80,7 @@ def make_model(name: str, scale: bool = True, seed: int = 0, inner_folds: int = 
         base = name.removeprefix("tuned_")
         folds = StratifiedKFold(inner_folds, shuffle=True, random_state=seed)
         return GridSearchCV(_pipeline(_member(base, seed), scale), _GRIDS[base], cv=folds, n_jobs=n_jobs)
-    raise ValueError(f"unknown stability model {name!r}; choose from {PAPER_MODELS + TUNED_MODELS}")
+    raise SettingsError(f"unknown stability model {name!r}; choose from {PAPER_MODELS + TUNED_MODELS}")
 
 
 # ---- saving and loading without running code -----------------------------------------------

@@ -24,6 +24,7 @@ from sklearn.model_selection import GroupKFold, StratifiedKFold, StratifiedShuff
 from ..parallel import ordered_map
 from .models import ENSEMBLES, make_model
 from .table import TactileTable
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -89,21 +90,21 @@ class StudySettings:
 
     def __post_init__(self):
         if self.folds < 2 or self.object_folds < 2 or self.repeats < 1:
-            raise ValueError(f"folds and object_folds must be at least 2 and repeats at least 1, got "
-                             f"{self.folds}, {self.object_folds}, {self.repeats}")
+            raise SettingsError(f"folds and object_folds must be at least 2 and repeats at least 1, got "
+                                f"{self.folds}, {self.object_folds}, {self.repeats}")
         if not all(0 < r < 1 for r in self.ratios) or not self.ratios:
-            raise ValueError(f"training ratios must lie in (0, 1), got {list(self.ratios)}")
+            raise SettingsError(f"training ratios must lie in (0, 1), got {list(self.ratios)}")
         for r in (self.table1_ratio, self.table2_ratio):
             if r not in self.ratios:
-                raise ValueError(f"the table ratios ({self.table1_ratio}, {self.table2_ratio}) must be among the "
-                                 f"study's ratios {list(self.ratios)}")
+                raise SettingsError(f"the table ratios ({self.table1_ratio}, {self.table2_ratio}) must be among the "
+                                    f"study's ratios {list(self.ratios)}")
 
 
 def _check_classes(y: np.ndarray, where: str, need: int) -> None:
     counts = np.bincount(y, minlength=2)
     if counts.min() < need:
-        raise ValueError(f"{where}: {counts[1]} stable and {counts[0]} unstable grasps; a study needs at least "
-                         f"{need} of each")
+        raise SettingsError(f"{where}: {counts[1]} stable and {counts[0]} unstable grasps; a study needs at least "
+                            f"{need} of each")
 
 
 def image_wise_splits(table: TactileTable, s: StudySettings) -> list:

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..io.errors import DataFormatError, SettingsError
 from ..io.limits import check_hdf5_declared
 
 
@@ -48,7 +48,7 @@ class TactileTable:
     def __post_init__(self):
         n = len(self.stable)
         if self.features.ndim != 2 or len(self.features) != n or (self.groups is not None and len(self.groups) != n):
-            raise ValueError(f"{self.source}: features {self.features.shape}, labels ({n},) and groups must agree")
+            raise SettingsError(f"{self.source}: features {self.features.shape}, labels ({n},) and groups must agree")
 
     def __len__(self) -> int:
         return len(self.stable)

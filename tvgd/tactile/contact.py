@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from ..errors import SettingsError
 
 
 # Bumped whenever the synthesised optical images or the contact-area measurement change what an
@@ -59,14 +60,14 @@ def delta_p(image: np.ndarray, base: np.ndarray) -> float:
     """The mean per-pixel difference to the base image over the three channels (grey levels)."""
     image, base = _as_image(image, "image"), _as_image(base, "base")
     if image.shape != base.shape:
-        raise ValueError(f"image {image.shape} and base {base.shape} differ in size")
+        raise SettingsError(f"image {image.shape} and base {base.shape} differ in size")
     return float(np.abs(image - base).mean())
 
 
 def _as_image(a, name: str) -> np.ndarray:
     a = np.asarray(a)
     if a.ndim != 3 or a.shape[2] != 3:
-        raise ValueError(f"{name} must be an H x W x 3 image, got shape {a.shape}")
+        raise SettingsError(f"{name} must be an H x W x 3 image, got shape {a.shape}")
     return a.astype(np.float32)
 
 
@@ -81,15 +82,15 @@ class ContactArea:
         self.base = _as_image(base, "base")
         self._base_u8 = np.asarray(base) if np.asarray(base).dtype == np.uint8 else None
         if min(blur_sigma, threshold, noise_factor, relative, close_size, erode_size, min_area) < 0 or relative >= 1:
-            raise ValueError("ContactArea's parameters must be 0 or more (relative below 1)")
+            raise SettingsError("ContactArea's parameters must be 0 or more (relative below 1)")
         if boundary not in ("ring", "region"):
-            raise ValueError(f"boundary must be 'ring' or 'region', got {boundary!r}")
+            raise SettingsError(f"boundary must be 'ring' or 'region', got {boundary!r}")
         if not (0 < ring_fall <= 1 and ring_rays >= 8 and ring_reach > 1 and 0 <= ring_inner < 1
                 and ring_reject > 0 and ring_sigma >= 0 and contrast_scale > 0):
-            raise ValueError("ring settings: ring_fall in (0, 1], ring_rays >= 8, ring_reach > 1, ring_inner in "
-                             "[0, 1), ring_reject > 0, ring_sigma >= 0 and contrast_scale > 0 expected, got "
-                             f"{ring_fall}, {ring_rays}, {ring_reach}, {ring_inner}, {ring_reject}, {ring_sigma}, "
-                             f"{contrast_scale}")
+            raise SettingsError("ring settings: ring_fall in (0, 1], ring_rays >= 8, ring_reach > 1, ring_inner in "
+                                "[0, 1), ring_reject > 0, ring_sigma >= 0 and contrast_scale > 0 expected, got "
+                                f"{ring_fall}, {ring_rays}, {ring_reach}, {ring_inner}, {ring_reject}, {ring_sigma}, "
+                                f"{contrast_scale}")
         self.blur_sigma, self.threshold, self.noise_factor = float(blur_sigma), float(threshold), float(noise_factor)
         self.relative = float(relative)
         self.close_size, self.erode_size, self.min_area, self.strict = int(close_size), int(erode_size), \
@@ -102,10 +103,10 @@ class ContactArea:
         """The per-pixel difference to the base image, mean over the channels (grey levels, float32)."""
         image = np.asarray(image)
         if image.ndim != 3 or image.shape[2] != 3:
-            raise ValueError(f"image must be an H x W x 3 image, got shape {image.shape}")
+            raise SettingsError(f"image must be an H x W x 3 image, got shape {image.shape}")
         if image.shape != self.base.shape:
-            raise ValueError(f"image {image.shape[:2]} and base {self.base.shape[:2]} differ in size "
-                             "(both orientations work, but image and base must agree)")
+            raise SettingsError(f"image {image.shape[:2]} and base {self.base.shape[:2]} differ in size "
+                                "(both orientations work, but image and base must agree)")
         if image.dtype == np.uint8 and self._base_u8 is not None:
             return cv2.absdiff(image, self._base_u8).sum(axis=2, dtype=np.uint16).astype(np.float32) / 3
         return np.abs(image.astype(np.float32) - self.base).mean(axis=2)

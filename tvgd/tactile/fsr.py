@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ..errors import SettingsError
 
 
 @dataclass(frozen=True)
@@ -36,12 +37,12 @@ class FSRModel:
             except (TypeError, ValueError):
                 finite = False
             if not finite or isinstance(value, bool):
-                raise ValueError(f"fsr.{name} must be a finite number, got {value!r}")
+                raise SettingsError(f"fsr.{name} must be a finite number, got {value!r}")
         for name in ("k", "target_scale"):
             if getattr(self, name) == 0:
-                raise ValueError(f"fsr.{name} must be non-zero (it divides every conversion), got 0")
+                raise SettingsError(f"fsr.{name} must be non-zero (it divides every conversion), got 0")
         if self.max_force <= 0:
-            raise ValueError(f"fsr.max_force must be a positive force in N, got {self.max_force!r}")
+            raise SettingsError(f"fsr.max_force must be a positive force in N, got {self.max_force!r}")
 
     def voltage_range(self, slack: float = 0.05) -> tuple[float, float]:
         """Read-outs (V) of 0 N to ``max_force``, widened by ``slack`` volts of read-out noise."""

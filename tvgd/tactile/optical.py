@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from ..errors import SettingsError
 
 # light directions (towards the lights) of the red, green and blue LEDs, 35 degrees above the gel
 _ELEVATION = np.deg2rad(35)
@@ -60,7 +61,7 @@ def optical_tactile_image(depth: np.ndarray, size=(240, 320), full_depth: float 
     """
     depth = np.asarray(depth, dtype=np.float64)
     if depth.ndim != 2 or not np.all(np.isfinite(depth)):
-        raise ValueError(f"depth must be a finite 2-D map, got shape {depth.shape}")
+        raise SettingsError(f"depth must be a finite 2-D map, got shape {depth.shape}")
     h, w = size
     height = cv2.resize(np.clip(depth, 0, None) / full_depth, (w, h), interpolation=cv2.INTER_CUBIC)
     height = cv2.GaussianBlur(height, (0, 0), gel_sigma * w, borderType=cv2.BORDER_CONSTANT)
