@@ -1,7 +1,9 @@
 """The simulated tactile grasping bench on MuJoCo.
 
 - ``objects``: the object library and material presets;
-- ``bench``: scene model, gripper with tactile pads, sensor read-outs, camera geometry;
+- ``camera``: the RGB-D camera's pose, intrinsics and dataset presets;
+- ``mjcf``: the gripper, pads, placed objects and scene, and the MJCF they are compiled from;
+- ``bench``: the compiled scene: physics, gripper control, sensor read-outs;
 - ``episodes``: grasp-lift-shake, force-controlled grasp, height sweep, minimal holding force;
 - ``scenes``: random scenes of 1-4 objects; ``render``: headless RGB-D of the bench camera;
 - ``depth_noise``: what a structured-light depth camera makes of a rendered depth image;

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bench import _fmt
+from .camera import mjcf_numbers as _fmt
 from ..errors import SettingsError
 
 BUILTINS = ("flat", "checker", "gradient")
