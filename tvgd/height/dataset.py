@@ -30,9 +30,9 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import build_in_chunks
-from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
-from ..sim.episodes import OUTCOMES, WorldGrasp, run_grasp
-from ..sim.grasp_dataset import support_width
+from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig
+from ..sim.episodes import OUTCOMES, WorldGrasp, height_sweep
+from ..sim.grasp_sampling import narrowest_side, support_width
 from ..sim.render import process_renderer
 from ..sim.scenes import random_scene
 from ..tactile.contact import CONTACT_AREA_VERSION, ContactArea
@@ -109,14 +109,8 @@ def candidate_grasps(bench: Bench, rng: np.random.Generator, n: int) -> list[Wor
     """Ground-truth top-down candidates for object 0: across its narrowest horizontal side, at
     random offsets along it and with angle noise (z is left at 0: the heuristic sets it)."""
     g = bench.config.gripper
-    pos, quat = bench.object_pose(0)
-    rot = quat_to_matrix(quat)
-    axes = [rot[:2, k] / np.linalg.norm(rot[:2, k]) for k in range(3) if np.linalg.norm(rot[:2, k]) > 0.5]
-    widths = [support_width(bench, 0, a) for a in axes]
-    k = int(np.argmin(widths))
-    base_yaw = float(np.arctan2(axes[k][1], axes[k][0]))
-    along = np.array([-axes[k][1], axes[k][0]])
-    half_along = support_width(bench, 0, along) / 2
+    side = narrowest_side(bench, 0)
+    pos, base_yaw, along, half_along = side.position, side.yaw, side.along, side.half_length
     out = []
     for _ in range(n):
         yaw = base_yaw + rng.normal(0, np.deg2rad(8))
@@ -144,13 +138,9 @@ def contact_areas(bench: Bench, pressure: np.ndarray | None, area: ContactArea) 
 
 def try_heights(bench: Bench, grasp: WorldGrasp, heights, s: HeightDatasetSettings, area: ContactArea) -> dict:
     """The grasp executed at each height: outcome index and both pads' epsilon."""
-    outcomes, eps = [], []
-    for z in heights:
-        rec = run_grasp(bench, WorldGrasp(grasp.x, grasp.y, float(z), grasp.yaw, grasp.opening),
-                        force=s.grip_force, object_index=0, record=False)
-        outcomes.append(OUTCOMES.index(rec.outcome))
-        eps.append(contact_areas(bench, rec.grip_pressure, area))
-    return {"outcome": np.array(outcomes, dtype=np.int8), "epsilon": np.array(eps, dtype=np.float32)}
+    records = height_sweep(bench, grasp, heights, force=s.grip_force, object_index=0, record=False)
+    return {"outcome": np.array([OUTCOMES.index(rec.outcome) for rec in records], dtype=np.int8),
+            "epsilon": np.array([contact_areas(bench, rec.grip_pressure, area) for rec in records], dtype=np.float32)}
 
 
 def best_height(epsilon: np.ndarray) -> int:

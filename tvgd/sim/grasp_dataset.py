@@ -41,6 +41,7 @@ from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_c
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
+from .grasp_sampling import support_width
 from .objects import MATERIALS, random_object
 from .render import process_renderer
 from .scenes import random_scene
@@ -111,27 +112,6 @@ class SimDatasetSettings:
         # labels come from outcomes and pad forces, not from taxel maps: no mesh SDFs needed
         return BenchConfig(gripper=GripperConfig(pad_grid=tuple(self.pad_grid)), camera=camera or self.camera,
                            mesh_sdf=False)
-
-
-def support_width(bench: Bench, i: int, direction: np.ndarray) -> float:
-    """Width of object ``i`` along the horizontal unit vector ``direction`` (m)."""
-    obj = bench.scene.objects[i].obj
-    _, quat = bench.object_pose(i)
-    rot = quat_to_matrix(quat)
-    d_local = rot.T @ np.array([direction[0], direction[1], 0.0])   # direction in the object frame
-    s = np.asarray(obj.size, dtype=float)
-    if obj.shape == "sphere":
-        return 2 * s[0]
-    if obj.shape == "ellipsoid":
-        return 2 * float(np.sqrt(np.sum((d_local * s[:3]) ** 2)))
-    if obj.shape == "box":
-        return 2 * float(np.abs(d_local) @ s[:3])
-    if obj.shape == "cylinder":
-        return 2 * float(s[0] * np.hypot(d_local[0], d_local[1]) + s[1] * abs(d_local[2]))
-    if obj.shape == "capsule":
-        return 2 * float(s[0] + s[1] * abs(d_local[2]))
-    proj = np.asarray(obj.vertices) @ d_local
-    return float(proj.max() - proj.min())
 
 
 def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, grasp_depth: float,

@@ -29,9 +29,9 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..io.errors import SettingsError, check_settings
 from ..parallel import build_in_chunks
-from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix
+from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, GripperConfig, PlacedObject, Scene
 from ..sim.episodes import OUTCOMES, WorldGrasp, minimal_holding_force, run_grasp, static_holding_force
-from ..sim.grasp_dataset import support_width
+from ..sim.grasp_sampling import narrowest_side
 from ..sim.objects import MATERIALS, Material, random_object
 from ..sim.scenes import resting_quat
 from .table import TactileTable
@@ -108,24 +108,17 @@ def trial_grasp(bench: Bench, location: int, rng: np.random.Generator | None = N
     """A top-down grasp across the settled object's narrowest horizontal side at ``LOCATIONS[location]``
     (None when the object is wider than the gripper opens in every direction)."""
     g = bench.config.gripper
-    pos, quat = bench.object_pose(0)
-    rot = quat_to_matrix(quat)
-    axes = [rot[:2, k] / np.linalg.norm(rot[:2, k]) for k in range(3) if np.linalg.norm(rot[:2, k]) > 0.5]
-    widths = [support_width(bench, 0, a) for a in axes]
-    k = int(np.argmin(widths))
-    if widths[k] + 0.01 > g.widest_grasp_opening:
+    side = narrowest_side(bench, 0)
+    if side.width + 0.01 > g.widest_grasp_opening:
         return None
-    opening_dir = axes[k]
-    along = np.array([-opening_dir[1], opening_dir[0]])
-    half_along = support_width(bench, 0, along) / 2
+    pos, along, half_along = side.position, side.along, side.half_length
     half_up = bench.object_top(0) - pos[2]
     f_along, f_up = LOCATIONS[location]
     jitter = rng.normal(0, 0.002, 2) if rng is not None else np.zeros(2)
     xy = pos[:2] + along * (f_along * half_along + jitter[0])
     lowest = g.lowest_grasp_height                    # the fingertips stay above the table
     z = float(np.clip(pos[2] + f_up * half_up + jitter[1], lowest, max(lowest, bench.object_top(0) - 0.004)))
-    return WorldGrasp(float(xy[0]), float(xy[1]), z, float(np.arctan2(opening_dir[1], opening_dir[0])),
-                      float(widths[k] + 0.01))
+    return WorldGrasp(float(xy[0]), float(xy[1]), z, side.yaw, float(side.width + 0.01))
 
 
 def simulate_grasp(s: StabilityDatasetSettings, index: int) -> dict | None:
