@@ -93,7 +93,7 @@ def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeyp
                            precision="32")
     monkeypatch.setattr(force_control, "_planner", lambda path, precision: planner)
     monkeypatch.setattr(force_control, "_check_checkpoint", lambda path: None)
-    settings = force_control.ForceExperimentSettings(objects=("tennis_ball", "lego_brick"), trials=2)
+    settings = force_control.ForceExperimentSettings(objects=("tennis_ball", "lego_brick"), trials_per_object=2)
     r = force_control.run_force_experiment("stand-in", tmp_path, settings, workers=1, progress=False)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert set(metrics) == {"mean_frr", "objects"} and set(metrics["objects"]) == {"tennis_ball", "lego_brick"}
@@ -124,7 +124,7 @@ def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp
 
     def run(ckpt, out):
         return subprocess.run([sys.executable, "evaluate.py", "+experiment=force_control", f"ckpt_path={ckpt}",
-                               "force_control.objects=[lego_brick]", "force_control.trials=1", "workers=1",
+                               "force_control.objects=[lego_brick]", "force_control.trials_per_object=1", "workers=1",
                                f"hydra.run.dir={out}", "progress=false"], cwd=REPO, capture_output=True, text=True,
                               timeout=300)
     r = run(ckpts["ggcnn_force"], tmp_path / "run")

@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ForceExperimentSettings:
     objects: tuple = tuple(FORCE_TEST_SET)
-    trials: int = 10
+    trials_per_object: int = 10
     grasp_depth: float = 0.015         # m: the grasp point sits this far below the surface, at most half-way down
     opening_beyond_prediction: float = 0.01   # m added to the predicted opening
     force_tolerance: float = 0.05      # of the minimal holding force searched per trial
@@ -51,8 +51,8 @@ class ForceExperimentSettings:
         unknown = [o for o in self.objects if o not in FORCE_TEST_SET]
         if unknown or not self.objects:
             raise SettingsError(f"objects must be among {list(FORCE_TEST_SET)}, got {list(self.objects)}")
-        if self.trials < 1:
-            raise SettingsError(f"trials must be at least 1, got {self.trials}")
+        if self.trials_per_object < 1:
+            raise SettingsError(f"trials_per_object must be at least 1, got {self.trials_per_object}")
 
 
 _PLANNERS: dict = {}
@@ -170,7 +170,7 @@ def run_force_experiment(ckpt_path, out_dir, settings: ForceExperimentSettings =
     _check_checkpoint(ckpt_path)                               # before any simulation
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    tasks = [(ckpt_path, asdict(settings), name, k) for name in settings.objects for k in range(settings.trials)]
+    tasks = [(ckpt_path, asdict(settings), name, k) for name in settings.objects for k in range(settings.trials_per_object)]
     trials = list(ordered_map(run_trial, tasks, workers, desc="force control", unit="trial", progress=progress))
     summary = summarise(trials)
     text = table(summary)

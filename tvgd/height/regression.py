@@ -26,19 +26,19 @@ from ..errors import SettingsError
 REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
 
 
-def make_regressor(name: str, seed: int = 0, inner_folds: int = 3) -> GridSearchCV:
+def make_regressor(name: str, random_state: int = 0, inner_folds: int = 3) -> GridSearchCV:
     """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``), scored by MAE."""
     kernel = ConstantKernel(1.0) * RBF(length_scale=3.0) + WhiteKernel(0.5)
     models = {
         "svr": (SVR(), {"model__C": [0.3, 1, 3], "model__epsilon": [0.1, 0.3], "model__gamma": ["scale", 0.03]}),
-        "random_forest": (RandomForestRegressor(n_estimators=100, random_state=seed, n_jobs=1),
+        "random_forest": (RandomForestRegressor(n_estimators=100, random_state=random_state, n_jobs=1),
                           {"model__max_depth": [4, 8, None], "model__min_samples_leaf": [1, 5]}),
-        "adaboost": (AdaBoostRegressor(random_state=seed),
+        "adaboost": (AdaBoostRegressor(random_state=random_state),
                      {"model__n_estimators": [50, 100], "model__learning_rate": [0.1, 0.5, 1.0]}),
-        "gaussian_process": (GaussianProcessRegressor(kernel=kernel, normalize_y=True, random_state=seed),
+        "gaussian_process": (GaussianProcessRegressor(kernel=kernel, normalize_y=True, random_state=random_state),
                              {"model__alpha": [1e-6, 1e-2]}),
         "linear": (LinearRegression(), {"model__fit_intercept": [True]}),
-        "mlp": (MLPRegressor(max_iter=800, early_stopping=True, random_state=seed),
+        "mlp": (MLPRegressor(max_iter=800, early_stopping=True, random_state=random_state),
                 {"model__hidden_layer_sizes": [(32,), (64, 32)], "model__alpha": [1e-4, 1e-2]}),
     }
     if name not in models:
@@ -57,7 +57,7 @@ def outer_folds(groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndar
 
 def _fold_task(task) -> dict:
     name, fold, x, y, train, test, seed = task
-    search = make_regressor(name, seed).fit(x[train], y[train])
+    search = make_regressor(name, random_state=seed).fit(x[train], y[train])
     error = np.abs(search.predict(x[test]) - y[test])
     return {"regressor": name, "fold": fold, "mae": float(error.mean()), "best_params": {
         k.removeprefix("model__"): v if isinstance(v, (int, float, str, type(None))) else str(v)

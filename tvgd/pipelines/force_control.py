@@ -11,7 +11,7 @@ from .cli import setting
 
 def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
     fc = cfg.force_control
-    return ForceExperimentSettings(objects=tuple(fc.objects), trials=setting(fc, "trials", int),
+    return ForceExperimentSettings(objects=tuple(fc.objects), trials_per_object=setting(fc, "trials_per_object", int),
                                    grasp_depth=setting(fc, "grasp_depth", float),
                                    opening_beyond_prediction=setting(fc, "opening_beyond_prediction", float),
                                    force_tolerance=setting(fc, "force_tolerance", float),

@@ -169,7 +169,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     write_text_atomic(out_dir / "regressors.md", table)
     regression.fold_figure(study, out_dir / "regressor_folds.png")
     chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
-    model = regression.make_regressor(chosen, seed).fit(x, y).best_estimator_
+    model = regression.make_regressor(chosen, random_state=seed).fit(x, y).best_estimator_
     model_path = save_sklearn_model(model, out_dir / "height_regressor.skops")
     metrics = {"regressors": {n: {"mae_cm_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
                                   "mae_cm_mean": study["mean"][n],

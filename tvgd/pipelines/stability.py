@@ -113,7 +113,7 @@ def run_stability(cfg: DictConfig) -> dict:
         write_text_atomic(out_dir / f"{name}.md", text)
         write_text_atomic(out_dir / f"{name}.json", json.dumps(data, indent=1))
 
-    final = make_model(final_name, scale=s.scale, seed=s.seed).fit(table.features, table.stable)
+    final = make_model(final_name, scale=s.scale, random_state=s.seed).fit(table.features, table.stable)
     model_path = save_model(final, out_dir / "model.skops")
     metrics = {**cv, "data": table.summary(), "final_model": final_name}
     result = {"output_dir": str(out_dir), "model": str(model_path), "cv_table": studies.cv_table(cv),

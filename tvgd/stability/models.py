@@ -49,7 +49,7 @@ _GRIDS = {
 }
 
 
-def _member(name: str, seed: int):
+def _member(name: str, random_state: int):
     if name == "svc":
         # Platt scaling on 5-fold decision values of an SVC fitted on all the data
         return CalibratedClassifierCV(SVC(kernel="rbf", C=0.03), method="sigmoid", cv=5, ensemble=False)
@@ -58,7 +58,7 @@ def _member(name: str, seed: int):
     if name == "lr":
         return LogisticRegression(C=1.0, max_iter=2000)
     if name == "forest":
-        return RandomForestClassifier(n_estimators=100, random_state=seed, n_jobs=1)
+        return RandomForestClassifier(n_estimators=100, random_state=random_state, n_jobs=1)
     raise SettingsError(f"unknown stability model member {name!r}")
 
 
@@ -66,20 +66,21 @@ def _pipeline(estimator, scale: bool) -> Pipeline:
     return Pipeline([("scale", StandardScaler() if scale else "passthrough"), ("model", estimator)])
 
 
-def make_model(name: str, scale: bool = True, seed: int = 0, inner_folds: int = 3, n_jobs: int | None = None):
+def make_model(name: str, scale: bool = True, random_state: int = 0, inner_folds: int = 3,
+               n_jobs: int | None = None):
     """A fresh, unfitted estimator by name: ``svc``, ``knn``, ``lr``, ``ensemble`` (the paper's) or
     ``tuned_svc``, ``tuned_knn``, ``tuned_lr``, ``tuned_forest``, ``tuned_ensemble``."""
     if name == "ensemble":
-        return _pipeline(VotingClassifier([(m, _member(m, seed)) for m in MEMBERS], voting="soft"), scale)
+        return _pipeline(VotingClassifier([(m, _member(m, random_state)) for m in MEMBERS], voting="soft"), scale)
     if name in MEMBERS:
-        return _pipeline(_member(name, seed), scale)
+        return _pipeline(_member(name, random_state), scale)
     if name == "tuned_ensemble":
-        members = [(m, make_model(m, scale, seed, inner_folds, n_jobs)) for m in TUNED_MEMBERS]
+        members = [(m, make_model(m, scale, random_state, inner_folds, n_jobs)) for m in TUNED_MEMBERS]
         return VotingClassifier(members, voting="soft")
     if name in TUNED_MEMBERS:
         base = name.removeprefix("tuned_")
-        folds = StratifiedKFold(inner_folds, shuffle=True, random_state=seed)
-        return GridSearchCV(_pipeline(_member(base, seed), scale), _GRIDS[base], cv=folds, n_jobs=n_jobs)
+        folds = StratifiedKFold(inner_folds, shuffle=True, random_state=random_state)
+        return GridSearchCV(_pipeline(_member(base, random_state), scale), _GRIDS[base], cv=folds, n_jobs=n_jobs)
     raise SettingsError(f"unknown stability model {name!r}; choose from {PAPER_MODELS + TUNED_MODELS}")
 
 

@@ -55,7 +55,7 @@ def split_accuracies(X, y, train, test, models, scale: bool = True, seed: int = 
             # logistic regression on raw (unscaled) readings stops at max_iter; that is part of
             # what the with / without normalisation table shows, not a fault to report per split
             warnings.simplefilter("ignore", ConvergenceWarning)
-            model = make_model(name, scale=scale, seed=seed).fit(X[train], y[train])
+            model = make_model(name, scale=scale, random_state=seed).fit(X[train], y[train])
         p_stable[name] = model.predict_proba(X[test])[:, list(model.classes_).index(1)]
     for name, members in ENSEMBLES.items():
         if name in models:
