@@ -209,7 +209,7 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
     evaluation = json.loads((out / "evaluation.json").read_text())
     assert [g["object"] for g in evaluation["grasps"]] == ["brick", "thin_plate"]
     assert set(evaluation["groups"]) == {"seen", "difficult"}
-    for name in ("epsilon_boxplot.png", "regressor_folds.png", "height_regressor.skops", "epsilon_validation.md"):
+    for name in ("epsilon_boxplot.png", "regressor_folds.png", "height_corrector.skops", "epsilon_validation.md"):
         assert (out / name).is_file(), name
     bad = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"vae_path={tmp_path / 'none'}",
               f"hydra.run.dir={tmp_path / 'bad'}")
@@ -217,3 +217,25 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
     assert "Traceback" not in bad.stderr
     missing = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"hydra.run.dir={tmp_path / 'bad2'}")
     assert missing.returncode == 2 and "vae_path must be given" in missing.stdout + missing.stderr
+
+
+def test_the_height_corrector_is_an_sklearn_estimator_that_saves_and_cross_validates(tmp_path):
+    from sklearn.model_selection import GroupKFold, cross_val_score
+
+    from tvgd.height.corrector import encode, load_height_corrector, make_height_corrector, save_height_corrector
+    from tvgd.height.regression import make_regressor
+    from tvgd.models.patch_vae import PatchVAE
+    rng = np.random.default_rng(0)
+    vae = PatchVAE(channels=7, size=8, latent=3, width=4).eval()
+    patches = rng.normal(size=(24, 7, 8, 8)).astype(np.float32)
+    target = rng.normal(0, 0.01, 24).astype(np.float32)             # metres, as the datasets hold it
+    # the same as encoding, regressing in cm and dividing by 100 by hand
+    regressor = make_regressor("linear", inner_folds=2).fit(encode(vae, patches), 100.0 * target).best_estimator_
+    corrector = make_height_corrector(vae, regressor).fit(patches, target)
+    expected = regressor.predict(encode(vae, patches)) / 100.0
+    np.testing.assert_array_equal(corrector.predict(patches), expected)
+    loaded = load_height_corrector(save_height_corrector(corrector, tmp_path / "corrector.skops"))
+    np.testing.assert_array_equal(loaded.predict(patches), corrector.predict(patches))
+    scores = cross_val_score(make_height_corrector(vae, make_regressor("linear", inner_folds=2)), patches, target,
+                             groups=np.repeat(np.arange(6), 4), cv=GroupKFold(3), scoring="neg_mean_absolute_error")
+    assert len(scores) == 3 and np.all(np.isfinite(scores))

@@ -17,58 +17,34 @@ import torch
 
 from ..sim.bench import Bench
 from ..sim.episodes import WorldGrasp, held, kept, run_grasp
+from .corrector import load_height_corrector
 from .dataset import HeightDatasetSettings, candidate_grasps, heuristic_and_patch, make_scene, observe, settings_from_dict
-
-
-class HeightCorrector:
-    """Patch -> height correction (m): the VAE's latent mean, then the regressor (trained in cm)."""
-
-    def __init__(self, vae, regressor, limits: tuple[float, float]):
-        self.vae, self.regressor, self.limits = vae.eval(), regressor, limits
-
-    def __call__(self, patches: np.ndarray) -> np.ndarray:
-        cm = self.regressor.predict(encode(self.vae, patches))
-        return np.clip(cm / 100.0, *self.limits)
-
-
-@torch.no_grad()
-def encode(vae, patches: np.ndarray, batch: int = 256) -> np.ndarray:
-    """Latent means (N, latent) of patches (N, C, S, S)."""
-    out = []
-    for a in range(0, len(patches), batch):
-        mean, _ = vae.encode(torch.as_tensor(np.asarray(patches[a:a + batch], dtype=np.float32)))
-        out.append(mean.numpy())
-    return np.concatenate(out) if out else np.zeros((0, vae.config["latent"]), np.float32)
 
 
 _CORRECTOR: dict = {}
 
 
-def _corrector(vae_path: str, regressor_path: str, limits) -> HeightCorrector:
-    """One corrector per process (workers load the files once)."""
-    key = (vae_path, regressor_path)
-    if key not in _CORRECTOR:
-        from ..models.patch_vae import load_patch_vae
-        from ..io.sklearn_models import load_sklearn_model
-        from .regression import TRUSTED_TYPES
+def _corrector(path: str):
+    """One corrector per process (workers load the file once)."""
+    if path not in _CORRECTOR:
         torch.set_num_threads(1)
-        _CORRECTOR[key] = HeightCorrector(load_patch_vae(vae_path), load_sklearn_model(regressor_path, TRUSTED_TYPES),
-                                          tuple(limits))
-    return _CORRECTOR[key]
+        _CORRECTOR[path] = load_height_corrector(path)
+    return _CORRECTOR[path]
 
 
 def evaluate_scene(task) -> list[dict]:
     """Every candidate of one evaluation scene, without and with the correction."""
-    settings, index, vae_path, regressor_path, constant = task
+    settings, index, corrector_path, constant = task
     s = settings_from_dict(settings)
-    corrector = _corrector(vae_path, regressor_path, (min(s.offsets), max(s.offsets)))
+    corrector = _corrector(corrector_path)
     scene, rng, name = make_scene(s, index)
     bench = Bench(scene, s.bench_config())
     rgb, hmap = observe(bench, s, rng)
     rows = []
     for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
-        correction = float(corrector(patch[None])[0])
+        # clipped to the heights the dataset tried
+        correction = float(np.clip(corrector.predict(patch[None])[0], min(s.offsets), max(s.offsets)))
         row = {"object": name, "scene": index, "z_initial": z_i, "correction": correction}
         for key, z in (("without", z_i), ("with", z_i + correction), ("constant", z_i + constant)):
             rec = run_grasp(bench, WorldGrasp(grasp.x, grasp.y, float(z), grasp.yaw, grasp.opening),
@@ -78,13 +54,13 @@ def evaluate_scene(task) -> list[dict]:
     return rows
 
 
-def evaluation_tasks(s: HeightDatasetSettings, objects, scenes_per_object: int, seed: int, vae_path, regressor_path,
+def evaluation_tasks(s: HeightDatasetSettings, objects, scenes_per_object: int, seed: int, corrector_path,
                      constant: float):
     """One task per scene: ``scenes_per_object`` scenes of each object, seeded apart from training."""
     tasks = []
     for name in objects:
         per_object = replace(s, objects=(name,), seed=seed, n_scenes=scenes_per_object)
-        tasks += [(asdict(per_object), i, str(vae_path), str(regressor_path), float(constant))
+        tasks += [(asdict(per_object), i, str(corrector_path), float(constant))
                   for i in range(scenes_per_object)]
     return tasks
 

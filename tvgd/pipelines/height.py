@@ -10,7 +10,8 @@ architecture as plain metadata), Lightning checkpoints and TensorBoard logs with
   ``epsilon_boxplot.png`` (Figure 10);
 - the regressor study on the VAE's latent means: ``regressors.md``, ``regressor_folds.png``
   (Figure 11) and ``metrics.json`` (each regressor's MAE per fold and mean, in cm);
-- the final regressor refit on all grasps, ``height_regressor.skops``;
+- the height corrector (patch -> correction in m: the VAE encoder and the chosen regressor refit on all
+  grasps, one scikit-learn Pipeline), ``height_corrector.skops``;
 - grasping with vs without the correction on new scenes: ``evaluation.md`` / ``.json`` (Table III).
 """
 
@@ -133,7 +134,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     from ..height.objects import HEIGHT_OBJECTS
     from ..models.patch_vae import load_patch_vae
     from ..parallel import ordered_map
-    from ..io.sklearn_models import save_sklearn_model
+    from ..height.corrector import encode, make_height_corrector, save_height_corrector
     names = tuple(cfg.regressors)
     unknown = [n for n in names if n not in regression.REGRESSOR_NAMES]
     if unknown or not names:
@@ -161,7 +162,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
 
     # Figure 11: the regressors on the VAE's latent means, target in cm
     usable = data.best >= 0
-    x = evaluation.encode(vae, data.patch[usable])
+    x = encode(vae, data.patch[usable])
     y = 100.0 * data.target[usable]
     study = regression.regressor_study(x, y, data.scene[usable], names, setting(cfg, "folds", int), seed, workers,
                                        progress)
@@ -169,8 +170,10 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     write_text_atomic(out_dir / "regressors.md", table)
     regression.fold_figure(study, out_dir / "regressor_folds.png")
     chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
-    model = regression.make_regressor(chosen, random_state=seed).fit(x, y).best_estimator_
-    model_path = save_sklearn_model(model, out_dir / "height_regressor.skops")
+    best = regression.make_regressor(chosen, random_state=seed).fit(x, y).best_estimator_
+    # the whole patch -> correction (m) estimator, its regressor refit with the chosen settings
+    corrector = make_height_corrector(vae, best).fit(data.patch[usable], data.target[usable])
+    model_path = save_height_corrector(corrector, out_dir / "height_corrector.skops")
     metrics = {"regressors": {n: {"mae_cm_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
                                   "mae_cm_mean": study["mean"][n],
                                   "best_params_per_fold": [r["best_params"] for r in study["folds"]
@@ -186,7 +189,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     if n_eval > 0:
         s = settings_from_dict({**data.settings, "candidates_per_scene": setting(ev, "candidates_per_scene", int)})
         tasks = evaluation.evaluation_tasks(s, list(ev.seen) + list(ev.difficult), n_eval, setting(ev, "seed", int),
-                                            Path(cfg.vae_path).resolve(), model_path.resolve(), float(np.median(y)) / 100)
+                                            model_path.resolve(), float(np.median(y)) / 100)
         rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
                                            unit="scene", progress=progress) for r in scene]
         difficult = set(ev.difficult)

@@ -53,7 +53,7 @@ def height_vae(cfg: DictConfig) -> dict:
 def height_regressor(cfg: DictConfig) -> dict:
     from .height import run_height_regressor
     result = run_height_regressor(cfg)
-    head = f"run directory: {result['output_dir']}\nregressor: {result['model']}"
+    head = f"run directory: {result['output_dir']}\nheight corrector: {result['model']}"
     return {**result, "report": "\n".join(filter(None, [head, _lines(result, ("epsilon", "table", "evaluation"))]))}
 
 

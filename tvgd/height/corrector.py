@@ -1,0 +1,93 @@
+"""The height correction as one scikit-learn estimator: grasp patch -> the correction z_c - z_i (m).
+
+``make_height_corrector(vae, regressor)`` is a Pipeline of
+- ``PatchEncoder``: the patch VAE's latent means (the VAE's weights held as numpy arrays, so the
+  whole pipeline saves with ``skops`` and loads without running code), and
+- a ``TransformedTargetRegressor`` that trains ``regressor`` on the correction in centimetres, as
+  the regressor study does, while the pipeline takes and predicts metres.
+
+It cross-validates, grid-searches and saves like the stability models, e.g.
+``cross_val_score(make_height_corrector(vae, make_regressor("svr")), patches, target_m,
+groups=scene, cv=GroupKFold(4))``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.compose import TransformedTargetRegressor
+from sklearn.pipeline import Pipeline
+
+from ..errors import SettingsError
+from ..io.sklearn_models import load_sklearn_model, save_sklearn_model
+from ..models.patch_vae import PatchVAE
+from .regression import TRUSTED_TYPES
+
+
+def metres_to_cm(y):
+    return 100.0 * np.asarray(y)           # the target's own dtype, as the regressor study computes it
+
+
+def cm_to_metres(y):
+    return np.asarray(y) / 100.0           # the prediction's own dtype, as the evaluation computed it
+
+
+@torch.no_grad()
+def encode(vae, patches: np.ndarray, batch: int = 256) -> np.ndarray:
+    """Latent means (N, latent) of patches (N, C, S, S)."""
+    out = []
+    for a in range(0, len(patches), batch):
+        mean, _ = vae.encode(torch.as_tensor(np.asarray(patches[a:a + batch], dtype=np.float32)))
+        out.append(mean.numpy())
+    return np.concatenate(out) if out else np.zeros((0, vae.config["latent"]), np.float32)
+
+
+class PatchEncoder(TransformerMixin, BaseEstimator):
+    """Grasp patches (N, C, S, S) -> the patch VAE's latent means (N, latent). The VAE is trained
+    apart (``train.py +experiment=height_vae``); ``fit`` learns nothing."""
+
+    def __init__(self, vae_config: dict | None = None, vae_state: dict | None = None):
+        self.vae_config = vae_config
+        self.vae_state = vae_state
+
+    @classmethod
+    def from_vae(cls, vae: PatchVAE) -> "PatchEncoder":
+        return cls(dict(vae.config), {k: v.detach().cpu().numpy() for k, v in vae.state_dict().items()})
+
+    def vae(self) -> PatchVAE:
+        if self.vae_config is None or self.vae_state is None:
+            raise SettingsError("PatchEncoder needs a VAE: build it with PatchEncoder.from_vae(vae)")
+        net = PatchVAE(**self.vae_config)
+        net.load_state_dict({k: torch.as_tensor(v) for k, v in self.vae_state.items()})
+        return net.eval()
+
+    def fit(self, X, y=None):
+        return self
+
+    def transform(self, X) -> np.ndarray:
+        with torch.inference_mode():
+            return encode(self.vae(), np.asarray(X, dtype=np.float32))
+
+
+def make_height_corrector(vae: PatchVAE, regressor) -> Pipeline:
+    """Patch -> correction (m): the VAE's latent means, then ``regressor`` trained in cm."""
+    return Pipeline([("encode", PatchEncoder.from_vae(vae)),
+                     ("correct", TransformedTargetRegressor(regressor=regressor, func=metres_to_cm,
+                                                            inverse_func=cm_to_metres, check_inverse=False))])
+
+
+CORRECTOR_TRUSTED_TYPES = TRUSTED_TYPES + [
+    "sklearn.compose._target.TransformedTargetRegressor", "tvgd.height.corrector.PatchEncoder",
+    "tvgd.height.corrector.metres_to_cm", "tvgd.height.corrector.cm_to_metres",
+]
+
+
+def save_height_corrector(corrector: Pipeline, path):
+    return save_sklearn_model(corrector, path)
+
+
+def load_height_corrector(path) -> Pipeline:
+    """A corrector saved by ``save_height_corrector``; refused if it names any type outside
+    ``CORRECTOR_TRUSTED_TYPES``."""
+    return load_sklearn_model(path, CORRECTOR_TRUSTED_TYPES)
