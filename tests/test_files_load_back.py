@@ -399,7 +399,7 @@ def test_an_empty_chunk_file_is_simulated_again(tmp_path):
     out = tmp_path / "resumed.h5"
     parts = tmp_path / "resumed.h5.parts"
     parts.mkdir()
-    (parts / "settings.json").write_text(json.dumps({"scale": 3}))
+    (parts / "manifest.json").write_text(json.dumps({"settings": {"scale": 3}, "n_items": 10, "chunk": 4}))
     (parts / "chunk_00001.npz").write_bytes(b"")          # damaged outside the build
     _build(out)
     with h5py.File(clean) as a, h5py.File(out) as b:
@@ -441,3 +441,19 @@ def test_a_killed_writes_temporary_is_removed_when_the_build_resumes(tmp_path):
     out = _build(tmp_path / "resumed.h5")             # resumes past the stale temporary
     with h5py.File(clean) as a, h5py.File(out) as b:
         np.testing.assert_array_equal(a["value"][()], b["value"][()])
+
+
+def test_one_resume_policy_discards_parts_made_for_another_build(tmp_path, caplog):
+    from tvgd.parallel import resume_parts
+    parts = tmp_path / "out.h5.parts"
+    resume_parts(parts, {"settings": {"scale": 3}})
+    (parts / "chunk_00000.npz").write_bytes(b"done")
+    resume_parts(parts, {"settings": {"scale": 3}})            # the same build: resumed, the chunk kept
+    assert (parts / "chunk_00000.npz").exists()
+    with caplog.at_level("WARNING"):
+        resume_parts(parts, {"settings": {"scale": 4}})        # another build: discarded, saying why
+    assert not (parts / "chunk_00000.npz").exists() and "made with another settings" in caplog.text
+    # a finished output made with other settings is refused, never overwritten
+    out = _build(tmp_path / "finished.h5")
+    with pytest.raises(DataFormatError, match="exists and was built with other settings"):
+        _build(out, settings={"scale": 5})

@@ -161,11 +161,12 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     """A resumable, shardable build of ``n_items`` items into one file ``out``.
 
     The items are cut into chunks of ``chunk``; ``simulate((path, settings, indices))`` writes one
-    chunk's ``.npz`` atomically under ``OUT.parts/``, in parallel processes. A chunk whose file
+    chunk's ``.npz`` atomically under ``OUT.parts/``, in parallel processes (``resume_parts`` decides
+whether an existing ``OUT.parts`` is resumed or discarded). A chunk whose file
     exists is done, so an interrupted build resumes; ``shard="i/n"`` builds only that part of the
     chunks (on another machine). The first run that finds every chunk calls ``join(chunk_paths,
     out)`` and removes the parts. ``settings`` (plain data) is recorded beside the parts, and parts
-    made with other settings are refused. ``join`` writes an HDF5 file with ``settings`` as JSON in
+    made for another build are discarded (``resume_parts``). ``join`` writes an HDF5 file with ``settings`` as JSON in
     its ``settings`` attribute: an existing ``out`` is returned as it is when it holds the same
     settings, and refused otherwise. Returns ``out``, or None while chunks are missing.
     """
@@ -176,14 +177,7 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     if out.is_file():
         return _existing_output(out, settings)
     parts = out.with_name(out.name + ".parts")
-    parts.mkdir(parents=True, exist_ok=True)
-    settings_file = parts / "settings.json"
-    if settings_file.is_file() and json.loads(settings_file.read_text()) != json.loads(json.dumps(settings)):
-        raise DataFormatError(settings_file, "these parts were simulated with other settings; use another output "
-                                             "or the same settings to resume")
-    remove_stale_temporaries(parts)                    # half-written chunks of a killed run
-    with atomic_path(settings_file) as tmp:
-        tmp.write_text(json.dumps(settings, indent=1))
+    resume_parts(parts, {"settings": settings, "n_items": n_items, "chunk": chunk})
     chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
     paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
     mine = range(len(chunks))[shard_slice(len(chunks), shard)]
@@ -204,6 +198,35 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     join(paths, out)
     shutil.rmtree(parts)
     return out
+
+
+def resume_parts(parts: Path, manifest: dict) -> None:
+    """The one resume policy of the chunked builders, for their unfinished work. ``parts`` is
+    reused when its ``manifest.json`` equals ``manifest`` (the settings and inputs of this build),
+    after removing the temporaries of writes a killed run never finished. A ``parts`` folder made
+    for another build cannot be used by this one: it is discarded, with a warning naming what
+    differs. (A finished output made with other settings is never overwritten: the builders
+    refuse it.)"""
+    parts = Path(parts)
+    manifest = json.loads(json.dumps(manifest))            # as it reads back from the file
+    file = parts / "manifest.json"
+    if file.is_file():
+        try:
+            old = json.loads(file.read_text())
+        except ValueError:
+            old = {}
+        if old == manifest:
+            remove_stale_temporaries(parts)
+            return
+        why = [k for k in manifest if not isinstance(old, dict) or old.get(k) != manifest[k]] or ["unreadable manifest"]
+        log.warning("discarding %s: it was made with another %s; starting afresh", parts, ", ".join(why))
+    elif parts.exists():
+        log.warning("discarding %s: it has no manifest of the build it belongs to; starting afresh", parts)
+    if parts.exists():
+        shutil.rmtree(parts)
+    parts.mkdir(parents=True)
+    with atomic_path(file) as tmp:
+        tmp.write_text(json.dumps(manifest, indent=1))
 
 
 def _existing_output(out: Path, settings: dict) -> Path:

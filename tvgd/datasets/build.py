@@ -49,9 +49,9 @@ from ..grasp import render_grasp_maps
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
-from ..io.atomic import atomic_path, remove_stale_temporaries, write_text_atomic
+from ..io.atomic import atomic_path
 from ..io.errors import SettingsError, check_settings
-from ..parallel import check_writable, ordered_map, shard_slice
+from ..parallel import check_writable, ordered_map, resume_parts, shard_slice
 from ..tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -247,25 +247,6 @@ def _join(chunks: list[Path], f: h5py.File) -> int:
     return nan_skipped
 
 
-def _parts_folder(parts: Path, manifest: dict) -> None:
-    """Reuse ``parts`` if it was made for exactly this build, else start it afresh (saying why)."""
-    file = parts / "manifest.json"
-    if file.is_file():
-        try:
-            old = json.loads(file.read_text())
-        except ValueError:
-            old = {}
-        if old == manifest:
-            remove_stale_temporaries(parts)             # temporaries of a killed write
-            return
-        why = [k for k in manifest if old.get(k) != manifest[k]] or ["unreadable manifest"]
-        log.warning("discarding %s: it was made with another %s; starting afresh", parts, ", ".join(why))
-    if parts.exists():
-        shutil.rmtree(parts)
-    parts.mkdir(parents=True)
-    write_text_atomic(file, json.dumps(manifest, indent=1))
-
-
 def _write_chunk(path: Path, settings: BuildSettings, results: list, nan_skipped: int) -> None:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
@@ -310,7 +291,7 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
                 "shard": shard or "0/1", "chunk_images": CHUNK_IMAGES}
     parts = out.with_name(out.name + ".parts")
     out.parent.mkdir(parents=True, exist_ok=True)
-    _parts_folder(parts, manifest)
+    resume_parts(parts, manifest)
     # images are numbered within the shard, so that splits of one file see 0..n-1
     chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
     chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
