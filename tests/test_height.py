@@ -202,9 +202,10 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
     out = tmp_path / "reg"
     metrics = json.loads((out / "metrics.json").read_text())
     for name in ("linear", "svr"):
-        per_fold = metrics["regressors"][name]["mae_cm_per_fold"]
-        assert len(per_fold) == 4 and metrics["regressors"][name]["mae_cm_mean"] == pytest.approx(np.mean(per_fold))
-        assert f"| {name} | " + " | ".join(f"{v:.3f}" for v in per_fold) in (out / "regressors.md").read_text()
+        per_fold = metrics["regressors"][name]["mae_m_per_fold"]
+        assert len(per_fold) == 4 and metrics["regressors"][name]["mae_m_mean"] == pytest.approx(np.mean(per_fold))
+        # the file holds metres, the table shows cm
+        assert f"| {name} | " + " | ".join(f"{100 * v:.3f}" for v in per_fold) in (out / "regressors.md").read_text()
     assert metrics["grasps"] + metrics["no_contact_at_any_height"] == 8
     evaluation = json.loads((out / "evaluation.json").read_text())
     assert [g["object"] for g in evaluation["grasps"]] == ["brick", "thin_plate"]

@@ -73,7 +73,7 @@ def summarise(rows: list[dict], difficult) -> dict:
         for key in ("without", "with", "constant"):
             out[f"kept_rate_{key}"] = float(np.mean([kept(r[key]) for r in sel])) if sel else None
             out[f"held_rate_{key}"] = float(np.mean([held(r[key]) for r in sel])) if sel else None
-        out["mean_correction_cm"] = float(np.mean([100 * r["correction"] for r in sel])) if sel else None
+        out["mean_correction_m"] = float(np.mean([r["correction"] for r in sel])) if sel else None
         return out
     objects = {name: rates([r for r in rows if r["object"] == name]) for name in dict.fromkeys(r["object"] for r in rows)}
     groups = {"difficult": [n for n in objects if n in difficult], "seen": [n for n in objects if n not in difficult]}
@@ -95,7 +95,7 @@ def markdown(result: dict, difficult) -> str:
         kind = "difficult, unseen" if name in difficult else "seen, new poses"
         lines.append(f"| {name} | {kind} | {o['grasps']} | " + " | ".join(
             f"{100 * o[f'{m}_{k}']:.0f}" for m in ("kept_rate", "held_rate") for k in ("without", "with", "constant"))
-            + f" | {o['mean_correction_cm']:+.2f} |")
+            + f" | {100 * o['mean_correction_m']:+.2f} |")
     for group, g in result["groups"].items():
         lines.append(f"| **mean, {group}** | | | " + " | ".join(
             f"{100 * g[f'{m}_{k}']:.1f}" for m in ("kept_rate", "held_rate") for k in ("without", "with", "constant"))

@@ -174,11 +174,13 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     # the whole patch -> correction (m) estimator, its regressor refit with the chosen settings
     corrector = make_height_corrector(vae, best).fit(data.patch[usable], data.target[usable])
     model_path = save_height_corrector(corrector, out_dir / "height_corrector.skops")
-    metrics = {"regressors": {n: {"mae_cm_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
-                                  "mae_cm_mean": study["mean"][n],
+    # files hold metres; the study ran in cm (its grids are set in cm), and its tables show cm
+    metrics = {"regressors": {n: {"mae_m_per_fold": [r["mae"] / 100 for r in study["folds"] if r["regressor"] == n],
+                                  "mae_m_mean": study["mean"][n] / 100,
                                   "best_params_per_fold": [r["best_params"] for r in study["folds"]
                                                            if r["regressor"] == n]} for n in names},
-               "baseline_mae_cm": study["baseline"], "grasps": int(usable.sum()),
+               "baseline_mae_m": {"folds": [v / 100 for v in study["baseline"]["folds"]],
+                                  "mean": study["baseline"]["mean"] / 100}, "grasps": int(usable.sum()),
                "no_contact_at_any_height": int((~usable).sum()), "final_regressor": chosen,
                "epsilon_confusion": conf}
 
