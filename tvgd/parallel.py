@@ -161,18 +161,18 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     """A resumable, shardable build of ``n_items`` items into one file ``out``.
 
     The items are cut into chunks of ``chunk``; ``simulate((path, settings, indices))`` writes one
-    chunk's ``.npz`` atomically under ``OUT.parts/``, in parallel processes (``resume_parts`` decides
-whether an existing ``OUT.parts`` is resumed or discarded). A chunk whose file
-    exists is done, so an interrupted build resumes; ``shard="i/n"`` builds only that part of the
-    chunks (on another machine). The first run that finds every chunk calls ``join(chunk_paths,
-    out)`` and removes the parts. ``settings`` (plain data) is recorded beside the parts, and parts
-    made for another build are discarded (``resume_parts``). ``join`` writes an HDF5 file with ``settings`` as JSON in
-    its ``settings`` attribute: an existing ``out`` is returned as it is when it holds the same
-    settings, and refused otherwise. Returns ``out``, or None while chunks are missing.
+    chunk's ``.npz`` atomically under ``OUT.parts/``, in parallel processes. A chunk whose file
+    exists (and reads) is done, so an interrupted build resumes; ``shard="i/n"`` builds only that
+    part of the chunks (on another machine). The first run that finds every chunk calls
+    ``join(chunk_paths, out)`` and removes the parts. ``settings`` (plain data) is recorded beside
+    the parts, and parts made for another build are discarded (``resume_parts``). ``join`` writes
+    an HDF5 file with ``settings`` as JSON in its ``settings`` attribute: an existing ``out`` is
+    returned as it is when it holds the same settings, and refused otherwise. Returns ``out``, or
+    None while chunks are missing.
     """
     out = Path(out)
     check_workers(workers)
-    shard_slice(1, shard)
+    shard_slice(1, shard)                              # a bad shard is refused before any work
     check_output_file(out)
     if out.is_file():
         return _existing_output(out, settings)
@@ -181,11 +181,7 @@ whether an existing ``OUT.parts`` is resumed or discarded). A chunk whose file
     chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
     paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
     mine = range(len(chunks))[shard_slice(len(chunks), shard)]
-    for c in mine:
-        if paths[c].is_file() and not _readable_chunk(paths[c]):
-            log.warning("%s is empty or unreadable (damaged outside the build: chunks are written whole); "
-                        "simulating it again", paths[c])
-            paths[c].unlink()
+    discard_damaged([paths[c] for c in mine], _readable_npz)
     todo = [(str(paths[c]), settings, chunks[c]) for c in mine if not paths[c].is_file()]
     for _ in ordered_map(simulate, todo, workers, desc=f"simulate {out.name}", unit=unit, progress=progress,
                          total=len(mine), done=len(mine) - len(todo)):
@@ -214,11 +210,11 @@ def resume_parts(parts: Path, manifest: dict) -> None:
         try:
             old = json.loads(file.read_text())
         except ValueError:
-            old = {}
+            old = None
         if old == manifest:
             remove_stale_temporaries(parts)
             return
-        why = [k for k in manifest if not isinstance(old, dict) or old.get(k) != manifest[k]] or ["unreadable manifest"]
+        why = [k for k in manifest if old.get(k) != manifest[k]] if isinstance(old, dict) else ["unreadable manifest"]
         log.warning("discarding %s: it was made with another %s; starting afresh", parts, ", ".join(why))
     elif parts.exists():
         log.warning("discarding %s: it has no manifest of the build it belongs to; starting afresh", parts)
@@ -243,7 +239,17 @@ def _existing_output(out: Path, settings: dict) -> Path:
     return out
 
 
-def _readable_chunk(path: Path) -> bool:
+def discard_damaged(chunk_files, readable: Callable[[Path], bool]) -> None:
+    """Remove the chunk files that exist but do not read, so that they are built again. Chunks
+    are written whole (``atomic_path``), so such a file was damaged outside the build."""
+    for path in chunk_files:
+        if path.is_file() and not readable(path):
+            log.warning("%s is empty or unreadable (damaged outside the build: chunks are written whole); "
+                        "building it again", path)
+            path.unlink()
+
+
+def _readable_npz(path: Path) -> bool:
     import zipfile
 
     import numpy as np
@@ -258,7 +264,8 @@ def check_output_file(out, setting: str = "out") -> None:
     """An output file's path must not be a folder, and its folder must be writable."""
     out = Path(out)
     if out.exists() and not out.is_file():
-        raise DataFormatError(out, f"exists and is not a file (a folder?); {setting}= names the file to write")
+        what = " (it is a folder)" if out.is_dir() else ""
+        raise DataFormatError(out, f"exists and is not a file{what}; {setting}= names the file to write")
     if not out.exists():
         check_writable(out.parent, setting)
 

@@ -174,8 +174,9 @@ class InstanceLearner:
                 raise DataFormatError(path, f"not a learner memory: missing {missing}")
             for name in ("features", "actions", "rewards", "parents"):
                 check_hdf5_declared(path, name, f[name])
-            file_limits = np.asarray(f.attrs["limits"], dtype=float) if np.asarray(f.attrs["limits"]).dtype.kind in "fiu" \
-                else np.array([np.nan])
+            raw_limits = np.asarray(f.attrs["limits"])
+            # not numbers: refused by the layout check below, naming the attribute
+            file_limits = raw_limits.astype(float) if raw_limits.dtype.kind in "fiu" else np.array([np.nan])
             file_k, last_failed, state_text = f.attrs["k"], f.attrs["last_failed"], f.attrs["rng_state"]
             shapes = {name: f[name].shape for name in ("features", "actions", "rewards", "parents")}
             _check_memory_layout(path, shapes, file_limits, file_k)
@@ -234,8 +235,9 @@ def _check_memory_values(path, features, actions, rewards, parents, limits) -> N
                                     f"is outside the correction limits {limits.tolist()}")
     not_binary = np.flatnonzero((rewards != 0) & (rewards != 1))
     if len(not_binary):
-        raise DataFormatError(path, f"dataset 'rewards': entry {int(not_binary[0])} is {float(rewards[not_binary[0]])!r}; "
-                                    "a reward is 0 (failed) or 1 (succeeded)")
+        first = int(not_binary[0])
+        raise DataFormatError(path, f"dataset 'rewards': entry {first} is {float(rewards[first])!r}; a reward is 0 "
+                                    "(failed) or 1 (succeeded)")
     if parents.dtype.kind not in "iu":
         raise DataFormatError(path, f"dataset 'parents' holds {parents.dtype}, not entry indices")
     backwards = np.flatnonzero((parents < -1) | (parents >= np.arange(len(parents))))

@@ -50,8 +50,8 @@ from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
 from ..io.atomic import atomic_path
-from ..io.errors import SettingsError, check_settings
-from ..parallel import check_writable, ordered_map, resume_parts, shard_slice
+from ..io.errors import check_settings
+from ..parallel import check_output_file, check_writable, discard_damaged, ordered_map, resume_parts, shard_slice
 from ..tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -264,12 +264,10 @@ def _readable_chunk(path: Path) -> bool:
 
 
 def check_output_path(out) -> Path:
-    """The dataset file to write: not a folder, in a folder that can be made and written."""
+    """The dataset file to write: not a folder, in a folder that can be made and written (the
+    build replaces an existing file)."""
     out = Path(out)
-    if out.is_dir():
-        raise SettingsError(f"out={out} is a folder; give the path of the .h5 file to write")
-    if out.parent.exists() and not out.parent.is_dir():
-        raise SettingsError(f"out={out}: {out.parent} is not a folder")
+    check_output_file(out)
     check_writable(out.parent, "out")
     return out
 
@@ -295,11 +293,7 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
     # images are numbered within the shard, so that splits of one file see 0..n-1
     chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
     chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
-    for path in chunk_files:
-        if path.is_file() and not _readable_chunk(path):
-            log.warning("%s is empty or unreadable (damaged outside the build: chunks are written whole); "
-                        "building it again", path)
-            path.unlink()
+    discard_damaged(chunk_files, _readable_chunk)
     todo = [k for k, path in enumerate(chunk_files) if not path.is_file()]
     if len(todo) < len(chunk_files):
         log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))

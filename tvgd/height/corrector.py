@@ -56,11 +56,24 @@ class PatchEncoder(TransformerMixin, BaseEstimator):
         return cls(dict(vae.config), {k: v.detach().cpu().numpy() for k, v in vae.state_dict().items()})
 
     def vae(self) -> PatchVAE:
+        """The network, built from the arrays once per process (the evaluation encodes one
+        candidate at a time)."""
         if self.vae_config is None or self.vae_state is None:
             raise SettingsError("PatchEncoder needs a VAE: build it with PatchEncoder.from_vae(vae)")
-        net = PatchVAE(**self.vae_config)
-        net.load_state_dict({k: torch.as_tensor(v) for k, v in self.vae_state.items()})
-        return net.eval()
+        if getattr(self, "_vae", None) is None:
+            net = PatchVAE(**self.vae_config)
+            net.load_state_dict({k: torch.as_tensor(v) for k, v in self.vae_state.items()})
+            self._vae = net.eval()
+        return self._vae
+
+    def set_params(self, **params):
+        self._vae = None                         # built again from the new arrays
+        return super().set_params(**params)
+
+    def __getstate__(self):
+        state = super().__getstate__()
+        state.pop("_vae", None)                  # a saved encoder holds arrays only, never a torch module
+        return state
 
     def fit(self, X, y=None):
         return self

@@ -8,7 +8,19 @@ import numpy as np
 
 from .errors import DataFormatError
 
-_FLOAT32_MAX = float(np.finfo(np.float32).max)
+# the largest finite value a reading may hold: models and files keep readings as float32
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def read_utf8(path) -> str:
+    """The text of ``path``, UTF-8 with an optional byte-order mark; other bytes name the line."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8-sig")          # a byte-order mark (Excel's "CSV UTF-8") is not part of the text
+    except UnicodeDecodeError as e:
+        raise DataFormatError(path, f"byte 0x{data[e.start]:02x} is not UTF-8; save the file as UTF-8 (it looks "
+                                    "like another encoding, e.g. Latin-1 or Windows-1252)",
+                              line=data[:e.start].count(b"\n") + 1) from None
 
 
 def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[int, list[float]]]:
@@ -22,12 +34,7 @@ def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[i
     if not path.is_file():
         raise DataFormatError(path, "label file not found")
     rows = []
-    data = path.read_bytes()
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise DataFormatError(path, f"not a UTF-8 text file (byte 0x{data[e.start]:02x})",
-                              data[:e.start].count(b"\n") + 1) from None
+    text = read_utf8(path)
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
@@ -40,7 +47,7 @@ def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[i
             raise DataFormatError(path, f"not a number in {line.strip()!r}", lineno) from None
         if any(np.isinf(v) for v in values):
             raise DataFormatError(path, f"infinite value in {line.strip()!r}", lineno)
-        if any(abs(v) > _FLOAT32_MAX for v in values):
+        if any(abs(v) > FLOAT32_MAX for v in values):
             raise DataFormatError(path, f"value beyond float32's range in {line.strip()!r}", lineno)
         rows.append((lineno, values))
     return rows

@@ -44,16 +44,28 @@ def checked_network(spec: dict, shapes: dict, path, source: str = "net_config") 
             skeleton = build_network(spec, source=source)
     except Exception as e:            # a negative width, a bad option: the constructor's own error
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise DataFormatError(path, f"{source} {spec} does not describe a network that can be built ({first})") from None
-    want = {k: tuple(v.shape) for k, v in skeleton.state_dict().items()}
-    missing = [k for k in want if k not in shapes]
-    extra = [k for k in shapes if k not in want]
-    wrong = [k for k in want if k in shapes and tuple(shapes[k]) != want[k]]
-    if missing or extra or wrong:
-        what = (f"missing {missing[:3]}" if missing else f"unexpected {extra[:3]}" if extra else
-                f"{wrong[0]} is {tuple(shapes[wrong[0]])} where the network has {want[wrong[0]]}")
-        raise DataFormatError(path, f"its weights do not fit the network {spec} it names ({what})")
+        raise DataFormatError(path, f"{source} {spec} does not describe a network that can be built "
+                                    f"({first})") from None
+    mismatch = shape_mismatch({k: v.shape for k, v in skeleton.state_dict().items()}, shapes)
+    if mismatch:
+        raise DataFormatError(path, f"its weights do not fit the network {spec} it names ({mismatch})")
     return build_network(spec, source=source)
+
+
+def shape_mismatch(want: dict, stored: dict) -> str | None:
+    """How the tensors a file stores (name -> shape) differ from a network's, or None when they fit."""
+    want = {k: tuple(v) for k, v in want.items()}
+    stored = {k: tuple(v) for k, v in stored.items()}
+    missing = [k for k in want if k not in stored]
+    extra = [k for k in stored if k not in want]
+    wrong = [k for k in want if k in stored and stored[k] != want[k]]
+    if missing:
+        return f"missing tensors {missing[:3]}"
+    if extra:
+        return f"unexpected {extra[:3]}"
+    if wrong:
+        return f"{wrong[0]} is {stored[wrong[0]]} where the network has {want[wrong[0]]}"
+    return None
 
 
 def _check_constants(meta: dict, path: Path) -> None:
@@ -116,10 +128,10 @@ def _load_weights(net: torch.nn.Module, state: dict, path: Path) -> torch.nn.Mod
 
 
 def network_from_checkpoint(ckpt: dict, path="checkpoint") -> torch.nn.Module:
-    """The trained network of a checkpoint returned by ``load_checkpoint``."""
+    """The trained network of a checkpoint returned by ``load_checkpoint`` (which has checked that
+    its weights fit the network it names)."""
     state = {k[len("net."):]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
-    spec = ckpt["hyper_parameters"]["net_config"]
-    return _load_weights(checked_network(spec, {k: v.shape for k, v in state.items()}, path), state, Path(path))
+    return _load_weights(build_network(ckpt["hyper_parameters"]["net_config"]), state, Path(path))
 
 
 def export_safetensors(ckpt_path, out_path) -> tuple[Path, Path]:

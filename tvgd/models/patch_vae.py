@@ -69,6 +69,7 @@ def load_patch_vae(path) -> PatchVAE:
     from safetensors.torch import load_file
 
     from ..io.errors import DataFormatError
+    from .checkpoints import shape_mismatch
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such VAE file (train one with python train.py +experiment=height_vae)")
@@ -94,12 +95,9 @@ def load_patch_vae(path) -> PatchVAE:
             want = {k: tuple(v.shape) for k, v in PatchVAE(**config).state_dict().items()}
     except ValueError as e:
         raise DataFormatError(path, f"patch_vae metadata {config}: {e}") from None
-    missing = [k for k in want if k not in shapes]
-    wrong = [k for k in shapes if k not in want or shapes[k] != want[k]]
-    if missing or wrong:
-        what = f"missing tensors {missing[:3]}" if missing else f"tensor {wrong[0]} of shape {shapes[wrong[0]]} " \
-            f"where the metadata's network has {want.get(wrong[0], 'none')}"
-        raise DataFormatError(path, f"the stored tensors do not fit the patch_vae metadata {config} ({what})")
+    mismatch = shape_mismatch(want, shapes)
+    if mismatch:
+        raise DataFormatError(path, f"the stored tensors do not fit the patch_vae metadata {config} ({mismatch})")
     vae = PatchVAE(**config)
     vae.load_state_dict(load_file(str(path)))
     return vae.eval()

@@ -58,11 +58,11 @@ def matching_checkpoint(net_config: dict, path) -> dict:
     return ckpt
 
 
-def init_weights(module, path) -> None:
-    """Start from the network weights of the checkpoint at ``path`` (fine-tuning: the optimiser,
-    the learning-rate schedule and the step count start fresh). The networks must match."""
+def init_weights(module, ckpt: dict, path) -> None:
+    """Start from the network weights of ``ckpt``, the checkpoint at ``path`` checked by
+    ``matching_checkpoint`` (fine-tuning: the optimiser, the learning-rate schedule and the step
+    count start fresh)."""
     from ..models.checkpoints import network_from_checkpoint
-    ckpt = matching_checkpoint(module.hparams.net_config, path)
     module.net.load_state_dict(network_from_checkpoint(ckpt, path).state_dict())
     log.info("network weights from %s", path)
 
@@ -108,9 +108,11 @@ def check_trainer(cfg: DictConfig) -> None:
 def train(cfg: DictConfig) -> dict:
     """Fit, then (``cfg.test``) evaluate the best checkpoint; returns paths and test metrics."""
     check_config(cfg)
-    for key in ("ckpt_path", "init_from"):       # checked before any data is built or read
-        if cfg.get(key):
-            matching_checkpoint(OmegaConf.to_container(cfg.model.net, resolve=True), cfg.get(key))
+    net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
+    # both checkpoints are checked before any data is built or read; the one to start from is kept
+    if cfg.get("ckpt_path"):
+        matching_checkpoint(net_config, cfg.ckpt_path)
+    start = matching_checkpoint(net_config, cfg.init_from) if cfg.get("init_from") else None
     L.seed_everything(cfg.seed, workers=True)
     path = dataset_path(cfg)
     settings = dataset_settings(path)
@@ -119,8 +121,8 @@ def train(cfg: DictConfig) -> dict:
                     path, settings["output_size"], cfg.input_size)
     datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
     module = build_module(cfg, settings)
-    if cfg.get("init_from"):
-        init_weights(module, cfg.init_from)
+    if start is not None:
+        init_weights(module, start, cfg.init_from)
     callbacks = instantiate_all(cfg.get("callbacks"))
     if not cfg.trainer.get("enable_progress_bar", True):   # Lightning refuses a bar callback then
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.ProgressBar)]

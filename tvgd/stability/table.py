@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io._text import FLOAT32_MAX, read_utf8
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError, SettingsError
 from ..io.limits import check_hdf5_declared
@@ -67,8 +68,6 @@ class TactileTable:
                 "groups": len(self.group_names)}
 
 
-# the largest finite value a taxel may hold: models and files keep readings as float32
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 # more taxels per grasp than any tactile array has: a file that declares more is refused unread
 MAX_TAXELS = 1 << 16
 
@@ -132,20 +131,9 @@ def read_tactile_table(path, label_column: str = "stable", group_column: str | N
     return _read_csv(path, label_column, group_column, feature_columns, positive_label)
 
 
-def _decode(path: Path) -> str:
-    data = path.read_bytes()
-    try:
-        return data.decode("utf-8-sig")          # a byte-order mark (Excel's "CSV UTF-8") is not part of the header
-    except UnicodeDecodeError as e:
-        line = data[:e.start].count(b"\n") + 1
-        raise DataFormatError(path, f"byte 0x{data[e.start]:02x} is not UTF-8; save the table as UTF-8 "
-                                    "(it looks like another encoding, e.g. Latin-1 or Windows-1252)",
-                              line=line) from None
-
-
 def _read_csv(path: Path, label_column, group_column, feature_columns, positive_label) -> TactileTable:
     try:
-        rows = list(csv.reader(io.StringIO(_decode(path), newline="")))
+        rows = list(csv.reader(io.StringIO(read_utf8(path), newline="")))
     except csv.Error as e:
         raise DataFormatError(path, f"not a readable CSV table ({e})") from None
     if len(rows) < 2:

@@ -116,11 +116,7 @@ class ContactArea:
         diff = self.difference(image) if diff is None else diff
         if self.blur_sigma > 0:
             diff = cv2.GaussianBlur(diff, (0, 0), self.blur_sigma)
-        # the robust noise level from every third pixel in each direction (the blur made
-        # neighbours alike anyway): the median and the median absolute deviation
-        sample = diff[::3, ::3].ravel()
-        centre = float(np.median(sample))
-        noise = 1.4826 * float(np.median(np.abs(sample - centre)))
+        centre, noise = _robust_level(diff)
         floor = max(self.threshold, centre + self.noise_factor * noise)
         # above the noise, cut at a fraction of the strongest difference: a blurred step edge
         # crosses half its height where the edge is, so the ellipse does not grow with the blur
@@ -191,11 +187,19 @@ class ContactArea:
             return None
         fit = _ellipse(cv2.fitEllipse(points[keep]))
         # contrast: the ridge over the level outside the boundary, in units of the image's noise
-        sample = diff[::3, ::3].ravel()
-        noise = max(1.4826 * float(np.median(np.abs(sample - np.median(sample)))), 0.5)
+        noise = max(_robust_level(diff)[1], 0.5)
         contrast = float(np.median(peak[keep] - profiles[keep, -1])) / noise
         confidence = float(keep.mean()) * (1.0 - np.exp(-max(contrast, 0.0) / self.contrast_scale))
         return Ellipse(fit.center, fit.axes, fit.angle, _area_inside(fit, diff.shape), confidence, contrast)
+
+
+def _robust_level(diff: np.ndarray) -> tuple[float, float]:
+    """The difference image's background level and noise (its median and the standard deviation
+    its median absolute deviation implies), from every third pixel in each direction: a blurred
+    image's neighbours are alike anyway."""
+    sample = diff[::3, ::3].ravel()
+    centre = float(np.median(sample))
+    return centre, 1.4826 * float(np.median(np.abs(sample - centre)))
 
 
 def _ellipse(fit) -> Ellipse:
@@ -210,12 +214,10 @@ def _ellipse(fit) -> Ellipse:
 
 def _area_inside(e: Ellipse, shape) -> float:
     """The ellipse's area within the image: a contact cannot be larger than the sensor's pad."""
-    (cx, cy), (a, b) = e.center, e.axes
+    (cx, cy), a = e.center, e.axes[0]
     if cx - a >= 0 and cy - a >= 0 and cx + a <= shape[1] - 1 and cy + a <= shape[0] - 1:
         return e.area                                   # wholly inside (a bounds both axes)
-    mask = np.zeros(shape[:2], np.uint8)
-    cv2.ellipse(mask, ((cx, cy), (2 * a, 2 * b), float(np.degrees(e.angle))), 1, -1)
-    return float(min(e.area, cv2.countNonZero(mask)))
+    return float(min(e.area, ellipse_mask(e, shape).sum()))
 
 
 def _normalised_radius(points: np.ndarray, e: Ellipse) -> np.ndarray:
