@@ -11,7 +11,8 @@ views_per_set: 2         # scenes per object set (same objects, new arrangement)
 objects_per_scene: [1, 4]
 candidates_per_object: 6 # executed grasps per object and scene (every one that holds is a positive)
 test_force: 20.0         # N, force limit of each candidate's first try
-force_margin: 1.25       # label = voltages measured at (minimal holding force) x margin
+label:
+  safety_factor: 1.5     # label = voltages measured at (minimal holding force) x this (people grip at 1.2-2x the slip force)
 force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
 opening_beyond_object: [0.02, 0.06]  # m, how much wider than the object the gripper opens (Cornell's labels: ~2x the width)
@@ -32,10 +33,11 @@ pad_grid: [8, 8]         # taxels per pad (rows along the finger, cols across)
 fsr:                     # fingertip FSR model U = k F + b (TVGD paper's calibration)
   k: -0.126
   b: 5.084
-exclude_materials: []    # presets never drawn; the force-control test set's (tvgd.sim.objects.FORCE_TEST_MATERIALS):
-                         # [lego_brick, metal_part, plastic_bottle, printed_part, tennis_ball, tetra_pak]
+exclude_families: []     # material families never drawn (tvgd.sim.families); the force-control test objects' are
+                         # [abs_plastic, bubble_rubber, carton, felt, metal, printed_plastic, rubber, thin_plastic]
+stream: train            # seed stream: train, or force_test (the force-control test's objects; never train on it)
 mesh_library: null       # a mesh library from data_tools/convert_mesh_assets.py
-mesh_objects: 0.0        # share of objects drawn from mesh_library (with a material preset's physics)
+mesh_objects: 0.0        # share of objects drawn from mesh_library (with a material family's look and physics)
 workers: null            # processes; null = all cores
 executor: null           # a Dask scheduler (tcp://host:8786) or local:N to run the work on a cluster; null = local processes
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes

@@ -26,7 +26,7 @@ from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, 
 
 def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
     ints = ("n_scenes", "seed", "views_per_set", "candidates_per_object")
-    floats = ("test_force", "force_margin", "force_tolerance", "grasp_depth", "voltage_noise")
+    floats = ("test_force", "force_tolerance", "grasp_depth", "voltage_noise")
     cam, noise, look = cfg.camera, cfg.depth_noise, cfg.appearance
     camera = CameraConfig(**{k: setting(cam, k, float) for k in ("height", "fovy", "tilt", "azimuth", "roll")},
                           image_size=setting(cam, "image_size", (tuple, int)), target=setting(cam, "target", (tuple, float)),
@@ -42,7 +42,8 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         opening_beyond_object=setting(cfg, "opening_beyond_object", (tuple, float)),
         appearance=appearance, pad_grid=setting(cfg, "pad_grid", (tuple, int)),
         fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
-        exclude_materials=tuple(cfg.exclude_materials or ()), mesh_objects=setting(cfg, "mesh_objects", float),
+        safety_factor=setting(cfg, "label.safety_factor", float), stream=str(cfg.stream),
+        exclude_families=tuple(cfg.exclude_families or ()), mesh_objects=setting(cfg, "mesh_objects", float),
         mesh_library=None if cfg.mesh_library is None else str(Path(cfg.mesh_library).resolve()))
 
 

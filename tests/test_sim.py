@@ -433,7 +433,7 @@ def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
 
 
 def test_build_sim_grasp_dataset_cli(tmp_path):
-    out = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", "seed=1", f"out={tmp_path / 'd'}",
+    out = subprocess.run([sys.executable, "data_tools/build_sim_grasp_dataset.py", "n_scenes=1", "seed=0", f"out={tmp_path / 'd'}",
                           "candidates_per_object=2", "force_tolerance=0.2", "objects_per_scene=[1,1]", "progress=false",
                           f"hydra.run.dir={tmp_path / 'run'}"], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -21,6 +21,10 @@ its augmented copies), all at ``output_size`` x ``output_size``:
 ``rect_volts``      (R, 2) float32      fingertip voltages (left, right), NaN = no label
 ==================  ==================  ==================================================
 
+A dataset built from a simulated folder also holds that folder's ``sim_settings.json`` in
+``attrs["simulation"]``: the material families, seed stream and label safety factor its scenes
+were made with, which a trained checkpoint records.
+
 The build is crash-safe by construction. Images are processed in chunks of ``CHUNK_IMAGES``;
 each chunk is written to its own file in ``OUT.parts/`` under a temporary name and renamed when
 complete (after an fsync), and ``OUT`` itself appears only when the chunks are joined, the same
@@ -318,6 +322,9 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
         with h5py.File(tmp, "w") as f:
             f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(), n_images=len(indices),
                            root=root_path, object_ids_from=object_note, shard=shard or "0/1")
+            simulated = Path(root, "sim_settings.json")
+            if simulated.is_file():      # a simulated source: its settings go with the data (families, seed stream)
+                f.attrs["simulation"] = simulated.read_text()
             _create_layout(f, settings.output_size)
             f.attrs["nan_groups_skipped"] = _join(chunk_files, f)
     os.replace(joined, out)

@@ -21,9 +21,10 @@ DEFAULT_SCENES = 32
 def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_scenes: int = DEFAULT_SCENES,
                           seed: int = 0) -> Path:
     from ..sim.bench import PHYSICS_VERSION
+    from ..sim.grasp_dataset import SIM_DATASET_VERSION
     cache_dir = Path(cache_dir)
-    # the name carries the bench's physics version: a cache labelled under older physics is not reused
-    name = f"sim_cornell_{n_scenes}_s{seed}_p{PHYSICS_VERSION}"
+    # the name carries the bench's physics and the labels' versions: a cache made otherwise is not reused
+    name = f"sim_cornell_{n_scenes}_s{seed}_p{PHYSICS_VERSION}_d{SIM_DATASET_VERSION}"
     out = cache_dir / f"{name}_{output_size}.h5"
     if out.is_file():
         return out

@@ -1,6 +1,7 @@
 """The simulated tactile grasping bench on MuJoCo.
 
-- ``objects``: the object library and material presets;
+- ``objects``: the object library and material presets; ``families``: material families (a look that
+  shows what an object is made of, physics drawn from handbook ranges) and the force-control test objects;
 - ``camera``: the RGB-D camera's pose, intrinsics and dataset presets;
 - ``mjcf``: the gripper, pads, placed objects and scene, and the MJCF they are compiled from;
 - ``bench``: the compiled scene: physics, gripper control, sensor read-outs;

@@ -37,6 +37,8 @@ class Texture:
     random: float = 0.0
     markrgb: tuple = (0.0, 0.0, 0.0)
     repeat: float = 4.0
+    specular: float = 0.2             # MuJoCo material: strength and sharpness of highlights
+    shininess: float = 0.5
 
     def __post_init__(self):
         if self.builtin not in BUILTINS or self.mark not in MARKS:
@@ -51,7 +53,8 @@ class Texture:
                    f'markrgb="{_fmt(self.markrgb)}" width="128" height="128"/>')
         reps = max(1.0, self.repeat * size)
         repeat = f' texrepeat="{reps:.3g} {reps:.3g}"' if kind == "2d" else ""
-        return texture + f'<material name="{name}" texture="{name}_tex"{repeat} rgba="1 1 1 1" specular="0.2"/>'
+        return texture + (f'<material name="{name}" texture="{name}_tex"{repeat} rgba="1 1 1 1" '
+                          f'specular="{self.specular:.3g}" shininess="{self.shininess:.3g}"/>')
 
 
 @dataclass(frozen=True)
@@ -175,8 +178,7 @@ def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRan
                       view: float = 0.25) -> Appearance:
     """A look for the scene of ``placed_objects`` (``PlacedObject``s); distractors lie within
     ``view`` m of the table centre, clear of the objects."""
-    objects = tuple(random_texture(rng, p.obj.rgba) if not p.obj.transparent and rng.random() < r.textured_objects
-                    else None for p in placed_objects)
+    objects = tuple(_object_texture(rng, p.obj, r) for p in placed_objects)
     lights = tuple(Light(direction=tuple(float(v) for v in _light_direction(rng)),
                          diffuse=tuple(float(v) for v in rng.uniform(0.1, 0.4) * rng.uniform(0.7, 1.0, 3)))
                    for _ in range(int(rng.integers(r.extra_lights[0], r.extra_lights[1] + 1))))
@@ -196,6 +198,17 @@ def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRan
     return Appearance(table=random_table(rng), table_half=float(rng.uniform(0.6, 1.0)), floor=random_texture(rng),
                       backdrop=random_texture(rng), backdrop_distance=float(rng.uniform(1.0, 1.6)), objects=objects,
                       lights=lights, distractors=tuple(distractors), shadows=bool(rng.random() < 0.7))
+
+
+def _object_texture(rng, obj, r: AppearanceRandomisation):
+    """A material family's object always wears its family's texture class (what it is made of
+    shows); any other object a random texture around its colour, or (None) its flat colour."""
+    from .families import FAMILIES
+    if obj.material in FAMILIES:
+        return FAMILIES[obj.material].look.texture_for(rng, obj.rgba)
+    if not obj.transparent and rng.random() < r.textured_objects:
+        return random_texture(rng, obj.rgba)
+    return None
 
 
 def _light_direction(rng) -> np.ndarray:

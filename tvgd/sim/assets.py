@@ -162,14 +162,32 @@ def random_mesh_object(rng: np.random.Generator, library_path, material: str | M
     names = sorted(library)
     name = names[int(rng.integers(len(names)))]
     mat = material_named(rng, material)
+    parts, every, size = _resting_mesh(rng, library[name], max_width)
+    obj = with_random_physics(rng, mat, "mesh", size, compound_volume(parts), vertices=every, parts=parts)
+    return dataclasses.replace(obj, asset=name)
+
+
+def random_family_mesh_object(rng: np.random.Generator, library_path, family: str, max_width: float = 0.09) -> SimObject:
+    """A random object of the library, placed and scaled as ``random_mesh_object`` does, with the
+    look and physics of material ``family`` (``tvgd.sim.families``): mass = volume x density."""
+    from .families import family_object
+    library = load_mesh_library(str(library_path))
+    names = sorted(library)
+    name = names[int(rng.integers(len(names)))]
+    parts, every, size = _resting_mesh(rng, library[name], max_width)
+    obj = family_object(rng, family, geometry=("mesh", size, every, parts, compound_volume(parts)))
+    return dataclasses.replace(obj, asset=name)
+
+
+def _resting_mesh(rng: np.random.Generator, mesh_parts, max_width: float):
+    """(parts, all vertices, half-extents) of a library mesh turned to a random axis-aligned side
+    down and scaled by 0.6-1.0, less where its narrowest horizontal side would not fit ``max_width``."""
     # a random one of the six axis-aligned sides down: the same mesh gives several silhouettes
     axes = [np.eye(3)[list(p)] for p in ((0, 1, 2), (1, 2, 0), (2, 0, 1))][int(rng.integers(3))]
-    parts = [p @ axes.T * (1 if rng.random() < 0.5 else -1) for p in library[name]]
+    parts = [p @ axes.T * (1 if rng.random() < 0.5 else -1) for p in mesh_parts]
     every = np.concatenate(parts)
     narrow = float(np.min(np.ptp(every[:, :2], axis=0)))
     factor = min(rng.uniform(0.6, 1.0), max_width / max(narrow, 1e-6))
     parts = [p * factor for p in parts]
     every = np.concatenate(parts)
-    size = tuple(np.abs(every).max(axis=0))
-    obj = with_random_physics(rng, mat, "mesh", size, compound_volume(parts), vertices=every, parts=parts)
-    return dataclasses.replace(obj, asset=name)
+    return parts, every, tuple(np.abs(every).max(axis=0))

@@ -20,13 +20,13 @@ from ..errors import SettingsError
 
 def dataset_preview(root, out_png, n: int = 4) -> Path:
     """RGB with positive (green, opening edge thick) and negative (red) rectangles, and depth, for
-    the first ``n`` images of a simulated dataset; the objects' materials in each title."""
+    the first ``n`` images of a simulated dataset; the objects' material families in each title."""
     samples = find_cornell_samples(root)[:n]
     fig, axes = plt.subplots(2, len(samples), figsize=(3.2 * len(samples), 6.4), squeeze=False)
     for k, sample in enumerate(samples):
         data = load_cornell_sample(sample, with_negatives=True)
         meta_path = Path(root) / "meta" / f"{Path(sample.name).name}.json"
-        materials = [o["material"] for o in json.loads(meta_path.read_text())["objects"]] if meta_path.is_file() else []
+        materials = [o["family"] for o in json.loads(meta_path.read_text())["objects"]] if meta_path.is_file() else []
         ax = axes[0, k]
         ax.imshow(data["rgb"])
         for corners, colour in [(c, "red") for c in data["negatives"].corners] + \

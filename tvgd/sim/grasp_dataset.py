@@ -4,15 +4,21 @@ Per scene the camera image is rendered, candidate grasps are sampled around each
 executed on the bench. Grasps that lift the object and keep it through the shake are positive
 rectangles; grasps that drop it, or hit the table or an object on the way down, are negatives.
 Each positive carries the two fingertip voltages measured (through the FSR model U = k F + b)
-while holding the object at its minimal holding force (found to ``force_tolerance``) times a
-safety margin: the label is measured, not assigned.
+while holding the object at its minimal holding force (found to ``force_tolerance``) times
+``safety_factor``: the label is measured, not assigned. People grip at about 1.2-2x the force at
+which an object would slip (Johansson & Westling 1984), and the TVGD labels are the forces people
+used, so the default factor is 1.5; the minimal force and its bracket are kept beside the label.
+
+Objects are drawn from material families (``tvgd.sim.families``): their look shows what they
+are made of and their mass is volume x density, so the label force follows from what the image
+shows, as it does for real objects.
 
 Layout written under ``out`` (readable by ``tvgd.io.cornell`` unchanged)::
 
     01/pcd0100r.png  01/pcd0100d.tiff  01/pcd0100cpos.txt  01/pcd0100cneg.txt
     01/tactile/pcd0100cpos_force.txt
-    meta/pcd0100.json      objects, camera, every executed grasp and its outcome, the force
-                           tolerance (written last)
+    meta/pcd0100.json      objects (family, volume, mass, ...), camera, every executed grasp and
+                           its outcome, the force tolerance and safety factor (written last)
     object_ids.txt         image number -> object-set id, for object-wise splits
 
 Scenes come in object sets: the same objects in ``views_per_set`` different arrangements, as
@@ -36,17 +42,20 @@ from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
-from .assets import load_mesh_library, random_mesh_object
+from .assets import load_mesh_library, random_family_mesh_object
 from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .grasp_sampling import support_width
-from .objects import MATERIALS, random_object
+from .families import FAMILIES, SEED_STREAMS, family_object, object_volume
 from .render import process_renderer
 from .scenes import random_scene
 
 log = logging.getLogger(__name__)
+
+# what the labels mean: 2 = material families, labels at safety_factor x the minimal holding force
+SIM_DATASET_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -57,7 +66,7 @@ class SimDatasetSettings:
     objects_per_scene: tuple = (1, 4)
     candidates_per_object: int = 6
     test_force: float = 20.0           # force limit of the first try of each candidate, N
-    force_margin: float = 1.25         # the label is measured at (minimal holding force) x margin
+    safety_factor: float = 1.5         # the label is measured at (minimal holding force) x this factor
     force_tolerance: float = 0.02      # relative precision of the minimal holding force
     grasp_depth: float = 0.015         # grasp point at most this far below the object's top, m
     # how much wider than the object the gripper opens (m, drawn per candidate in [lo, hi]): Cornell's
@@ -70,9 +79,10 @@ class SimDatasetSettings:
     pad_grid: tuple = (8, 8)
     fsr_k: float = -0.126
     fsr_b: float = 5.084
-    exclude_materials: tuple = ()      # presets never drawn (e.g. FORCE_TEST_MATERIALS: held-out objects)
+    exclude_families: tuple = ()       # material families never drawn (e.g. FORCE_TEST_FAMILIES: unseen materials)
     mesh_library: str | None = None    # a converted mesh library (tvgd.sim.assets) to draw objects from
-    mesh_objects: float = 0.0          # share of the objects that are library meshes (with a preset's physics)
+    mesh_objects: float = 0.0          # share of the objects that are library meshes (with a family's physics)
+    stream: str = "train"              # seed stream (tvgd.sim.families.SEED_STREAMS); the force test has its own
 
     def __post_init__(self):
         # the nested settings come back from JSON (the task of a worker, sim_settings.json) as dicts
@@ -82,10 +92,12 @@ class SimDatasetSettings:
                 object.__setattr__(self, name, kind(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}))
             elif not isinstance(value, kind):
                 raise SettingsError(f"{name} must be a {kind.__name__} or a dict of its fields, got {value!r}")
-        unknown = [m for m in self.exclude_materials if m not in MATERIALS]
-        if unknown or len(set(self.exclude_materials)) >= len(MATERIALS):
-            raise SettingsError(f"exclude_materials must name some, not all, of {sorted(MATERIALS)}; got "
-                                f"{list(self.exclude_materials)}")
+        unknown = [m for m in self.exclude_families if m not in FAMILIES]
+        if unknown or len(set(self.exclude_families)) >= len(FAMILIES):
+            raise SettingsError(f"exclude_families must name some, not all, of {sorted(FAMILIES)}; got "
+                                f"{list(self.exclude_families)}")
+        if self.stream not in SEED_STREAMS:
+            raise SettingsError(f"stream must be one of {sorted(SEED_STREAMS)}, got {self.stream!r}")
         lo, hi = self.objects_per_scene
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"), (self.views_per_set >= 1, "views_per_set", "at least 1"),
                   (1 <= lo <= hi <= 4, "objects_per_scene", "[lo, hi] with 1 <= lo <= hi <= 4"),
@@ -95,7 +107,7 @@ class SimDatasetSettings:
                    "opening_beyond_object", "[lo, hi] m with 0 <= lo <= hi <= 0.1"),
                   (0 < self.test_force <= GripperConfig().max_force, "test_force",
                    f"in (0, {GripperConfig().max_force:g}] N"),
-                  (self.force_margin >= 1, "force_margin", "at least 1"),
+                  (1 <= self.safety_factor <= 4, "label.safety_factor", "in [1, 4]", self.safety_factor),
                   (0 < self.force_tolerance < 1, "force_tolerance", "in (0, 1)"),
                   (min(self.camera.image_size) >= 32, "camera.image_size", "at least 32 x 32 pixels"),
                   (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
@@ -187,7 +199,8 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
                 bracket = holding_force_bracket(bench, grasp, s.force_tolerance, high=s.test_force, settings=settings,
                                                 object_index=i, high_holds=first.outcome == "held")
                 f_min = None if bracket is None else bracket[1]
-                f_label = s.test_force if f_min is None else min(f_min * s.force_margin, s.test_force)
+                max_force = bench.config.gripper.max_force
+                f_label = s.test_force if f_min is None else min(f_min * s.safety_factor, max_force)
                 measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False)
                 if not measured.kept:          # the search is not exact: fall back to the first try
                     measured, f_label = first, s.test_force
@@ -198,24 +211,30 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
     return records
 
 
-def _scene_rngs(seed: int, index: int, views: int):
-    set_rng = np.random.default_rng([seed, index // views, 1])
-    return set_rng, np.random.default_rng([seed, index, 2])
+def _scene_rngs(stream: str, seed: int, index: int, views: int):
+    first = SEED_STREAMS[stream]
+    set_rng = np.random.default_rng([first, seed, index // views, 1])
+    return set_rng, np.random.default_rng([first, seed, index, 2])
 
 
 def make_scene(s: SimDatasetSettings, index: int):
     """The scene of image ``index``: its object set is shared with the other views of the set."""
-    set_rng, scene_rng = _scene_rngs(s.seed, index, s.views_per_set)
+    set_rng, scene_rng = _scene_rngs(s.stream, s.seed, index, s.views_per_set)
     lo, hi = s.objects_per_scene
-    allowed = sorted(set(MATERIALS) - set(s.exclude_materials))
+    allowed = training_families(s)
     objects = []
     for _ in range(int(set_rng.integers(lo, hi + 1))):
-        material = str(set_rng.choice(allowed))
+        family = str(set_rng.choice(allowed))
         if s.mesh_objects > 0 and set_rng.random() < s.mesh_objects:
-            objects.append(random_mesh_object(set_rng, s.mesh_library, material))
+            objects.append(random_family_mesh_object(set_rng, s.mesh_library, family))
         else:
-            objects.append(random_object(set_rng, material))
+            objects.append(family_object(set_rng, family))
     return random_scene(scene_rng, objects=objects), scene_rng
+
+
+def training_families(s: SimDatasetSettings) -> list[str]:
+    """The material families the scenes of ``s`` draw from."""
+    return sorted(set(FAMILIES) - set(s.exclude_families))
 
 
 def image_number(index: int) -> int:
@@ -264,12 +283,13 @@ def build_scene(task) -> tuple[int, int, int]:
     meta = {"image": stem, "set": index // s.views_per_set, "renderer": renderer.name,
             "camera": {**asdict(camera), "intrinsics": camera.intrinsics.tolist(),
                        "camera_to_world": camera.camera_to_world.tolist()}, **look,
-            "objects": [{"material": p.obj.material, "shape": p.obj.shape, "asset": p.obj.asset, "size": list(p.obj.size),
-                         "mass": p.obj.mass, "friction": p.obj.friction, "stiffness": p.obj.stiffness,
+            "objects": [{"family": p.obj.material, "shape": p.obj.shape, "asset": p.obj.asset, "size": list(p.obj.size),
+                         "volume": object_volume(p.obj), "mass": p.obj.mass, "friction": p.obj.friction, "stiffness": p.obj.stiffness,
                          "com_offset": list(p.obj.com_offset),
                          "position": bench.object_pose(k)[0].tolist(), "quat": bench.object_pose(k)[1].tolist()}
                         for k, p in enumerate(scene.objects)],
-            "force_tolerance": s.force_tolerance, "grasps": records, "skipped": not pos}
+            "force_tolerance": s.force_tolerance, "safety_factor": s.safety_factor, "stream": s.stream,
+            "grasps": records, "skipped": not pos}
     if pos:
         write_cornell_sample(folder, stem, rgb, depth, rectangles(pos, pos_volts), rectangles(neg))
     write_text_atomic(meta_path, json.dumps(meta, indent=1))      # last: marks the scene as done
@@ -286,7 +306,8 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     settings_file = out / "sim_settings.json"
     # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed.
     # Scenes are seeded by their index, so only n_scenes may differ: a larger one grows the dataset.
-    wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION}, indent=1, default=list)
+    wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION,
+                         "dataset_version": SIM_DATASET_VERSION}, indent=1, default=list)
     if settings_file.is_file():
         before = json.loads(settings_file.read_text())
         if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
@@ -319,17 +340,18 @@ def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
 
 
 def dataset_summary(out) -> dict:
-    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces, and
-    the labels per object (positives and negatives of each object of each scene, by material)."""
+    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces, the
+    labels per object (positives and negatives of each object of each scene, by family) and how
+    learnable the force labels are (``label_learnability``)."""
     metas = [json.loads(p.read_text()) for p in sorted(Path(out, "meta").glob("pcd*.json"))]
     outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
     forces = [g["label_force"] for m in metas for g in m["grasps"] if "label_force" in g]
-    per_object = {}             # material -> list of (positives, negatives), one per object and scene
+    per_object = {}             # family -> list of (positives, negatives), one per object and scene
     for m in metas:
         for k, obj in enumerate(m["objects"]):
             mine = [g["outcome"] for g in m["grasps"] if g["object"] == k]
             negatives = sum(o in ("dropped", "collided") for o in mine)
-            per_object.setdefault(obj["material"], []).append((len(mine) - negatives, negatives))
+            per_object.setdefault(obj["family"], []).append((len(mine) - negatives, negatives))
     counts = np.array([c for v in per_object.values() for c in v]).reshape(-1, 2)
     graspable = counts[counts[:, 0] > 0, 0]
     return {"scenes": len(metas), "skipped": sum(m["skipped"] for m in metas),
@@ -339,6 +361,31 @@ def dataset_summary(out) -> dict:
             "objects": len(counts), "graspable_objects": len(graspable),
             "positives_per_graspable_object": {"mean": float(graspable.mean()), "min": int(graspable.min())}
             if len(graspable) else {},
-            "labels_per_object": {mat: {"objects": len(v), "positives_mean": round(float(np.mean([p for p, _ in v])), 2),
+            "labels_per_object": {fam: {"objects": len(v), "positives_mean": round(float(np.mean([p for p, _ in v])), 2),
                                         "negatives_mean": round(float(np.mean([n for _, n in v])), 2)}
-                                  for mat, v in sorted(per_object.items())}}
+                                  for fam, v in sorted(per_object.items())},
+            "label_learnability": label_learnability(metas)}
+
+
+def label_learnability(metas: list[dict], folds: int = 5) -> dict:
+    """How much of the label force what the camera can see explains: the cross-validated R^2 of
+    a linear regression of log label force on the object's family (one-hot) and log volume, over
+    every labelled grasp, with folds by object set (no object is in its own training fold). Near 1:
+    a model that recognises the material and measures the size can predict the force; near 0:
+    the labels do not follow from the image."""
+    from sklearn.model_selection import GroupKFold, cross_val_predict
+    from sklearn.linear_model import LinearRegression
+    rows = [(m["objects"][g["object"]]["family"], m["objects"][g["object"]]["volume"], g["label_force"], m["set"])
+            for m in metas for g in m["grasps"] if "label_force" in g]
+    groups = np.array([r[3] for r in rows])
+    if len(rows) < 10 or len(np.unique(groups)) < folds:
+        return {"grasps": len(rows), "r2_log_force": None, "note": f"fewer than {folds} object sets with labels"}
+    families = sorted({r[0] for r in rows})
+    x = np.array([[r[0] == f for f in families] + [np.log(r[1])] for r in rows], dtype=float)
+    y = np.log([r[2] for r in rows])
+    predicted = cross_val_predict(LinearRegression(), x, y, groups=groups, cv=GroupKFold(folds))
+    r2 = 1 - np.sum((y - predicted) ** 2) / np.sum((y - y.mean()) ** 2)
+    return {"grasps": len(rows), "r2_log_force": round(float(r2), 3),
+            "by_family_n": {f: {"grasps": int(sum(r[0] == f for r in rows)),
+                                "label_force_median": round(float(np.median([r[2] for r in rows if r[0] == f])), 2)}
+                            for f in families}}

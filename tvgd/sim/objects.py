@@ -38,7 +38,9 @@ class Material:
     size_range: tuple = (0.02, 0.04)  # half-extent range (m) for random objects
 
 
-# Presets that mirror the objects of the source papers' experiments.
+# Presets that mirror the objects of the source papers' stability, height and contact experiments.
+# The simulated grasp + force dataset and the force-control test draw material families instead
+# (``tvgd.sim.families``), whose look shows what they are made of.
 MATERIALS: dict[str, Material] = {m.name: m for m in [
     Material("soft_fruit", 850, 0.8, 2.5e4, (0.85, 0.35, 0.15, 1), ("sphere", "ellipsoid"), (0.025, 0.04)),
     Material("egg", 1050, 0.45, 3e5, (0.95, 0.9, 0.8, 1), ("ellipsoid",), (0.02, 0.03)),
@@ -52,25 +54,6 @@ MATERIALS: dict[str, Material] = {m.name: m for m in [
     Material("lego_brick", 550, 0.45, 5e5, (0.1, 0.3, 0.85, 1), ("box",), (0.016, 0.032)),
     Material("long_block", 700, 0.5, 3e5, (0.65, 0.45, 0.25, 1), ("box",), (0.02, 0.06)),
 ]}
-
-
-# The eight objects of the TVGD paper's force-control experiment (its Table 3), with the property
-# the paper gives each. Three have materials of their own (the others share a preset's); the
-# T-shaped metal part is a bar here, since an object is one convex shape.
-FORCE_TEST_SET: dict[str, tuple[Material, str, str]] = {
-    "tennis_ball": (MATERIALS["tennis_ball"], "sphere", "wool, elastic"),
-    "brain_toy": (Material("brain_toy", 250, 0.9, 1.5e4, (0.95, 0.55, 0.65, 1), ("ellipsoid",), (0.03, 0.04)),
-                  "ellipsoid", "rubber, weak elastic"),
-    "banana_toy": (Material("banana_toy", 300, 0.9, 1.5e4, (0.95, 0.85, 0.2, 1), ("capsule",), (0.02, 0.03)),
-                   "capsule", "bubble rubber, weak elastic"),
-    "plastic_bottle": (MATERIALS["plastic_bottle"], "cylinder", "plastic, weak elastic"),
-    "tetra_pak": (MATERIALS["tetra_pak"], "box", "carton, inelastic"),
-    "metal_t_part": (MATERIALS["metal_part"], "box", "metal, inelastic"),
-    "printed_part": (MATERIALS["printed_part"], "mesh", "3D-printed plastic"),
-    "lego_brick": (MATERIALS["lego_brick"], "box", "ABS plastic"),
-}
-# presets whose objects are in the force-control test set: leave them out of a force model's training data
-FORCE_TEST_MATERIALS = tuple(sorted({m.name for m, _, _ in FORCE_TEST_SET.values()} & set(MATERIALS)))
 
 
 @dataclass(frozen=True)
