@@ -12,6 +12,7 @@ import torch
 from tvgd.evaluation import force_quality, force_reduce_rate
 from tvgd.sim.bench import Bench, BenchConfig, PlacedObject, Scene
 from tvgd.sim.episodes import WorldGrasp, run_grasp
+from tvgd.sim.families import FAMILIES
 from tvgd.sim.objects import SimObject
 from tvgd.tactile import FSRModel
 
@@ -92,20 +93,25 @@ def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeyp
     planner = GraspPlanner(ObjectTopNet(target), output_size=336, width_scale=width_scale, device="cpu",
                            precision="32")
     monkeypatch.setattr(force_control, "_planner", lambda path, precision: planner)
-    monkeypatch.setattr(force_control, "_check_checkpoint", lambda path: None)
+    facts = force_control.CheckpointFacts(fixed95=12.0, families=tuple(sorted(FAMILIES)))
+    monkeypatch.setattr(force_control, "checkpoint_facts", lambda path, settings: facts)
     settings = force_control.ForceExperimentSettings(objects=("tennis_ball", "lego_brick"), trials_per_object=2)
     r = force_control.run_force_experiment("stand-in", tmp_path, settings, workers=1, progress=False)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert set(metrics) == {"mean_frr", "objects"} and set(metrics["objects"]) == {"tennis_ball", "lego_brick"}
+    assert {"mean_frr", "objects_with_frr", "held_with_given_held_without", "within_1_to_2x_minimal", "drops_with",
+            "drops_without", "baselines", "fixed95_force_n", "objects"} <= set(metrics)
+    assert set(metrics["objects"]) == {"tennis_ball", "lego_brick"} and set(metrics["baselines"]) == {"fixed95", "limit"}
     for row in metrics["objects"].values():
-        assert {"fq_without", "fq_with", "frr", "drops_without", "drops_with", "force_over_minimal"} <= set(row)
+        assert {"fq_without", "fq_with", "paired_trials", "frr", "drops_without", "drops_with", "force_over_minimal",
+                "held_with_given_held_without", "within_1_to_2x_minimal"} <= set(row)
     ball = metrics["objects"]["tennis_ball"]
     assert ball["planned"] == 2 and ball["predicted_force"] == pytest.approx(5.0, rel=0.01)
-    # with force control the pads hold about the prediction; without, the gripper's 40 N limit
+    # with force control the pads hold about the prediction; without, the fixed95 force of the checkpoint
     assert ball["fq_with"] == pytest.approx(1.0, abs=0.1)
-    assert ball["fq_without"] == pytest.approx(40.0 / 5.0, rel=0.1)
+    assert ball["fq_without"] == pytest.approx(12.0 / 5.0, rel=0.1)
     assert ball["frr"] == pytest.approx(1 - ball["fq_with"] / ball["fq_without"])
-    assert metrics["mean_frr"] is not None and "| **mean** |" in r["table"]
+    assert metrics["baselines"]["limit"]["mean_frr"] > metrics["baselines"]["fixed95"]["mean_frr"]
+    assert metrics["mean_frr"] == metrics["baselines"]["fixed95"]["mean_frr"] and "| **all 2** |" in r["table"]
     assert (tmp_path / "force_sequences_tennis_ball.png").is_file()
 
 
@@ -124,12 +130,19 @@ def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp
 
     def run(ckpt, out):
         return subprocess.run([sys.executable, "evaluate.py", "+experiment=force_control", f"ckpt_path={ckpt}",
-                               "force_control.objects=[lego_brick]", "force_control.trials_per_object=1", "workers=1",
+                               "force_control.objects=[tennis_ball,lego_brick]", "force_control.trials_per_object=1",
+                               "workers=1",
                                f"hydra.run.dir={out}", "progress=false"], cwd=REPO, capture_output=True, text=True,
                               timeout=300)
     r = run(ckpts["ggcnn_force"], tmp_path / "run")
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert "mean_frr" in metrics and metrics["objects"]["lego_brick"]["trials"] == 1
+    assert {"mean_frr", "objects_with_frr", "held_with_given_held_without", "within_1_to_2x_minimal", "drops_with",
+            "drops_without", "baselines", "fixed95_force_n"} <= set(metrics)
+    assert set(metrics["objects"]) == {"tennis_ball", "lego_brick"} and metrics["objects"]["lego_brick"]["trials"] == 1
+    # the fixed95 force is the one the checkpoint computed from its training labels
+    from tvgd.models.checkpoints import load_checkpoint
+    record = load_checkpoint(ckpts["ggcnn_force"])["hyper_parameters"]["training_data"]
+    assert metrics["fixed95_force_n"] == record["fixed95_force_n"] is not None
     bad = run(ckpts["ggcnn"], tmp_path / "bad")
     assert bad.returncode == 2 and "has no force head" in bad.stderr + bad.stdout

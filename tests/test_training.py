@@ -62,7 +62,7 @@ def test_train_checkpoint_evaluate_round_trip(tiny_h5, tmp_path):
     for key in ("iou_accuracy", "force_accuracy", "joint_accuracy", "planning_time_ms", "forward_time_ms",
                 "params", "n_images", "split"):
         assert key in m
-    assert m["n_images"] == 2 and m["params"] == GGCNN(force_channels=1).n_params
+    assert m["n_images"] == 2 and m["params"] == GGCNN(inputs="rgbd", force_channels=1).n_params
     assert m["planning_time_ms"] > 0 and m["forward_time_ms"] > 0
     assert (tmp_path / "test" / "table.md").read_text().startswith("| Method |")
     assert (tmp_path / "test" / "predictions.png").is_file()

@@ -81,7 +81,7 @@ def test_force_control_counts_drops_over_every_trial():
     from tvgd.force_control.experiment import summarise
     phase = {"outcome": "dropped", "dropped": True, "fq": None, "mean_force": None}
     trials = [{"object": "tennis_ball", "trial": 0, "planned": True, "predicted_force": 2.0, "minimal_force": 1.0,
-               "without": dict(phase), "with": dict(phase)},
+               "fixed95": dict(phase), "limit": dict(phase), "with": dict(phase)},
               {"object": "tennis_ball", "trial": 1, "planned": False}]
     summary = summarise(trials)
     _check_words(summary)

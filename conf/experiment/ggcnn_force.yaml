@@ -7,5 +7,10 @@ input_size: 300
 model:
   net:
     force_channels: 1
+    inputs: rgbd         # what an object is made of shows in its colour and texture, not in depth alone
+data:
+  # rotations only: a force label follows the object's size, and a zoomed image would show the same
+  # object larger with the same force (the stored copies of a dataset built with augment.copies > 0 are zoomed too)
+  zoom_range: [1.0, 1.0]
 trainer:
   max_epochs: 30

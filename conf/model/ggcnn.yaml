@@ -2,11 +2,12 @@
 _target_: tvgd.lit.GraspDetectionModule
 net:
   name: ggcnn          # a key of tvgd.models.NETWORKS
-  inputs: depth
+  inputs: depth          # the force variant (ggcnn_force) takes rgbd: a material shows in colour, not in depth
   force_channels: 0
 lr: 1.0e-3
 weight_decay: 0.0
 force_tolerance_n: 2.0
 smooth_l1_beta: 1.0
+force_loss: log         # log: Smooth-L1 on log newtons at labelled pixels; volts: on the (U - 2.5) / 2.5 target
 log_images: 4
 channels_last: false

@@ -40,6 +40,18 @@ def open_grasp_file(path) -> h5py.File:
     return f
 
 
+def label_forces(path, images, fsr) -> np.ndarray:
+    """The force labels (N, the mean of the two fingers) of the positive rectangles of source
+    ``images``, from their un-augmented rows; rectangles without a label are left out."""
+    with open_grasp_file(path) as f:
+        keep = np.nonzero(np.isin(f["image_index"][:], images) & (f["copy"][:] == 0))[0]
+        offsets = f["rect_offsets"][:]
+        volts = f["rect_volts"][:]
+    rows = np.concatenate([volts[offsets[r]:offsets[r + 1]] for r in keep]) if len(keep) else np.zeros((0, 2))
+    rows = rows[np.isfinite(rows).all(axis=1)]
+    return fsr.volts_to_newtons(rows).mean(axis=1)
+
+
 class GraspH5Dataset(Dataset):
     """Samples of a grasp HDF5 file as dicts of tensors.
 

@@ -1,58 +1,83 @@
 """The TVGD paper's force-control experiment (its Table 3 and Figure 8) on the bench, end to end
 from RGB-D (``python evaluate.py +experiment=force_control ckpt_path=...``).
 
-Per trial, one test-set object lies at a random pose. The bench camera's RGB-D goes to the
-``GraspPlanner`` (the trained grasp + force checkpoint), and its top grasp to the robot frame
-(``to_robot``). The gripper then grasps the object twice at that place: without force control
-(it closes to its force limit) and with the fingertip force regulated to the prediction
-(``run_grasp(force_setpoint=...)``, a PI loop on the FSR read-outs). Each grasp is lifted,
-shaken and held. The force both pads measure while the object is off the table gives
-FQ = F_mean / F_predict per phase, and per object FRR = 1 - FQ_with / FQ_without (from the
-objects' mean FQs over the grasps that kept the object). Drops are grasps that did not keep
-the object (a trial the planner found no grasp for counts as a drop in both phases). Each trial also searches
-the minimal holding force of that grasp, to show how close the prediction was to what was
-needed.
+Per trial, one new instance of a test object lies at a random pose: its material family is one
+the checkpoint was trained on, its size, shape and mass come from the force test's own seed
+stream, which no training scene uses. The bench camera's RGB-D goes to the ``GraspPlanner`` (the
+trained grasp + force checkpoint), and its top grasp to the robot frame (``to_robot``). The
+gripper then grasps the object three times at that place:
+
+- ``fixed95``: closing with one fixed force, the one that holds 95% of the checkpoint's training
+  grasps (what a vision-only gripper without a force model would use; the default baseline);
+- ``limit``: closing to the gripper's force limit;
+- ``with``: the fingertip force regulated to the prediction (``run_grasp(force_setpoint=...)``,
+  a PI loop on the FSR read-outs).
+
+Each grasp is lifted, shaken and held. The force both pads measure while the object is off the
+table gives FQ = F_mean / F_predict per phase. Per object, FQ without and with control are means
+over the same paired trials (both phases kept the object), and FRR = 1 - FQ_with / FQ_without.
+Drops count over every trial (one the planner found no grasp for is a drop in every phase); an
+object with no paired trial has no FRR and counts 0 in ``mean_frr`` (no reduction is credited
+where a grasp failed). Each trial also searches the minimal holding force of that grasp, to show
+how close the prediction was to what was needed.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import SettingsError
 from ..evaluation import force_quality, force_reduce_rate
 from ..io.atomic import write_text_atomic
 from ..parallel import ordered_map
+from ..sim.appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from ..sim.bench import Bench, BenchConfig, Scene
 from ..sim.episodes import WorldGrasp, kept, minimal_holding_force, run_grasp
-from ..sim.objects import FORCE_TEST_SET, random_object
+from ..sim.families import FAMILIES, FORCE_TEST_OBJECTS, SEED_STREAMS, family_object
 from ..sim.render import process_renderer
 from ..sim.scenes import place_objects
 from .figures import force_figure
-from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
+
+BASELINES = ("fixed95", "limit")
+PHASES = BASELINES + ("with",)
 
 
 @dataclass(frozen=True)
 class ForceExperimentSettings:
-    objects: tuple = tuple(FORCE_TEST_SET)
+    objects: tuple = tuple(FORCE_TEST_OBJECTS)
     trials_per_object: int = 10
     grasp_depth: float = 0.015         # m: the grasp point sits this far below the surface, at most half-way down
     opening_beyond_prediction: float = 0.01   # m added to the predicted opening
     force_tolerance: float = 0.05      # of the minimal holding force searched per trial
+    baseline: str = "fixed95"          # the uncontrolled grasp FRR is measured against: fixed95 or limit
+    novel_materials: bool = False      # test materials the checkpoint never saw (a second table, no targets)
     precision: str = "32"
     seed: int = 0
 
     def __post_init__(self):
-        unknown = [o for o in self.objects if o not in FORCE_TEST_SET]
+        unknown = [o for o in self.objects if o not in FORCE_TEST_OBJECTS]
         if unknown or not self.objects:
-            raise SettingsError(f"objects must be among {list(FORCE_TEST_SET)}, got {list(self.objects)}")
+            raise SettingsError(f"objects must be among {list(FORCE_TEST_OBJECTS)}, got {list(self.objects)}")
         if self.trials_per_object < 1:
             raise SettingsError(f"trials_per_object must be at least 1, got {self.trials_per_object}")
+        if self.baseline not in BASELINES:
+            raise SettingsError(f"baseline must be one of {BASELINES}, got {self.baseline!r}")
+
+
+@dataclass(frozen=True)
+class CheckpointFacts:
+    """What the experiment takes from a checkpoint's record of its training data."""
+
+    fixed95: float | None              # N; None where the checkpoint has no force labels on record
+    families: tuple | None             # material families of its training scenes; None: real images
+    appearance: bool = False           # trained on randomised looks: the test scenes get them too
 
 
 _PLANNERS: dict = {}
@@ -74,20 +99,35 @@ def _lifted_forces(rec) -> np.ndarray:
     return rec.series["pad_force"][phase >= 2]
 
 
+def force_test_object(name: str, seed: int, trial: int):
+    """Trial ``trial``'s instance of test object ``name`` and the generator of its scene, from the
+    force test's seed stream."""
+    rng = np.random.default_rng([SEED_STREAMS["force_test"], seed, list(FORCE_TEST_OBJECTS).index(name), trial])
+    family, shape, _ = FORCE_TEST_OBJECTS[name]
+    return family_object(rng, family, shape), rng
+
+
 def run_trial(task) -> dict:
-    """One object at one random pose: plan, then grasp without and with force control."""
+    """One object at one random pose: plan, then grasp with each baseline and with force control."""
     import torch
     torch.set_num_threads(1)           # one process per core already
-    ckpt_path, settings, name, trial = task
-    s = ForceExperimentSettings(**settings)
-    rng = np.random.default_rng([s.seed, list(FORCE_TEST_SET).index(name), trial])
-    material, shape, _ = FORCE_TEST_SET[name]
-    bench = Bench(Scene(place_objects(rng, [random_object(rng, material, shape)])), BenchConfig(mesh_sdf=False))
-    cam = bench.config.camera
+    ckpt_path, settings, facts, name, trial = task
+    s, facts = ForceExperimentSettings(**settings), CheckpointFacts(**facts)
+    obj, rng = force_test_object(name, s.seed, trial)
+    scene = Scene(place_objects(rng, [obj]))
+    cam = BenchConfig().camera
+    exposure = None
+    if facts.appearance:               # the looks the checkpoint was trained under
+        look = AppearanceRandomisation(enabled=True)
+        scene = replace(scene, appearance=random_appearance(rng, scene.objects, look))
+        cam, exposure = jitter_camera(rng, cam, look), draw_exposure(rng, look)
+    bench = Bench(scene, BenchConfig(camera=cam, mesh_sdf=False))
     rgb, depth = process_renderer(cam.image_size).render(bench)
+    if exposure is not None:
+        rgb = expose(rgb, exposure)
     depth = depth + rng.normal(0, 0.0008, depth.shape).astype(np.float32)
     planner = _planner(ckpt_path, s.precision)
-    out = {"object": name, "trial": trial}
+    out = {"object": name, "trial": trial, "mass": obj.mass, "friction": obj.friction}
     grasps = planner.plan(rgb, depth)
     if not grasps or grasps[0].force is None:
         return {**out, "planned": False}
@@ -99,11 +139,14 @@ def run_trial(task) -> dict:
     opening = float(np.clip(w + s.opening_beyond_prediction, 0.01, g.widest_grasp_opening))
     grasp = WorldGrasp(float(x), float(y), float(z), float(phi), opening)
     f_pred = float(np.clip(f_pred, 0.05, g.max_force))
-    without = run_grasp(bench, grasp, object_index=0)                       # closes to its force limit
-    with_ = run_grasp(bench, grasp, object_index=0, force_setpoint=f_pred, rng=np.random.default_rng([s.seed, trial]))
+    records = {"limit": run_grasp(bench, grasp, object_index=0),               # closes to its force limit
+               "with": run_grasp(bench, grasp, object_index=0, force_setpoint=f_pred,
+                                 rng=np.random.default_rng([s.seed, trial]))}
+    if facts.fixed95 is not None:
+        records["fixed95"] = run_grasp(bench, grasp, object_index=0, force=facts.fixed95)
     f_min = minimal_holding_force(bench, grasp, s.force_tolerance, object_index=0)
     phases = {}
-    for key, rec in (("without", without), ("with", with_)):
+    for key, rec in records.items():
         forces = _lifted_forces(rec)
         phases[key] = {"outcome": rec.outcome, "dropped": not kept(rec.outcome),
                        "fq": force_quality(forces, f_pred) if len(forces) else None,
@@ -114,69 +157,165 @@ def run_trial(task) -> dict:
             "grasp": asdict(grasp), **phases}
 
 
-def summarise(trials: list[dict]) -> dict:
-    """Per object: FQ without / with (means over the trials whose grasp kept the object), FRR from them, drops,
-    predicted and minimal holding force; and the mean FRR over the objects."""
-    objects = {}
-    for name in dict.fromkeys(t["object"] for t in trials):
+def _kept(t: dict, phase: str) -> bool:
+    return bool(t["planned"]) and not t[phase]["dropped"]
+
+
+def _share(hits: int, n: int) -> float | None:
+    return hits / n if n else None
+
+
+def _baseline_row(ts: list[dict], baseline: str) -> dict:
+    """FQ without / with from the same paired trials, FRR, drops and held-with-given-held-without
+    against one baseline, over the trials ``ts`` of one object (or of all)."""
+    paired = [t for t in ts if _kept(t, baseline) and _kept(t, "with")]
+    held_without = [t for t in ts if _kept(t, baseline)]
+    fq_without = float(np.mean([t[baseline]["fq"] for t in paired])) if paired else None
+    fq_with = float(np.mean([t["with"]["fq"] for t in paired])) if paired else None
+    return {"paired_trials": len(paired), "fq_without": fq_without, "fq_with": fq_with,
+            "frr": force_reduce_rate(fq_with, fq_without) if paired else None,
+            "drops_without": sum(not _kept(t, baseline) for t in ts),
+            "held_with_given_held_without": _share(sum(_kept(t, "with") for t in held_without), len(held_without))}
+
+
+def _force_row(ts: list[dict]) -> dict:
+    """Predicted against minimal holding force over the trials whose minimal force was found."""
+    found = [t for t in ts if t["planned"] and t["minimal_force"]]
+    ratios = [t["predicted_force"] / t["minimal_force"] for t in found]
+    predicted = [t["predicted_force"] for t in ts if t["planned"]]
+    return {"predicted_force": float(np.median(predicted)) if predicted else None,
+            "minimal_force": float(np.median([t["minimal_force"] for t in found])) if found else None,
+            "force_over_minimal": float(np.median(ratios)) if ratios else None,
+            "within_1_to_2x_minimal": _share(sum(1 <= r <= 2 for r in ratios), len(ratios)),
+            "trials_with_minimal_force": len(found)}
+
+
+def summarise(trials: list[dict], baseline: str = "fixed95") -> dict:
+    """Per object and overall, over every trial: drops with and without control, paired FQ and
+    FRR against each baseline, held with given held without, and predicted against minimal force.
+    The headline (``mean_frr``, ``fq_without``, ``drops_without``, ...) is against ``baseline``."""
+    names = list(dict.fromkeys(t["object"] for t in trials))
+    baselines = [b for b in BASELINES if any(t["planned"] and b in t for t in trials)] or [baseline]
+    if baseline not in baselines:
+        baselines.append(baseline)
+    objects, against = {}, {b: {} for b in baselines}
+    for name in names:
         ts = [t for t in trials if t["object"] == name]
-        planned = [t for t in ts if t["planned"]]
-        row = {"property": FORCE_TEST_SET[name][2], "trials": len(ts), "planned": len(planned)}
-        for key in ("without", "with"):
-            # FQ of the grasps that kept the object (a dropped object leaves the pads at 0 N)
-            fqs = [t[key]["fq"] for t in planned if t[key]["fq"] is not None and not t[key]["dropped"]]
-            row[f"fq_{key}"] = float(np.mean(fqs)) if fqs else None
-            row[f"drops_{key}"] = sum(t[key]["dropped"] for t in planned) + len(ts) - len(planned)
-        row["frr"] = force_reduce_rate(row["fq_with"], row["fq_without"]) \
-            if row["fq_with"] is not None and row["fq_without"] else None
-        predicted = [t["predicted_force"] for t in planned]
-        ratios = [t["predicted_force"] / t["minimal_force"] for t in planned if t["minimal_force"]]
-        row["predicted_force"] = float(np.mean(predicted)) if predicted else None
-        minimal = [t["minimal_force"] for t in planned if t["minimal_force"]]
-        row["minimal_force"] = float(np.mean(minimal)) if minimal else None
-        row["force_over_minimal"] = float(np.median(ratios)) if ratios else None
-        row["within_1_to_2x_minimal"] = float(np.mean([1 <= r <= 2 for r in ratios])) if ratios else None
-        objects[name] = row
-    frrs = [r["frr"] for r in objects.values() if r["frr"] is not None]
-    return {"mean_frr": float(np.mean(frrs)) if frrs else None, "objects": objects}
+        family = FORCE_TEST_OBJECTS[name][0]
+        rows = {b: _baseline_row(ts, b) for b in baselines}
+        for b in baselines:
+            against[b][name] = rows[b]
+        objects[name] = {"property": FORCE_TEST_OBJECTS[name][2], "family": family,
+                         "elasticity": FAMILIES[family].elasticity, "trials": len(ts),
+                         "planned": sum(bool(t["planned"]) for t in ts),
+                         "drops_with": sum(not _kept(t, "with") for t in ts),
+                         **rows[baseline], **_force_row(ts)}
+    summary = {"baseline": baseline, "objects": objects}
+    for b in baselines:
+        frrs = [r["frr"] for r in against[b].values()]
+        overall = _baseline_row(trials, b)
+        summary.setdefault("baselines", {})[b] = {
+            "mean_frr": float(np.mean([f if f is not None else 0.0 for f in frrs])),
+            "mean_frr_defined": float(np.mean([f for f in frrs if f is not None])) if any(f is not None for f in frrs)
+            else None,
+            "objects_with_frr": sum(f is not None for f in frrs), "drops_without": overall["drops_without"],
+            "held_with_given_held_without": overall["held_with_given_held_without"]}
+    head = summary["baselines"][baseline]
+    drops_allowed = [r["drops_with"] <= r["trials"] / 10 for r in objects.values()]
+    by_class = {}
+    for r in objects.values():
+        cls = "inelastic" if r["elasticity"] == "inelastic" else "elastic or weak elastic"
+        by_class.setdefault(cls, []).append(r["frr"] if r["frr"] is not None else 0.0)
+    summary.update(
+        mean_frr=head["mean_frr"], mean_frr_defined=head["mean_frr_defined"], objects_with_frr=head["objects_with_frr"],
+        objects=objects, trials=len(trials), drops_with=sum(not _kept(t, "with") for t in trials),
+        drops_without=head["drops_without"], held_with_given_held_without=head["held_with_given_held_without"],
+        objects_with_at_most_1_drop_in_10=sum(drops_allowed),
+        within_1_to_2x_minimal=_force_row(trials)["within_1_to_2x_minimal"],
+        force_over_minimal=_force_row(trials)["force_over_minimal"],
+        mean_frr_by_elasticity={k: float(np.mean(v)) for k, v in sorted(by_class.items())})
+    return summary
 
 
 def _f(v, fmt="{:.3f}") -> str:
     return "–" if v is None else fmt.format(v)
 
 
-def table(summary: dict) -> str:
-    lines = ["| object | property | FQ without | FQ with | FRR | drops without / with | predicted / minimal force (N) |",
-             "|---|---|---|---|---|---|---|"]
+def table(summary: dict, title: str = "") -> str:
+    """The per-object table against the headline baseline, then one row per baseline."""
+    b = summary["baseline"]
+    lines = ([f"**{title}**", ""] if title else []) + [
+        f"| object | property | FQ without ({b}) | FQ with | paired trials | FRR | drops without / with | "
+        "held with / held without | predicted / minimal force (N) | within 1-2x minimal |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in summary["objects"].items():
-        lines.append(f"| {name} | {r['property']} | {_f(r['fq_without'])} | {_f(r['fq_with'])} | {_f(r['frr'])} | "
-                     f"{r['drops_without']} / {r['drops_with']} of {r['trials']} | "
-                     f"{_f(r['predicted_force'], '{:.2f}')} / {_f(r['minimal_force'], '{:.2f}')} |")
-    lines.append(f"| **mean** | | | | **{_f(summary['mean_frr'])}** | | |")
+        frr = _f(r["frr"]) if r["frr"] is not None else "failure (no paired trial)"
+        lines.append(f"| {name} | {r['property']} | {_f(r['fq_without'])} | {_f(r['fq_with'])} | {r['paired_trials']} | "
+                     f"{frr} | {r['drops_without']} / {r['drops_with']} of {r['trials']} | "
+                     f"{_f(r['held_with_given_held_without'], '{:.2f}')} | "
+                     f"{_f(r['predicted_force'], '{:.2f}')} / {_f(r['minimal_force'], '{:.2f}')} | "
+                     f"{_f(r['within_1_to_2x_minimal'], '{:.0%}')} |")
+    lines.append(f"| **all {len(summary['objects'])}** | | | | | **{_f(summary['mean_frr'])}** | "
+                 f"{summary['drops_without']} / {summary['drops_with']} of {summary['trials']} | "
+                 f"{_f(summary['held_with_given_held_without'], '{:.2f}')} | | "
+                 f"{_f(summary['within_1_to_2x_minimal'], '{:.0%}')} |")
+    lines += ["", "| baseline | mean FRR (all objects) | objects with an FRR | mean FRR of those | drops without control | "
+              "held with / held without |", "|---|---|---|---|---|---|"]
+    for name, r in summary["baselines"].items():
+        force = f" ({summary['fixed95_force_n']:.2f} N)" if name == "fixed95" and summary.get("fixed95_force_n") else ""
+        lines.append(f"| {name}{force} | {_f(r['mean_frr'])} | {r['objects_with_frr']} | {_f(r['mean_frr_defined'])} | "
+                     f"{r['drops_without']} | {_f(r['held_with_given_held_without'], '{:.2f}')} |")
     return "\n".join(lines) + "\n"
 
 
-def _check_checkpoint(ckpt_path: str) -> None:
-    """A readable checkpoint of a network with a force head, or an error naming the file."""
+def checkpoint_facts(ckpt_path: str, settings: ForceExperimentSettings) -> CheckpointFacts:
+    """What the experiment needs of the checkpoint, or a one-line error naming the file: a force
+    head; training scenes that are not the force test's; for the default test, the ``fixed95``
+    force; for ``novel_materials``, no test object's family among its training families."""
     from ..models.checkpoints import load_checkpoint
     hp = load_checkpoint(ckpt_path)["hyper_parameters"]
     if not (hp.get("net_config") or {}).get("force_channels"):
         raise SettingsError(f"{ckpt_path}: this network has no force head; the experiment needs a grasp + force model")
+    record = hp.get("training_data") or {}
+    sim = record.get("simulation")
+    if sim and sim.get("stream") == "force_test":
+        raise SettingsError(f"{ckpt_path}: trained on scenes of the force test's seed stream (stream=force_test); "
+                            "train on stream=train data")
+    fixed95 = record.get("fixed95_force_n")
+    if settings.baseline == "fixed95" and fixed95 is None:
+        raise SettingsError(f"{ckpt_path}: no fixed95 force on record (a checkpoint trained before it was recorded, "
+                            "or without force labels); retrain, or use force_control.baseline=limit")
+    families = tuple(sim["families"]) if sim else None
+    tested = sorted({FORCE_TEST_OBJECTS[o][0] for o in settings.objects})
+    if settings.novel_materials and families is not None and set(tested) & set(families):
+        raise SettingsError(f"{ckpt_path}: novel_materials=true needs a checkpoint trained without the test objects' "
+                            f"families; it saw {sorted(set(tested) & set(families))} (train with exclude_families=...)")
+    if not settings.novel_materials and families is not None and set(tested) - set(families):
+        log.warning("%s never saw the families %s: those objects test unseen materials", ckpt_path,
+                    sorted(set(tested) - set(families)))
+    if families is None:
+        log.warning("%s has no record of simulated training scenes (real images?): the test objects cannot be checked "
+                    "against its training data", ckpt_path)
+    return CheckpointFacts(fixed95=fixed95, families=families, appearance=bool(sim and sim.get("appearance_enabled")))
 
 
 def run_force_experiment(ckpt_path, out_dir, settings: ForceExperimentSettings = ForceExperimentSettings(),
                          workers: int | None = None, progress: bool = True, figure_object: str | None = None) -> dict:
     ckpt_path = str(ckpt_path)
-    _check_checkpoint(ckpt_path)                               # before any simulation
+    facts = checkpoint_facts(ckpt_path, settings)              # before any simulation
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    tasks = [(ckpt_path, asdict(settings), name, k) for name in settings.objects for k in range(settings.trials_per_object)]
+    tasks = [(ckpt_path, asdict(settings), asdict(facts), name, k)
+             for name in settings.objects for k in range(settings.trials_per_object)]
     trials = list(ordered_map(run_trial, tasks, workers, desc="force control", unit="trial", progress=progress))
-    summary = summarise(trials)
-    text = table(summary)
+    summary = {**summarise(trials, settings.baseline), "fixed95_force_n": facts.fixed95,
+               "novel_materials": settings.novel_materials,
+               "training_families": list(facts.families) if facts.families is not None else None}
+    title = "Unseen materials (the checkpoint never saw these families; no targets)" if settings.novel_materials else ""
+    text = table(summary, title)
     write_text_atomic(out_dir / "force_control.md", text)
     write_text_atomic(out_dir / "metrics.json", json.dumps(summary, indent=1))
     write_text_atomic(out_dir / "trials.json", json.dumps(trials))
     shown = figure_object or settings.objects[0]
-    force_figure(trials, shown, out_dir / f"force_sequences_{shown}.png")
+    force_figure(trials, shown, out_dir / f"force_sequences_{shown}.png", settings.baseline)
     return {**summary, "table": text, "output_dir": str(out_dir)}

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 
-def force_figure(trials: list[dict], name: str, out_png) -> Path:
-    """Figure 8(b): the force sequences of one object's trials without and with force control,
-    the predicted force of each dashed."""
+def force_figure(trials: list[dict], name: str, out_png, baseline: str = "fixed95") -> Path:
+    """Figure 8(b): the force sequences of one object's trials without force control (the
+    ``baseline`` grasp) and with it, the predicted force of each dashed."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -18,7 +18,8 @@ def force_figure(trials: list[dict], name: str, out_png) -> Path:
     ts = [t for t in trials if t["object"] == name and t["planned"]]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
     colours = plt.cm.tab10(np.linspace(0, 1, 10))
-    for ax, key, title in ((axes[0], "without", "without force control (closes to the limit)"),
+    without = {"fixed95": "closes with the fixed95 force", "limit": "closes to the force limit"}[baseline]
+    for ax, key, title in ((axes[0], baseline, f"without force control ({without})"),
                            (axes[1], "with", "with force control at the predicted force")):
         for k, t in enumerate(ts):
             c = colours[k % 10]

@@ -24,8 +24,16 @@ def maps_to_numpy(pred: dict[str, torch.Tensor], i: int) -> dict[str, np.ndarray
     return out
 
 
+FORCE_LOSSES = ("log", "volts")
+
+
 class GraspDetectionModule(L.LightningModule):
     """Sum of Smooth-L1 losses over the heads; the force loss only counts force-labelled pixels.
+
+    ``force_loss="log"`` (default) compares log newtons, so a 1 N object and a 20 N one weigh
+    the same relative error and a head trained long does not drift towards the many light labels
+    (in volts the FSR squeezes every light object's label together near the 0 N end);
+    ``"volts"`` compares the network's target, (U - 2.5) / 2.5.
 
     ``net_config`` is the network's spec (a ``tvgd.models.NETWORKS`` key and its arguments) and ``data_settings`` the dataset's
     build settings (input size, crop, width scale, FSR model), both plain data. They are stored
@@ -36,8 +44,12 @@ class GraspDetectionModule(L.LightningModule):
     def __init__(self, net: nn.Module, net_config: dict | None = None, lr: float = 1e-4,
                  weight_decay: float = 0.0, width_scale: float = 150.0, fsr: dict | None = None,
                  force_tolerance_n: float = 2.0, smooth_l1_beta: float = 1.0, log_images: int = 4,
-                 channels_last: bool = False, data_settings: dict | None = None):
+                 channels_last: bool = False, data_settings: dict | None = None, force_loss: str = "log",
+                 training_data: dict | None = None):
         super().__init__()
+        if force_loss not in FORCE_LOSSES:
+            from ..errors import SettingsError
+            raise SettingsError(f"model.force_loss must be one of {FORCE_LOSSES}, got {force_loss!r}")
         self.save_hyperparameters(ignore=["net"])
         self.net = net.to(memory_format=torch.channels_last) if channels_last else net
         self.fsr = FSRModel(**(fsr or {}))
@@ -58,10 +70,19 @@ class GraspDetectionModule(L.LightningModule):
             p = pred["force"].float()
             target = batch["force"] if p.shape[1] == batch["force"].shape[1] else batch["force"].mean(1, keepdim=True)
             mask = batch["force_mask"]
+            if self.hparams.force_loss == "log":
+                p, target = self._log_newtons(p), self._log_newtons(target)
             per_pixel = F.smooth_l1_loss(p, target, beta=beta, reduction="none") * mask
             out["force"] = per_pixel.sum() / (mask.sum() * p.shape[1]).clamp_min(1.0)
         out["total"] = sum(out.values())
         return out
+
+    def _log_newtons(self, target: torch.Tensor) -> torch.Tensor:
+        """log of the force (N) a force-head output or target stands for; a softplus keeps it
+        positive (and its gradient alive) where an output means less than nothing."""
+        fsr = self.fsr
+        newtons = (fsr.target_offset + fsr.target_scale * target - fsr.b) / fsr.k
+        return torch.log(F.softplus(newtons, beta=20.0) + 1e-3)
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         loss = self.losses(self(batch["rgb"], batch["depth"]), batch)
@@ -125,9 +146,10 @@ class GraspDetectionModule(L.LightningModule):
         from ..evaluation.figures import figure_sample
         gt = {k: batch[k][i, 0].float().cpu().numpy() for k in HEADS}
         gt["force"] = batch["force"][i].float().cpu().numpy()
+        gt["force_mask"] = batch["force_mask"][i].float().cpu().numpy().reshape(gt["q"].shape)
         return figure_sample(batch["rgb"][i].float().cpu().numpy().transpose(1, 2, 0),
                              batch["depth"][i, 0].float().cpu().numpy(), maps_to_numpy(pred, i), gt,
-                             batch["rects"][i], records[i]["grasp"])
+                             batch["rects"][i], records[i]["grasp"], fsr=self.fsr)
 
     def _log_image_grid(self, batch, pred, records) -> None:
         logger = self.logger

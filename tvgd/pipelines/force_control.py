@@ -14,7 +14,8 @@ def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
     return ForceExperimentSettings(objects=tuple(fc.objects), trials_per_object=setting(fc, "trials_per_object", int),
                                    grasp_depth=setting(fc, "grasp_depth", float),
                                    opening_beyond_prediction=setting(fc, "opening_beyond_prediction", float),
-                                   force_tolerance=setting(fc, "force_tolerance", float),
+                                   force_tolerance=setting(fc, "force_tolerance", float), baseline=str(fc.baseline),
+                                   novel_materials=bool(cfg.test.novel_materials),
                                    precision=str(cfg.precision), seed=setting(fc, "seed", int))
 
 

@@ -33,9 +33,10 @@ def dataset_settings(path) -> dict:
         return json.loads(f.attrs["settings"])
 
 
-def build_module(cfg: DictConfig, settings: dict):
+def build_module(cfg: DictConfig, settings: dict, training_data: dict | None = None):
     """The LightningModule with its network; pre/post-processing constants come from the dataset,
-    so the width is de-normalised with the same scale it was normalised with."""
+    so the width is de-normalised with the same scale it was normalised with. ``training_data``
+    (``tvgd.datasets.provenance.training_record``) goes into the checkpoint."""
     net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
     net = build_network(net_config, source="model.net")
     kwargs = OmegaConf.to_container(cfg.model, resolve=True)
@@ -43,7 +44,7 @@ def build_module(cfg: DictConfig, settings: dict):
     module_cls = hydra.utils.get_class(kwargs.pop("_target_"))
     return module_cls(net=net, net_config=net_config, width_scale=settings["width_scale"], fsr=settings["fsr"],
                       data_settings={k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
-                      **kwargs)
+                      training_data=training_data, **kwargs)
 
 
 def matching_checkpoint(net_config: dict, path) -> dict:
@@ -120,7 +121,11 @@ def train(cfg: DictConfig) -> dict:
         log.warning("dataset %s is %d px but input_size is %d: the network runs at the dataset's size",
                     path, settings["output_size"], cfg.input_size)
     datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
-    module = build_module(cfg, settings)
+    datamodule.setup("fit")
+    from .provenance import training_record
+    from ..tactile import FSRModel
+    record = training_record(path, datamodule.split_info.train, FSRModel(**settings["fsr"]))
+    module = build_module(cfg, settings, record)
     if start is not None:
         init_weights(module, start, cfg.init_from)
     callbacks = instantiate_all(cfg.get("callbacks"))
