@@ -9,5 +9,6 @@ weight_decay: 0.0
 force_tolerance_n: 2.0
 smooth_l1_beta: 1.0
 force_loss: log         # log: Smooth-L1 on log newtons at labelled pixels; volts: on the (U - 2.5) / 2.5 target
+force_loss_weight: 0.1  # the force term beside the grasp heads (log errors are ~10x their losses)
 log_images: 4
 channels_last: false

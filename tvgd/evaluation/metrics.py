@@ -23,7 +23,8 @@ def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, wid
     grasps = detect_grasps(maps["q"], maps["cos2"], maps["sin2"], maps["width"], force,
                            width_scale=width_scale, fsr=fsr, n_grasps=1)
     labelled = bool(gt.has_force.any())
-    rec = {"iou_ok": False, "force_ok": None, "force_error_n": None, "labelled": labelled, "grasp": None}
+    rec = {"iou_ok": False, "force_ok": None, "force_error_n": None, "force_ratio": None, "labelled": labelled,
+           "grasp": None}
     if not grasps:
         return rec
     g = grasps[0]
@@ -37,6 +38,7 @@ def evaluate_prediction(maps: dict[str, np.ndarray], gt: GraspRectangles, *, wid
             gt_n = np.full(2, gt_n.mean())
         err = np.abs(pred_n - gt_n)
         rec["force_error_n"] = float(err.max())
+        rec["force_ratio"] = float(pred_n.mean() / max(gt_n.mean(), 1e-6))    # predicted / label
         rec["force_ok"] = bool((err < force_tolerance_n).all())
     return rec
 
@@ -56,6 +58,7 @@ class EvaluationCounts:
     def reset(self) -> None:
         self.counts = dict.fromkeys(self.KEYS, 0)
         self.force_errors: list[float] = []
+        self.force_ratios: list[float] = []
 
     def update(self, records: list[dict]) -> None:
         c = self.counts
@@ -67,22 +70,32 @@ class EvaluationCounts:
                 c["force_judged"] += 1
                 c["force_ok"] += int(r["force_ok"])
                 self.force_errors.append(float(r["force_error_n"]))
+                self.force_ratios.append(float(r["force_ratio"]))
             c["joint_ok"] += int(bool(r["iou_ok"] and r["force_ok"]))
 
     def compute(self, gather=None) -> dict:
         counts = torch.tensor([self.counts[k] for k in self.KEYS], dtype=torch.float64)
-        errors = torch.tensor(self.force_errors, dtype=torch.float64)
+        errors = _gathered(self.force_errors, gather)
+        ratios = _gathered(self.force_ratios, gather)
         if gather is not None:
             counts = gather(counts).reshape(-1, len(self.KEYS)).sum(0)
-            # ragged lists: pad every process's errors to the longest with NaN, gather, drop the pads
-            longest = int(gather(torch.tensor([len(errors)])).max())
-            padded = torch.full((longest,), float("nan"), dtype=torch.float64)
-            padded[:len(errors)] = errors
-            errors = gather(padded).reshape(-1)
-            errors = errors[~torch.isnan(errors)]
         c = dict(zip(self.KEYS, (int(v) for v in counts.cpu())))
         return {"n_images": c["images"],
                 "iou_accuracy": c["iou_ok"] / c["images"] if c["images"] else float("nan"),
                 "force_accuracy": c["force_ok"] / c["force_judged"] if c["force_judged"] else None,
                 "joint_accuracy": c["joint_ok"] / c["labelled"] if c["labelled"] and c["force_judged"] else None,
-                "force_error_n_median": float(errors.median()) if errors.numel() else None}
+                "force_error_n_median": float(errors.median()) if errors.numel() else None,
+                "force_ratio_median": float(ratios.median()) if ratios.numel() else None}
+
+
+def _gathered(values: list[float], gather=None) -> torch.Tensor:
+    """``values`` of every process: the ragged lists are padded to the longest with NaN,
+    gathered, and the pads dropped."""
+    t = torch.tensor(values, dtype=torch.float64)
+    if gather is None:
+        return t
+    longest = int(gather(torch.tensor([len(t)])).max())
+    padded = torch.full((longest,), float("nan"), dtype=torch.float64)
+    padded[:len(t)] = t
+    t = gather(padded).reshape(-1)
+    return t[~torch.isnan(t)]

@@ -33,7 +33,11 @@ class GraspDetectionModule(L.LightningModule):
     ``force_loss="log"`` (default) compares log newtons, so a 1 N object and a 20 N one weigh
     the same relative error and a head trained long does not drift towards the many light labels
     (in volts the FSR squeezes every light object's label together near the 0 N end);
-    ``"volts"`` compares the network's target, (U - 2.5) / 2.5.
+    ``"volts"`` compares the network's target, (U - 2.5) / 2.5. ``force_loss_weight`` scales the
+    force term: a log error of a few tenths is ten times the other heads' losses, and unweighted it
+    took over the shared layers (GG-CNN + F found no grasp on validation after 12 epochs). The
+    force head's own weights learn at the same pace whatever the weight, since Adam normalises
+    each parameter's step.
 
     ``net_config`` is the network's spec (a ``tvgd.models.NETWORKS`` key and its arguments) and ``data_settings`` the dataset's
     build settings (input size, crop, width scale, FSR model), both plain data. They are stored
@@ -45,7 +49,7 @@ class GraspDetectionModule(L.LightningModule):
                  weight_decay: float = 0.0, width_scale: float = 150.0, fsr: dict | None = None,
                  force_tolerance_n: float = 2.0, smooth_l1_beta: float = 1.0, log_images: int = 4,
                  channels_last: bool = False, data_settings: dict | None = None, force_loss: str = "log",
-                 training_data: dict | None = None):
+                 force_loss_weight: float = 0.1, training_data: dict | None = None):
         super().__init__()
         if force_loss not in FORCE_LOSSES:
             from ..errors import SettingsError
@@ -73,7 +77,7 @@ class GraspDetectionModule(L.LightningModule):
             if self.hparams.force_loss == "log":
                 p, target = self._log_newtons(p), self._log_newtons(target)
             per_pixel = F.smooth_l1_loss(p, target, beta=beta, reduction="none") * mask
-            out["force"] = per_pixel.sum() / (mask.sum() * p.shape[1]).clamp_min(1.0)
+            out["force"] = self.hparams.force_loss_weight * per_pixel.sum() / (mask.sum() * p.shape[1]).clamp_min(1.0)
         out["total"] = sum(out.values())
         return out
 

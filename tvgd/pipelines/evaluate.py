@@ -38,11 +38,12 @@ def _pct(v):
 
 def markdown_table(rows: list[dict]) -> str:
     lines = ["| Method | Input | Params (M) | IoU accuracy (%) | Force accuracy (%) | Joint accuracy (%) | "
-             "Planning time (ms) | Images |", "|---|---|---|---|---|---|---|---|"]
+             "Predicted / label force (median) | Planning time (ms) | Images |", "|---|---|---|---|---|---|---|---|---|"]
     for m in rows:
+        ratio = m.get("force_ratio_median")
         lines.append(f"| {m['model']} | {m['input']} | {m['params'] / 1e6:.2f} | {_pct(m['iou_accuracy'])} | "
-                     f"{_pct(m['force_accuracy'])} | {_pct(m['joint_accuracy'])} | {m['planning_time_ms']:.1f} | "
-                     f"{m['n_images']} |")
+                     f"{_pct(m['force_accuracy'])} | {_pct(m['joint_accuracy'])} | "
+                     f"{'–' if ratio is None else f'{ratio:.2f}'} | {m['planning_time_ms']:.1f} | {m['n_images']} |")
     return "\n".join(lines) + "\n"
 
 
