@@ -34,10 +34,10 @@ class GraspDetectionModule(L.LightningModule):
     the same relative error and a head trained long does not drift towards the many light labels
     (in volts the FSR squeezes every light object's label together near the 0 N end);
     ``"volts"`` compares the network's target, (U - 2.5) / 2.5. ``force_loss_weight`` scales the
-    force term: a log error of a few tenths is ten times the other heads' losses, and unweighted it
-    took over the shared layers (GG-CNN + F found no grasp on validation after 12 epochs). The
-    force head's own weights learn at the same pace whatever the weight, since Adam normalises
-    each parameter's step.
+    force term: a log error of a few tenths is about ten times the other heads' losses together,
+    and the weight keeps the shared layers' gradient from being mostly the force's. The force
+    head's own weights learn at the same pace whatever the weight, since Adam normalises each
+    parameter's step.
 
     ``net_config`` is the network's spec (a ``tvgd.models.NETWORKS`` key and its arguments) and ``data_settings`` the dataset's
     build settings (input size, crop, width scale, FSR model), both plain data. They are stored
