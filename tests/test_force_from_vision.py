@@ -171,6 +171,9 @@ def test_the_summary_pairs_trials_and_counts_an_object_that_always_drops_as_a_fa
     assert s["held_with_given_held_without"] == pytest.approx(1 / 6)    # 6 trials held without, 1 of them with
     assert s["objects_with_at_most_1_drop_in_10"] == 0 and s["drops_with"] == 6
     assert s["within_1_to_2x_minimal"] == pytest.approx(3 / 7)           # 2 / 1.5 on 3 ball trials; 1 / 3 on the carton
+    # the carton's four trials were predicted below their minimal force, and all dropped with control
+    assert s["predicted_below_minimal"] == pytest.approx(4 / 7)
+    assert s["drops_with_when_below_minimal"] == 4 and s["drops_with_when_at_or_above_minimal"] == 1
     assert set(s["baselines"]) == {"fixed95", "limit"} and s["baselines"]["limit"]["mean_frr"] > s["mean_frr"]
     assert "failure (no paired trial)" in table(s)
 

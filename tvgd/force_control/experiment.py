@@ -183,11 +183,17 @@ def _force_row(ts: list[dict]) -> dict:
     found = [t for t in ts if t["planned"] and t["minimal_force"]]
     ratios = [t["predicted_force"] / t["minimal_force"] for t in found]
     predicted = [t["predicted_force"] for t in ts if t["planned"]]
+    below = [t for t, r in zip(found, ratios) if r < 1]
+    enough = [t for t, r in zip(found, ratios) if r >= 1]
     return {"predicted_force": float(np.median(predicted)) if predicted else None,
             "minimal_force": float(np.median([t["minimal_force"] for t in found])) if found else None,
             "force_over_minimal": float(np.median(ratios)) if ratios else None,
             "within_1_to_2x_minimal": _share(sum(1 <= r <= 2 for r in ratios), len(ratios)),
-            "trials_with_minimal_force": len(found)}
+            "trials_with_minimal_force": len(found),
+            # what decides a drop with control: a prediction below what that grasp needed, or not
+            "predicted_below_minimal": _share(len(below), len(found)),
+            "drops_with_when_below_minimal": sum(not _kept(t, "with") for t in below),
+            "drops_with_when_at_or_above_minimal": sum(not _kept(t, "with") for t in enough)}
 
 
 def summarise(trials: list[dict], baseline: str = "fixed95") -> dict:
@@ -231,8 +237,7 @@ def summarise(trials: list[dict], baseline: str = "fixed95") -> dict:
         objects=objects, trials=len(trials), drops_with=sum(not _kept(t, "with") for t in trials),
         drops_without=head["drops_without"], held_with_given_held_without=head["held_with_given_held_without"],
         objects_with_at_most_1_drop_in_10=sum(drops_allowed),
-        within_1_to_2x_minimal=_force_row(trials)["within_1_to_2x_minimal"],
-        force_over_minimal=_force_row(trials)["force_over_minimal"],
+        **{k: v for k, v in _force_row(trials).items() if k not in ("predicted_force", "minimal_force")},
         mean_frr_by_elasticity={k: float(np.mean(v)) for k, v in sorted(by_class.items())})
     return summary
 
@@ -259,6 +264,11 @@ def table(summary: dict, title: str = "") -> str:
                  f"{summary['drops_without']} / {summary['drops_with']} of {summary['trials']} | "
                  f"{_f(summary['held_with_given_held_without'], '{:.2f}')} | | "
                  f"{_f(summary['within_1_to_2x_minimal'], '{:.0%}')} |")
+    if summary.get("trials_with_minimal_force"):
+        lines += ["", f"Of the {summary['trials_with_minimal_force']} trials whose grasp has a minimal holding force, "
+                  f"{_f(summary['predicted_below_minimal'], '{:.0%}')} were predicted below it: "
+                  f"{summary['drops_with_when_below_minimal']} of those dropped with control, and "
+                  f"{summary['drops_with_when_at_or_above_minimal']} of the others."]
     lines += ["", "| baseline | mean FRR (all objects) | objects with an FRR | mean FRR of those | drops without control | "
               "held with / held without |", "|---|---|---|---|---|---|"]
     for name, r in summary["baselines"].items():
