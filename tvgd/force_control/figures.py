@@ -31,6 +31,7 @@ def force_figure(trials: list[dict], name: str, out_png, baseline: str = "fixed9
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("fingertip force (N, mean of both pads)")
     axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].set_ylim(bottom=0)                 # forces are never negative (the axes share y)
     axes[1].legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return save_figure(fig, out_png)
