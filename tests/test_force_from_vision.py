@@ -199,3 +199,28 @@ def test_the_experiment_refuses_a_checkpoint_trained_on_the_test_stream(monkeypa
         experiment.checkpoint_facts("old.ckpt", experiment.ForceExperimentSettings())
     assert set(FORCE_TEST_OBJECTS) == {"tennis_ball", "brain_toy", "banana_toy", "plastic_bottle", "tetra_pak",
                                        "metal_t_part", "printed_part", "lego_brick"}
+
+
+@pytest.mark.parametrize("experiment", ["ggcnn_force", "ugnet_force"])
+def test_an_untrained_force_head_predicts_the_training_labels_median(experiment, tmp_path):
+    import sys
+    from pathlib import Path
+    import torch
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_training import config
+    from tvgd.pipelines.train import build_module
+    from tvgd.tactile import FSRModel
+    fsr = FSRModel()
+    settings = {"fsr": {"k": fsr.k, "b": fsr.b}, "width_scale": 40.0, "source": "cornell", "output_size": 32,
+                "crop_size": None}
+    record = {"label_force_n": {"grasps": 10, "median": 2.0}, "fixed95_force_n": 5.0, "simulation": None}
+    module = build_module(config(tmp_path, f"+experiment={experiment}"), settings, record)
+    for m in module.net.modules():            # no features: the head's output is its bias alone
+        if isinstance(m, torch.nn.Conv2d):
+            m.weight.data.zero_()
+    out = module.net(torch.zeros(1, 3, 32, 32), torch.zeros(1, 1, 32, 32))["force"]
+    newtons = fsr.volts_to_newtons(fsr.target_offset + fsr.target_scale * out.detach().numpy())
+    assert np.allclose(newtons, 2.0, atol=1e-4)
+    assert module.hparams.training_data["fixed95_force_n"] == 5.0
+    with pytest.raises(SettingsError, match="force_init"):
+        build_module(config(tmp_path, f"+experiment={experiment}", "model.force_init=median"), settings, record)

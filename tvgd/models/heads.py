@@ -50,6 +50,14 @@ class GraspNet(nn.Module):
             if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
                 nn.init.xavier_uniform_(m.weight, gain=1)
 
+    def start_force_at(self, target: float) -> None:
+        """Set the force head's output bias so that an untrained head predicts ``target`` (a
+        network target, (U - 2.5) / 2.5) everywhere: a few training steps then refine a force of
+        the right size instead of first walking there from 0 (2.5 V, about 20 N)."""
+        last = [m for m in self.heads["force"].modules() if isinstance(m, nn.Conv2d)][-1]
+        with torch.no_grad():
+            last.bias.fill_(float(target))
+
     def run_heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
         return {name: head(features) for name, head in self.heads.items()}
 

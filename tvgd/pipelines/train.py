@@ -41,6 +41,14 @@ def build_module(cfg: DictConfig, settings: dict, training_data: dict | None = N
     net = build_network(net_config, source="model.net")
     kwargs = OmegaConf.to_container(cfg.model, resolve=True)
     kwargs.pop("net")
+    force_init = kwargs.pop("force_init", "label_median")
+    if force_init not in ("label_median", "default"):
+        raise SettingsError(f"model.force_init must be label_median or default, got {force_init!r}")
+    median = ((training_data or {}).get("label_force_n") or {}).get("median")
+    if getattr(net, "force_channels", 0) and force_init == "label_median" and median is not None:
+        from ..tactile import FSRModel
+        fsr = FSRModel(**settings["fsr"])
+        net.start_force_at(float(fsr.volts_to_target(fsr.newtons_to_volts(median))))
     module_cls = hydra.utils.get_class(kwargs.pop("_target_"))
     return module_cls(net=net, net_config=net_config, width_scale=settings["width_scale"], fsr=settings["fsr"],
                       data_settings={k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
