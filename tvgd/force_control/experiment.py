@@ -234,7 +234,7 @@ def summarise(trials: list[dict], baseline: str = "fixed95") -> dict:
         by_class.setdefault(cls, []).append(r["frr"] if r["frr"] is not None else 0.0)
     summary.update(
         mean_frr=head["mean_frr"], mean_frr_defined=head["mean_frr_defined"], objects_with_frr=head["objects_with_frr"],
-        objects=objects, trials=len(trials), drops_with=sum(not _kept(t, "with") for t in trials),
+        trials=len(trials), drops_with=sum(not _kept(t, "with") for t in trials),
         drops_without=head["drops_without"], held_with_given_held_without=head["held_with_given_held_without"],
         objects_with_at_most_1_drop_in_10=sum(drops_allowed),
         **{k: v for k, v in _force_row(trials).items() if k not in ("predicted_force", "minimal_force")},
