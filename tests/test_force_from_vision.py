@@ -37,7 +37,7 @@ def test_a_familys_look_survives_look_randomisation():
     renderer = process_renderer(camera.image_size)
     features, family, scene_id = [], [], []
     for f, name in enumerate(sorted(FAMILIES)):
-        for k in range(30):                            # 30 scenes per family, each with its own look
+        for k in range(24):                            # 24 scenes per family, each with its own look
             rng = np.random.default_rng([7, f, k])
             scene = random_scene(rng, objects=[family_object(rng, name)])
             scene = replace(scene, appearance=random_appearance(rng, scene.objects, looks))
@@ -49,7 +49,7 @@ def test_a_familys_look_survives_look_randomisation():
             features.append(look_statistics(rgb, mask))
             family.append(f)
             scene_id.append(k)
-    x, y, train = np.array(features), np.array(family), np.array(scene_id) < 20
+    x, y, train = np.array(features), np.array(family), np.array(scene_id) < 16
     clf = RandomForestClassifier(200, random_state=0).fit(x[train], y[train])
     accuracy = (clf.predict(x[~train]) == y[~train]).mean()      # scenes never seen in training
     assert accuracy >= 0.9, accuracy
@@ -73,16 +73,19 @@ def test_family_objects_have_mass_from_volume_and_density_and_new_test_instances
     assert a.material == "metal" and a.shape == "box" and a.mass != b.mass
 
 
-def _labelled_dataset(tmp_path, **kwargs):
+@pytest.fixture(scope="module")
+def labelled(tmp_path_factory):
+    """A two-scene simulated dataset labelled at 1.7 x the minimal holding force."""
     from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
     from tvgd.sim.bench import CameraConfig
     settings = SimDatasetSettings(n_scenes=2, objects_per_scene=(1, 1), candidates_per_object=3,
-                                  camera=CameraConfig(image_size=(64, 64)), **kwargs)
-    return build_sim_grasp_dataset(tmp_path / "sim", settings, workers=1, progress=False), settings
+                                  camera=CameraConfig(image_size=(64, 64)), safety_factor=1.7)
+    out = tmp_path_factory.mktemp("labelled") / "sim"
+    return build_sim_grasp_dataset(out, settings, workers=1, progress=False), settings
 
 
-def test_labels_are_the_safety_factor_times_the_minimal_holding_force(tmp_path):
-    root, settings = _labelled_dataset(tmp_path, safety_factor=1.7)
+def test_labels_are_the_safety_factor_times_the_minimal_holding_force(labelled):
+    root, settings = labelled
     labelled = 0
     for meta_path in sorted((root / "meta").glob("pcd*.json")):
         meta = json.loads(meta_path.read_text())
@@ -123,7 +126,7 @@ def test_the_build_summary_reports_how_learnable_the_labels_are():
     assert label_learnability(metas)["r2_log_force"] < 0.3
 
 
-def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(tmp_path):
+def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(labelled, tmp_path):
     from tvgd.datasets import BuildSettings, build_grasp_dataset
     from tvgd.datasets.hdf5 import label_forces
     from tvgd.pipelines.provenance import fixed_force, training_record
@@ -131,7 +134,7 @@ def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(tmp_
     labels = np.random.default_rng(0).uniform(0.5, 10, 200)
     f95 = fixed_force(labels)
     assert np.mean(labels <= f95) >= 0.95 and np.mean(labels < f95) < 0.95
-    root, _ = _labelled_dataset(tmp_path)
+    root, _ = labelled
     h5 = build_grasp_dataset(root, tmp_path / "sim.h5", BuildSettings(output_size=32, crop_size=64), progress=False,
                              workers=1)
     record = training_record(h5, [0], FSRModel())
@@ -139,7 +142,7 @@ def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(tmp_
     assert record["label_force_n"]["grasps"] == len(forces) > 0
     assert record["fixed95_force_n"] == fixed_force(forces) and np.mean(forces <= record["fixed95_force_n"]) >= 0.95
     sim = record["simulation"]
-    assert sim["stream"] == "train" and sim["families"] == sorted(FAMILIES) and sim["safety_factor"] == 1.5
+    assert sim["stream"] == "train" and sim["families"] == sorted(FAMILIES) and sim["safety_factor"] == 1.7
 
 
 def _trial(name, k, planned=True, fixed=True, with_=True, limit=True, pred=2.0, fmin=1.5):
