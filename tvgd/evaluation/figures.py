@@ -26,7 +26,7 @@ def figure_sample(rgb, depth, pred: dict, gt: dict, gt_rects, grasp, fsr=None) -
             return None
         if fsr is None:
             return force[0]
-        newtons = fsr.volts_to_newtons(fsr.target_offset + fsr.target_scale * np.asarray(force, dtype=float)).mean(axis=0)
+        newtons = fsr.target_to_newtons(force).mean(axis=0)
         return newtons if mask is None else np.where(mask > 0, newtons, np.nan)
 
     def panels(m, mask_angle, mask=None):
@@ -42,8 +42,9 @@ def _force_limits(s: dict) -> tuple[float, float]:
     of the prediction on the pixels it rates as grasps (or everywhere, when it rates none)."""
     if s.get("force_unit") != "N":
         return -1.0, 1.0
-    values = [v for v in (s["gt"].get("force"), ) if v is not None and np.isfinite(v).any()]
-    top = max([float(np.nanmax(v)) for v in values] + [1.0])
+    labels = s["gt"].get("force")
+    top = float(np.nanmax(labels)) if labels is not None and np.isfinite(labels).any() else 0.0
+    top = max(top, 1.0)
     pred = s["pred"].get("force")
     if pred is not None:
         confident = pred[s["pred"]["q"] > 0.5] if (s["pred"]["q"] > 0.5).any() else pred.ravel()

@@ -84,7 +84,7 @@ class GraspDetectionModule(L.LightningModule):
     def _log_newtons(self, target: torch.Tensor) -> torch.Tensor:
         """log of the force (N) a force-head output or target stands for; a softplus keeps it
         positive (and its gradient alive) where an output means less than nothing."""
-        fsr = self.fsr
+        fsr = self.fsr            # FSRModel.target_to_newtons, on tensors (it converts to numpy)
         newtons = (fsr.target_offset + fsr.target_scale * target - fsr.b) / fsr.k
         return torch.log(F.softplus(newtons, beta=20.0) + 1e-3)
 

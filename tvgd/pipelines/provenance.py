@@ -13,7 +13,7 @@ import json
 import numpy as np
 
 from ..datasets.hdf5 import label_forces, open_grasp_file
-from ..sim.families import FAMILIES
+from ..sim.grasp_dataset import training_families
 from ..tactile import FSRModel
 
 FIXED_FORCE_SHARE = 0.95
@@ -36,7 +36,7 @@ def simulation_record(path) -> dict | None:
     s = json.loads(text)
     excluded = s.get("exclude_families", [])
     return {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
-            "families": sorted(set(FAMILIES) - set(excluded)), "exclude_families": list(excluded),
+            "families": training_families(excluded), "exclude_families": list(excluded),
             "safety_factor": s.get("safety_factor"), "appearance_enabled": bool(s.get("appearance", {}).get("enabled")),
             "dataset_version": s.get("dataset_version")}
 

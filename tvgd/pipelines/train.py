@@ -36,7 +36,7 @@ def dataset_settings(path) -> dict:
 def build_module(cfg: DictConfig, settings: dict, training_data: dict | None = None):
     """The LightningModule with its network; pre/post-processing constants come from the dataset,
     so the width is de-normalised with the same scale it was normalised with. ``training_data``
-    (``tvgd.datasets.provenance.training_record``) goes into the checkpoint."""
+    (``tvgd.pipelines.provenance.training_record``) goes into the checkpoint."""
     net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
     net = build_network(net_config, source="model.net")
     kwargs = OmegaConf.to_container(cfg.model, resolve=True)

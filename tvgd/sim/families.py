@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from .appearance import Texture
-from .objects import SHAPES, SimObject, _volume, convex_blob_vertices
+from .objects import SHAPES, SimObject, _volume, compound_volume, random_geometry, shape_half_extents
 
 TEXTURE_CLASSES = ("matte", "speckled", "felt", "printed", "brushed_metal", "glossy", "wood")
 
@@ -186,27 +186,6 @@ def family_named(name: str) -> MaterialFamily:
     return FAMILIES[name]
 
 
-def family_geometry(rng: np.random.Generator, family: MaterialFamily, shape: str | None = None):
-    """(shape, size, vertices) of a random object of the family (sizes as ``random_object``'s)."""
-    shape = shape or str(rng.choice(family.shapes))
-    r = rng.uniform(*family.size_range)
-    vertices = None
-    if shape == "box":
-        size = (r, r * rng.uniform(0.4, 1.0), r * rng.uniform(0.5, 1.0))
-    elif shape == "sphere":
-        size = (r,)
-    elif shape == "ellipsoid":   # smallest semi-axis vertical: it rests without rolling
-        size = tuple(sorted((r, r * rng.uniform(0.6, 1.0), r * rng.uniform(0.5, 0.9)), reverse=True))
-    elif shape == "cylinder":
-        size = (r * rng.uniform(0.6, 1.0), r * rng.uniform(0.8, 1.6))
-    elif shape == "capsule":
-        size = (r * rng.uniform(0.4, 0.7), r * rng.uniform(0.6, 1.2))
-    else:
-        vertices = convex_blob_vertices(rng, r)
-        size = tuple(np.abs(vertices).max(axis=0))
-    return shape, tuple(float(s) for s in size), vertices
-
-
 def family_object(rng: np.random.Generator, family: str | MaterialFamily, shape: str | None = None,
                   geometry=None) -> SimObject:
     """A new object of ``family``: geometry (random, or ``geometry`` = (shape, size, vertices,
@@ -214,14 +193,15 @@ def family_object(rng: np.random.Generator, family: str | MaterialFamily, shape:
     family; mass = volume x density."""
     fam = family if isinstance(family, MaterialFamily) else family_named(family)
     if geometry is None:
-        shape, size, vertices = family_geometry(rng, fam, shape)
+        shape = shape or str(rng.choice(fam.shapes))
+        size, vertices = random_geometry(rng, shape, rng.uniform(*fam.size_range))
+        size = tuple(float(v) for v in size)
         parts, volume = None, _volume(shape, np.asarray(size), vertices)
     else:
         shape, size, vertices, parts, volume = geometry
     density = rng.uniform(*fam.density)
     mass = float(density * volume)
-    half = SimObject(shape=shape, size=size, mass=1.0, friction=1.0, vertices=vertices).half_extents
-    com = rng.uniform(-0.15, 0.15, size=3) * half
+    com = rng.uniform(-0.15, 0.15, size=3) * shape_half_extents(shape, size, vertices)
     if shape in ("sphere", "ellipsoid"):
         # a round object rolls until its centre of mass is lowest: put it there from the start
         com = np.array([0.0, 0.0, -abs(com[2])])
@@ -235,6 +215,5 @@ def family_object(rng: np.random.Generator, family: str | MaterialFamily, shape:
 def object_volume(obj: SimObject) -> float:
     """The closed volume of an object (m^3): its mass comes from it."""
     if obj.parts is not None:
-        from .objects import compound_volume
         return compound_volume(obj.parts)
     return float(_volume(obj.shape, np.asarray(obj.size), obj.vertices))

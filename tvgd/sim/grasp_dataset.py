@@ -221,7 +221,7 @@ def make_scene(s: SimDatasetSettings, index: int):
     """The scene of image ``index``: its object set is shared with the other views of the set."""
     set_rng, scene_rng = _scene_rngs(s.stream, s.seed, index, s.views_per_set)
     lo, hi = s.objects_per_scene
-    allowed = training_families(s)
+    allowed = training_families(s.exclude_families)
     objects = []
     for _ in range(int(set_rng.integers(lo, hi + 1))):
         family = str(set_rng.choice(allowed))
@@ -232,9 +232,9 @@ def make_scene(s: SimDatasetSettings, index: int):
     return random_scene(scene_rng, objects=objects), scene_rng
 
 
-def training_families(s: SimDatasetSettings) -> list[str]:
-    """The material families the scenes of ``s`` draw from."""
-    return sorted(set(FAMILIES) - set(s.exclude_families))
+def training_families(exclude_families) -> list[str]:
+    """The material families scenes built with ``exclude_families`` draw from."""
+    return sorted(set(FAMILIES) - set(exclude_families))
 
 
 def image_number(index: int) -> int:

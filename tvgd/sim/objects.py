@@ -157,7 +157,13 @@ def random_object(rng: np.random.Generator, material: str | Material | None = No
     mat = material_named(rng, material)
     shape = shape or str(rng.choice(mat.shapes))
     lo, hi = mat.size_range
-    r = rng.uniform(lo, hi)
+    size, vertices = random_geometry(rng, shape, rng.uniform(lo, hi))
+    return with_random_physics(rng, mat, shape, size, _volume(shape, np.asarray(size), vertices), vertices)
+
+
+def random_geometry(rng: np.random.Generator, shape: str, r: float) -> tuple[tuple, np.ndarray | None]:
+    """(size, vertices) of a random ``shape`` of half-extent about ``r`` m: its proportions drawn,
+    vertices only for a mesh (None otherwise)."""
     vertices = None
     if shape == "box":
         size = (r, r * rng.uniform(0.4, 1.0), r * rng.uniform(0.5, 1.0))
@@ -172,7 +178,7 @@ def random_object(rng: np.random.Generator, material: str | Material | None = No
     else:
         vertices = convex_blob_vertices(rng, r)
         size = tuple(np.abs(vertices).max(axis=0))
-    return with_random_physics(rng, mat, shape, size, _volume(shape, np.asarray(size), vertices), vertices)
+    return size, vertices
 
 
 def with_random_physics(rng: np.random.Generator, mat: Material, shape: str, size, volume: float,
