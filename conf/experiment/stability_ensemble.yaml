@@ -32,6 +32,10 @@ closed_loop:             # on bench data only: tighten until the model says stab
   start_force: 0.1       # N, first force limit once both pads touch
   growth: 1.15           # force limit x this per control cycle
   cycle_time: 0.02       # s per control cycle
-  threshold: 0.9         # stop tightening when p(stable) exceeds this (0.5 stops where half such grasps still fail)
+  threshold: validation  # stop tightening when p(stable) exceeds this; validation: the candidate below that
+                         # held the most validation trials (the least force among equals)
+  thresholds: [0.5, 0.7, 0.8, 0.9, 0.95]   # swept on the validation trials: closed_loop_thresholds.md/.png
+  validation_trials_per_object: 6
+  validation_seed: 2000  # validation trials: their own seeds, apart from the test trials' (seed)
   fixed_force: 20.0      # N, the fixed-force baseline (the simulated grasp dataset's test force)
-  seed: 1000             # trials drawn apart from the dataset's grasps
+  seed: 1000             # test trials, drawn apart from the dataset's grasps and the validation trials

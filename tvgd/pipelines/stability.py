@@ -4,7 +4,8 @@ with skops, and, on bench data, the closed loop that tightens until the model sa
 
 Outputs in the run directory: ``metrics.json``, ``cross_validation.md``, ``ratio_study.csv`` /
 ``.png``, ``table1.md`` / ``.json``, ``table2.md`` / ``.json``, ``model.skops``, and for bench data
-``dataset_preview.png``, ``closed_loop.md`` / ``.json`` / ``.png``.
+``dataset_preview.png``, ``closed_loop.md`` / ``.json`` / ``.png`` and, when thresholds are swept,
+``closed_loop_thresholds.md`` / ``.json`` / ``.png`` (on the validation trials).
 """
 
 from __future__ import annotations
@@ -73,9 +74,14 @@ def _study_settings(cfg: DictConfig, n_groups: int):
 def _loop_settings(cfg: DictConfig, objects: tuple):
     from ..stability.closed_loop import ClosedLoopSettings
     c = cfg.closed_loop
+    # "validation": chosen from the candidate thresholds on the validation trials
+    threshold = None if c.threshold in (None, "validation") else setting(cfg, "closed_loop.threshold", float)
     return ClosedLoopSettings(objects=objects, trials_per_object=setting(c, "trials_per_object", int),
                               start_force=setting(c, "start_force", float), growth=setting(c, "growth", float),
-                              cycle_time=setting(c, "cycle_time", float), threshold=setting(c, "threshold", float),
+                              cycle_time=setting(c, "cycle_time", float), threshold=threshold,
+                              thresholds=setting(cfg, "closed_loop.thresholds", (tuple, float)),
+                              validation_trials_per_object=setting(c, "validation_trials_per_object", int),
+                              validation_seed=setting(c, "validation_seed", int),
                               fixed_force=setting(c, "fixed_force", float), seed=setting(c, "seed", int))
 
 
@@ -113,7 +119,8 @@ def run_stability(cfg: DictConfig) -> dict:
         write_text_atomic(out_dir / f"{name}.md", text)
         write_text_atomic(out_dir / f"{name}.json", json.dumps(data, indent=1))
 
-    final = make_model(final_name, scale=s.scale, random_state=s.seed).fit(table.features, table.stable)
+    final = make_model(final_name, scale=s.scale, random_state=s.seed, groups=table.groups).fit(table.features,
+                                                                                              table.stable)
     model_path = save_model(final, out_dir / "model.skops")
     metrics = {**cv, "data": table.summary(), "final_model": final_name}
     result = {"output_dir": str(out_dir), "model": str(model_path), "cv_table": studies.cv_table(cv),
@@ -122,6 +129,18 @@ def run_stability(cfg: DictConfig) -> dict:
     if bench_settings is not None and trials > 0:
         from ..stability import closed_loop as cl
         loop = dataclasses.replace(loop, objects=tuple(bench_settings.objects))
+        if loop.thresholds:
+            _, sweep = cl.threshold_sweep(final, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
+            chosen = cl.choose_threshold(sweep) if loop.threshold is None else None
+            write_text_atomic(out_dir / "closed_loop_thresholds.md", cl.sweep_table(sweep, chosen))
+            write_text_atomic(out_dir / "closed_loop_thresholds.json",
+                              json.dumps({"validation_seed": loop.validation_seed, "chosen": chosen, "sweep": sweep},
+                                         indent=1))
+            figures.threshold_figure(sweep, loop.threshold or chosen, out_dir / "closed_loop_thresholds.png")
+            metrics["closed_loop_thresholds"] = {"chosen": chosen, "sweep": sweep}
+            if chosen is not None:
+                log.info("closed loop: threshold %.2f chosen on %d validation trials", chosen, sweep[0]["trials"])
+                loop = dataclasses.replace(loop, threshold=chosen)
         trial_rows = cl.closed_loop_study(final, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
         loop_summary = cl.summarise_closed_loop(trial_rows)
         write_text_atomic(out_dir / "closed_loop.md", cl.closed_loop_table(loop_summary))

@@ -103,3 +103,22 @@ def closed_loop_figure(trials: list[dict], out_png, per_object: int = 1) -> Path
         ax.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, out_png)
+
+
+def threshold_figure(sweep: list[dict], used: float, out_png) -> Path:
+    """Per candidate threshold on the validation trials: held rate and median force over the
+    minimal holding force; the threshold the study uses marked."""
+    t = np.array([r["threshold"] for r in sweep])
+    fig, left = plt.subplots(figsize=(5.5, 3.5))
+    left.plot(t, [100 * r["held_rate"] for r in sweep], "o-", color="tab:blue")
+    left.set_xlabel("threshold on p(stable)")
+    left.set_ylabel("held (%)", color="tab:blue")
+    right = left.twinx()
+    right.plot(t, [np.nan if r["force_over_minimal"] is None else r["force_over_minimal"] for r in sweep], "s--",
+               color="tab:red")
+    right.set_ylabel("median force / minimal holding force", color="tab:red")
+    left.axvline(used, color="k", linestyle=":", linewidth=1)
+    left.set_title(f"threshold sweep on {sweep[0]['trials']} validation trials (dotted: used)", fontsize=9)
+    left.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, out_png)
