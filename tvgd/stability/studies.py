@@ -9,6 +9,11 @@
 Each split fits every member model once; an ensemble's probabilities are the mean of its
 members' (what soft voting computes), so the ensemble costs no extra fit. Splits run in parallel
 processes and come back in a fixed order: the same seed gives the same numbers.
+
+The tuned models' grid searches cross-validate over objects when the table has them
+(``tvgd.cv.inner_cv``). On small training parts (per object, low ratios) the SVC's Platt
+scaling falls back to its in-sample decision values (``models.PlattSVC``); the studies expect
+that and do not warn per split.
 """
 
 from __future__ import annotations
@@ -19,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.model_selection import GroupKFold, StratifiedKFold, StratifiedShuffleSplit
+from sklearn.model_selection import StratifiedKFold, StratifiedShuffleSplit
 
+from ..cv import grouped_splits
 from ..parallel import ordered_map
-from .models import ENSEMBLES, make_model
+from .models import CalibrationWarning, ENSEMBLES, make_model
 from .table import TactileTable
 from ..errors import SettingsError
 
@@ -47,15 +53,20 @@ def soft_vote(probabilities) -> np.ndarray:
     return np.mean(np.stack(list(probabilities)), axis=0)
 
 
-def split_accuracies(X, y, train, test, models, scale: bool = True, seed: int = 0) -> dict[str, float]:
-    """Fit each member on ``train``, score every model of ``models`` on ``test``."""
+def split_accuracies(X, y, train, test, models, scale: bool = True, seed: int = 0, groups=None) -> dict[str, float]:
+    """Fit each member on ``train``, score every model of ``models`` on ``test``; ``groups`` (the
+    object of each row) keeps the tuned models' grid searches grouped by object."""
     p_stable = {}
     for name in members_of(models):
         with warnings.catch_warnings():
             # logistic regression on raw (unscaled) readings stops at max_iter; that is part of
             # what the with / without normalisation table shows, not a fault to report per split
             warnings.simplefilter("ignore", ConvergenceWarning)
-            model = make_model(name, scale=scale, random_state=seed).fit(X[train], y[train])
+            # small training parts (the per-object ratio study) make the SVC's Platt scaling fall
+            # back to its in-sample decision values: expected there, and said once in the study's docs
+            warnings.simplefilter("ignore", CalibrationWarning)
+            model = make_model(name, scale=scale, random_state=seed,
+                               groups=None if groups is None else groups[train]).fit(X[train], y[train])
         p_stable[name] = model.predict_proba(X[test])[:, list(model.classes_).index(1)]
     for name, members in ENSEMBLES.items():
         if name in models:
@@ -64,8 +75,8 @@ def split_accuracies(X, y, train, test, models, scale: bool = True, seed: int = 
 
 
 def _split_task(task) -> dict[str, float]:
-    X, y, train, test, models, scale, seed = task
-    return split_accuracies(X, y, train, test, models, scale, seed)
+    X, y, train, test, models, scale, seed, groups = task
+    return split_accuracies(X, y, train, test, models, scale, seed, groups)
 
 
 def _mean_std(values) -> dict:
@@ -118,9 +129,8 @@ def object_wise_splits(table: TactileTable, s: StudySettings) -> list:
     ``MIN_PER_CLASS`` grasps of a class are left out. Empty without groups."""
     if table.groups is None or len(table.group_names) < 2:
         return []
-    folds = GroupKFold(min(s.object_folds, len(table.group_names)), shuffle=True, random_state=s.seed)
     out = []
-    for tr, te in folds.split(table.features, table.stable, table.groups):
+    for tr, te in grouped_splits(table.groups, min(s.object_folds, len(table.group_names)), s.seed, "objects"):
         if np.bincount(table.stable[tr], minlength=2).min() >= MIN_PER_CLASS:
             out.append((tr, te))
         else:
@@ -137,7 +147,7 @@ def cross_validated_accuracy(table: TactileTable, s: StudySettings, models=None)
     for kind, splits in (("image_wise_accuracy", image_wise_splits(table, s)),
                          ("object_wise_accuracy", object_wise_splits(table, s))):
         for tr, te in splits:
-            tasks.append((X, y, tr, te, models, s.scale, s.seed))
+            tasks.append((X, y, tr, te, models, s.scale, s.seed, table.groups))
             kinds.append(kind)
     results = list(ordered_map(_split_task, tasks, s.workers, desc="cross-validation", unit="fold",
                                progress=s.progress))
@@ -167,7 +177,7 @@ def ratio_study(table: TactileTable, s: StudySettings) -> list[dict]:
                 continue
             splits = StratifiedShuffleSplit(s.repeats, train_size=ratio, random_state=s.seed)
             for k, (tr, te) in enumerate(splits.split(X, y)):
-                tasks.append((X, y, tr, te, tuple(s.models), scale, s.seed))
+                tasks.append((X, y, tr, te, tuple(s.models), scale, s.seed, part.groups))
                 keys.append((name, scale, ratio, k))
     rows = []
     for (name, scale, ratio, k), acc in zip(keys, ordered_map(_split_task, tasks, s.workers, desc="ratio study",
