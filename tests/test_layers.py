@@ -15,7 +15,8 @@ LAYERS = [
     {"tactile"},                                        # sensor models (the FSR, optical images, contact area)
     {"grasp"},                                          # planar grasp geometry and the Cornell metric
     {"io"},                                             # readers and writers of every file
-    {"parallel", "inputs"},                             # process pools and chunked builds; network-input normalisation
+    {"parallel", "inputs", "cv"},                       # process pools and chunked builds; network-input normalisation;
+                                                        # cross-validation folds that keep groups apart
     {"sim", "datasets", "models", "evaluation"},        # the bench; HDF5 datasets; the networks; metrics: siblings
     {"lit", "planning"},                                # LightningModules; the robot-side planner
     {"stability", "height", "contact_learning", "force_control"},   # the methods over the bench, siblings

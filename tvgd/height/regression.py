@@ -14,20 +14,22 @@ from sklearn.ensemble import AdaBoostRegressor, RandomForestRegressor
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from sklearn.linear_model import LinearRegression
-from sklearn.model_selection import GridSearchCV, GroupKFold
+from sklearn.model_selection import GridSearchCV
 from sklearn.neural_network import MLPRegressor
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVR
 
+from ..cv import grouped_splits, inner_cv
 from ..io.sklearn_models import COMMON_TRUSTED_TYPES
 from ..errors import SettingsError
 
 REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
 
 
-def make_regressor(name: str, random_state: int = 0, inner_folds: int = 3) -> GridSearchCV:
-    """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``), scored by MAE."""
+def make_regressor(name: str, random_state: int = 0, inner_folds: int = 3, groups=None) -> GridSearchCV:
+    """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``), scored by MAE; with
+    ``groups`` (the scene of each row it will be fitted on) the grid search's folds keep scenes apart."""
     kernel = ConstantKernel(1.0) * RBF(length_scale=3.0) + WhiteKernel(0.5)
     models = {
         "svr": (SVR(), {"model__C": [0.3, 1, 3], "model__epsilon": [0.1, 0.3], "model__gamma": ["scale", 0.03]}),
@@ -45,19 +47,17 @@ def make_regressor(name: str, random_state: int = 0, inner_folds: int = 3) -> Gr
         raise SettingsError(f"unknown regressor {name!r}; choose from {', '.join(REGRESSOR_NAMES)}")
     model, grid = models[name]
     return GridSearchCV(Pipeline([("scale", StandardScaler()), ("model", model)]), grid,
-                        scoring="neg_mean_absolute_error", cv=inner_folds, n_jobs=1)
+                        scoring="neg_mean_absolute_error", n_jobs=1,
+                        cv=inner_cv(inner_folds, groups, random_state, classifier=False))
 
 
 def outer_folds(groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    n_groups = len(np.unique(groups))
-    if n_groups < folds:
-        raise SettingsError(f"{folds}-fold cross-validation needs at least {folds} scenes, the data has {n_groups}")
-    return list(GroupKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(groups)), groups=groups))
+    return grouped_splits(groups, folds, seed, "scenes")
 
 
 def _fold_task(task) -> dict:
-    name, fold, x, y, train, test, seed = task
-    search = make_regressor(name, random_state=seed).fit(x[train], y[train])
+    name, fold, x, y, groups, train, test, seed = task
+    search = make_regressor(name, random_state=seed, groups=groups[train]).fit(x[train], y[train])
     error = np.abs(search.predict(x[test]) - y[test])
     return {"regressor": name, "fold": fold, "mae": float(error.mean()), "best_params": {
         k.removeprefix("model__"): v if isinstance(v, (int, float, str, type(None))) else str(v)
@@ -71,7 +71,7 @@ def regressor_study(x: np.ndarray, y: np.ndarray, groups: np.ndarray, names=REGR
     ``{"folds": [...], "mean": {name: mae}, "baseline": {"folds": [...], "mean": mae}}``."""
     from ..parallel import ordered_map
     splits = outer_folds(groups, folds, seed)
-    tasks = [(n, k, x, y, tr, te, seed) for n in names for k, (tr, te) in enumerate(splits)]
+    tasks = [(n, k, x, y, np.asarray(groups), tr, te, seed) for n in names for k, (tr, te) in enumerate(splits)]
     rows = list(ordered_map(_fold_task, tasks, workers, desc="height regressors", unit="fit", progress=progress))
     baseline = [float(np.abs(y[te] - np.median(y[tr])).mean()) for tr, te in splits]
     return {"folds": rows, "mean": {n: float(np.mean([r["mae"] for r in rows if r["regressor"] == n])) for n in names},

@@ -170,7 +170,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     write_text_atomic(out_dir / "regressors.md", table)
     regression.fold_figure(study, out_dir / "regressor_folds.png")
     chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
-    best = regression.make_regressor(chosen, random_state=seed).fit(x, y).best_estimator_
+    best = regression.make_regressor(chosen, random_state=seed, groups=data.scene[usable]).fit(x, y).best_estimator_
     # the whole patch -> correction (m) estimator, its regressor refit with the chosen settings
     corrector = make_height_corrector(vae, best).fit(data.patch[usable], data.target[usable])
     model_path = save_height_corrector(corrector, out_dir / "height_corrector.skops")
