@@ -10,6 +10,9 @@ limits (dx, dy, dz, dyaw: +-50 mm, +-50 mm, +-12.5 mm, +-90 degrees by default).
 
     import gymnasium, tvgd.contact_learning
     env = gymnasium.make("tvgd/ContactCorrection-v0")
+
+``pose_seed`` draws the block's poses from their own stream, apart from the sensors' noise and
+the environment's seed: what lets another method face the same sequence of poses.
 """
 
 from __future__ import annotations
@@ -27,12 +30,13 @@ class ContactCorrectionEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
     def __init__(self, observation: str = "features", settings: ContactTaskSettings | None = None,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, pose_seed=None):
         if observation not in ("features", "maps"):
             raise SettingsError(f"observation must be 'features' or 'maps', got {observation!r}")
         self.settings = settings or ContactTaskSettings()
         self.observation = observation
         self.render_mode = render_mode
+        self.pose_seed = pose_seed
         rows, cols = self.settings.pad_grid
         if observation == "features":
             n = len(contact_feature_names())
@@ -58,7 +62,8 @@ class ContactCorrectionEnv(gymnasium.Env):
         if self.task is None or seed is not None:
             if self.task is not None:
                 self.task.close()
-            self.task = ContactTask(self.settings, self.np_random)
+            poses = None if self.pose_seed is None else np.random.default_rng(self.pose_seed)
+            self.task = ContactTask(self.settings, self.np_random, poses)
         elif self._last_lifted:
             self.task.drop()
         self._touch = self.task.touch()

@@ -3,7 +3,10 @@ random-correction baseline and a TD3 baseline (stable-baselines3) on the same ta
 lifted rate (the block still between the fingers after the lift) in a sliding window of attempts.
 
 Every run is one process-level task with its own seeds, so runs go in parallel and the same
-seed gives the same curves.
+seed gives the same curves. Run r of every method draws the block's poses from one stream
+(common random numbers: ``pose_seed``), so the methods' curves differ by what they do, not by
+the poses they were dealt; ``paired_differences`` compares each learner with the random
+baseline run by run.
 """
 
 from __future__ import annotations
@@ -44,14 +47,24 @@ class ExperimentSettings:
 
 
 def _task_seed(s: ExperimentSettings, method: str, run: int, prior: int = 0) -> list[int]:
+    """The seed of a method's own randomness (sensor noise, random actions)."""
     return [s.seed, list(METHODS).index(method), run, prior]
+
+
+POSE_STREAM = 99          # tells the pose stream's seed apart from every method's own
+
+
+def pose_seed(s: ExperimentSettings, run: int, prior: int = 0) -> list[int]:
+    """The seed of run ``run``'s block poses: the same for every method."""
+    return [s.seed, POSE_STREAM, run, prior]
 
 
 def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
                 learner: InstanceLearner | None = None, progress=None) -> tuple[dict, InstanceLearner]:
     """``s.attempts`` attempts of the learner; ``learner`` continues a restored memory."""
     prior = 0 if learner is None else learner.n
-    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, variant, run, prior)))
+    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, variant, run, prior)),
+                       np.random.default_rng(pose_seed(s, run, prior)))
     if learner is None:
         learner = InstanceLearner(N_FEATURES[variant], task_settings.correction_limits, s.k,
                                   rng=np.random.default_rng(_task_seed(s, variant, run) + [1]))
@@ -74,7 +87,8 @@ def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentS
 
 
 def run_random(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int) -> dict:
-    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, "random", run)))
+    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, "random", run)),
+                       np.random.default_rng(pose_seed(s, run)))
     lifted, outcomes = [], []
     for t in range(s.attempts):
         if t > 0 and lifted[-1]:
@@ -88,36 +102,62 @@ def run_random(task_settings: ContactTaskSettings, s: ExperimentSettings, run: i
 
 def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int, attempts: int) -> dict:
     """TD3 on ``tvgd/ContactCorrection-v0`` (feature observations, normalised by a running mean
-    and std), one gradient step per attempt, for ``attempts`` attempts."""
+    and std), one gradient step per attempt, for ``attempts`` attempts.
+
+    The same seed gives the same actions on one machine: one torch thread, deterministic torch
+    algorithms, and the exploration noise and the replay buffer's batches drawn from their own
+    seeded generators. Across CPU families (AVX2 against AVX-512 kernels) floating-point sums may
+    differ in the last bit, and a learner's feedback can grow that into another curve."""
     import gymnasium
     import torch
     from stable_baselines3 import TD3
-    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.noise import ActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from .env import ContactCorrectionEnv
 
-    torch.set_num_threads(1)
-    log: dict = {"lifted": [], "outcomes": []}
+    seeds = np.random.SeedSequence(_task_seed(s, "td3", run, attempts)).spawn(3)
+    noise_rng, batch_rng = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
+
+    class SeededNoise(ActionNoise):
+        def __call__(self) -> np.ndarray:
+            return noise_rng.normal(0.0, s.td3_noise, 4)
+
+    class SeededReplayBuffer(ReplayBuffer):
+        def sample(self, batch_size, env=None):
+            upper = self.buffer_size if self.full else self.pos
+            return self._get_samples(batch_rng.integers(0, upper, size=batch_size), env=env)
+
+    log: dict = {"lifted": [], "outcomes": [], "actions": []}
 
     class Record(gymnasium.Wrapper):
         def step(self, action):
             out = super().step(action)
+            log["actions"].append([float(a) for a in np.ravel(action)])
             log["lifted"].append(bool(out[4]["lifted"]))
             log["outcomes"].append(out[4]["outcome"])
             return out
 
-    env = Record(ContactCorrectionEnv("features", task_settings))
-    venv = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=False)
-    seed = int(np.random.SeedSequence(_task_seed(s, "td3", run, attempts)).generate_state(1)[0])
-    model = TD3("MlpPolicy", venv, learning_starts=min(s.td3_learning_starts, attempts), train_freq=1,
-                gradient_steps=1, action_noise=NormalActionNoise(np.zeros(4), s.td3_noise * np.ones(4)),
-                policy_kwargs={"net_arch": [64, 64]}, seed=seed, device="cpu", verbose=0)
-    model.learn(total_timesteps=attempts)
-    poses = env.unwrapped.task.poses if env.unwrapped.task is not None else []
-    venv.close()
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    try:
+        env = Record(ContactCorrectionEnv("features", task_settings, pose_seed=pose_seed(s, run)))
+        venv = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=False)
+        model = TD3("MlpPolicy", venv, learning_starts=min(s.td3_learning_starts, attempts), train_freq=1,
+                    gradient_steps=1, action_noise=SeededNoise(), replay_buffer_class=SeededReplayBuffer,
+                    policy_kwargs={"net_arch": [64, 64]}, seed=int(seeds[0].generate_state(1)[0]), device="cpu",
+                    verbose=0)
+        model.learn(total_timesteps=attempts)
+        poses = env.unwrapped.task.poses if env.unwrapped.task is not None else []
+        venv.close()
+    finally:
+        torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
     return {"method": "td3" if attempts == s.attempts else "td3_long", "run": run,
-            "lifted": log["lifted"][:attempts], "outcomes": log["outcomes"][:attempts], "poses": poses}
+            "lifted": log["lifted"][:attempts], "outcomes": log["outcomes"][:attempts], "poses": poses,
+            "actions": log["actions"][:attempts]}
 
 
 def run_task(task) -> dict:
@@ -172,7 +212,31 @@ def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
             metrics[method]["reused_lifted_rate"] = float(succ[reused].mean()) if reused.any() else None
             metrics[method]["random_lifted_rate"] = float(succ[~reused].mean()) if (~reused).any() else None
             metrics[method]["reused_fraction"] = float(reused.mean())
+    for method, paired in paired_differences(results, window).items():
+        metrics[method]["minus_random"] = paired
     return curves, metrics
+
+
+def paired_differences(results: list[dict], window: int) -> dict:
+    """Per method other than random: run r's lifted rate (over the attempts both ran) and final
+    windowed lifted rate minus those of random's run r, which faced the same block poses; per
+    run and their mean."""
+    random_runs = {r["run"]: r["lifted"] for r in results if r["method"] == "random"}
+    out = {}
+    for method in dict.fromkeys(r["method"] for r in results):
+        mine = [r for r in results if r["method"] == method and r["run"] in random_runs]
+        if method == "random" or not mine:
+            continue
+        rate, final = [], []
+        for r in mine:
+            n = min(len(r["lifted"]), len(random_runs[r["run"]]))
+            a, b = np.asarray(r["lifted"][:n], float), np.asarray(random_runs[r["run"]][:n], float)
+            rate.append(float(a.mean() - b.mean()))
+            final.append(float(windowed_rate(a, window)[-1] - windowed_rate(b, window)[-1]))
+        out[method] = {"runs": [r["run"] for r in mine],
+                       "lifted_rate": {"per_run": rate, "mean": float(np.mean(rate))},
+                       "final_window_lifted_rate": {"per_run": final, "mean": float(np.mean(final))}}
+    return out
 
 
 def experiment_tasks(task_settings: ContactTaskSettings, s: ExperimentSettings, out_dir: Path | None = None,

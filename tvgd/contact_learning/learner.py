@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..io.errors import DataFormatError, SettingsError
 
 
 @dataclass
@@ -44,7 +44,9 @@ class InstanceLearner:
                  capacity: int = 256):
         self.limits = np.asarray(limits, dtype=float)
         self.k = int(k)
-        self.rng = rng if rng is not None else np.random.default_rng(0)
+        if rng is None:     # the random actions' generator: required, so no run hides a fixed seed
+            raise SettingsError("InstanceLearner needs rng, a seeded numpy Generator")
+        self.rng = rng
         self.n = 0
         self._features = np.empty((capacity, n_features))
         self._actions = np.empty((capacity, len(self.limits)))

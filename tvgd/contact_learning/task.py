@@ -77,9 +77,16 @@ class AttemptResult:
 class ContactTask:
     """The bench, the block and its pose; ``drop`` a new pose, ``touch``, ``attempt``."""
 
-    def __init__(self, settings: ContactTaskSettings = ContactTaskSettings(), rng: np.random.Generator | None = None):
+    def __init__(self, settings: ContactTaskSettings = ContactTaskSettings(), rng: np.random.Generator | None = None,
+                 pose_rng: np.random.Generator | None = None):
+        """``rng`` (required, seeded) draws the sensors' noise and the random corrections;
+        ``pose_rng`` the block's poses (default: ``rng``). Methods compared on one task share a
+        ``pose_rng`` seed, so run r of each sees the same sequence of poses."""
+        if rng is None:
+            raise SettingsError("ContactTask needs rng, a seeded numpy Generator (no hidden fixed seed)")
         self.s = settings
-        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.rng = rng
+        self.pose_rng = pose_rng if pose_rng is not None else rng
         mat = MATERIALS["long_block"]
         size = tuple(float(v) for v in settings.block_size)
         self.block = SimObject("box", size, mass=float(mat.density * 8 * np.prod(size)), friction=mat.friction,
@@ -98,8 +105,8 @@ class ContactTask:
     # ---- the block ---------------------------------------------------------------------
     def drop(self) -> None:
         """Drop the block at a new random pose and let it settle."""
-        xy = self.rng.uniform(-self.s.workspace, self.s.workspace, 2)
-        self.place(xy[0], xy[1], float(self.rng.uniform(-np.pi, np.pi)))
+        xy = self.pose_rng.uniform(-self.s.workspace, self.s.workspace, 2)
+        self.place(xy[0], xy[1], float(self.pose_rng.uniform(-np.pi, np.pi)))
 
     def place(self, x: float, y: float, yaw: float) -> None:
         """Drop the block at (x, y) with its long axis at ``yaw`` and let it settle."""

@@ -2,7 +2,8 @@
 
 Runs the instance-based learner (``variant=contact``, ``vision`` or ``both``), the random and TD3
 baselines, ``runs`` times ``attempts`` attempts each (in parallel processes), and writes in the
-run directory: ``metrics.json`` (per method ``final_window_lifted_rate``, ``first_above_0_8``),
+run directory: ``metrics.json`` (per method ``final_window_lifted_rate``, ``first_above_0_8``,
+and ``minus_random``: the paired differences from the random baseline's run on the same poses),
 ``learning_curves.csv`` / ``.png``, ``block_poses.png`` and each learner run's memory
 (``memory_<variant>_run<k>.h5``; ``resume_from=<an earlier run directory>`` continues them).
 """
@@ -80,12 +81,15 @@ def run_contact_learning(cfg: DictConfig) -> dict:
                         f"{first['method']} run {first['run']}: {len(first['poses'])} block poses")
     summary = {"methods": metrics, "attempts": s.attempts, "runs": s.runs, "window": s.window}
     write_text_atomic(out_dir / "metrics.json", json.dumps(summary, indent=1))
-    lines = ["| method | runs | attempts | final windowed lifted rate | first attempt above 0.8 | lifted rate |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| method | runs | attempts | final windowed lifted rate | first attempt above 0.8 | lifted rate | "
+             "lifted rate − random's, same poses (per run) |", "|---|---|---|---|---|---|---|"]
     for method, m in metrics.items():
         first_above = "–" if m["first_above_0_8"] is None else m["first_above_0_8"]
+        paired = m.get("minus_random")
+        diff = "–" if paired is None else (f"{paired['lifted_rate']['mean']:+.2f} (" +
+                                           ", ".join(f"{d:+.2f}" for d in paired["lifted_rate"]["per_run"]) + ")")
         lines.append(f"| {method} | {m['runs']} | {m['attempts']} | {m['final_window_lifted_rate']:.2f} | {first_above} | "
-                     f"{m['lifted_rate']:.2f} |")
+                     f"{m['lifted_rate']:.2f} | {diff} |")
     table = "\n".join(lines) + "\n"
     write_text_atomic(out_dir / "results.md", table)
     return {"output_dir": str(out_dir), "metrics": summary, "table": table}

@@ -262,12 +262,15 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     grasp stable); it stops at the gripper's maximum force or after ``max_cycles`` cycles.
     ``EpisodeRecord.force_limit`` is then the last limit. ``force_setpoint`` (N per finger)
     instead regulates the fingertip force from the FSR read-outs with a ``ForceLoop`` from the
-    moment both pads touch to the end (``rng`` draws the sensor noise); the series then has
+    moment both pads touch to the end (``rng``, a seeded generator, draws the sensor noise, and
+    is required with ``force_setpoint``: no hidden fixed seed); the series then has
     ``fsr_force``, the force the loop read. ``lift=False`` stops once the grip has
     closed (a touch), with outcome ``"touched"`` and the bench left in that state, so its
     read-outs show the touch (an approach that collides stops where it touched, as always).
     """
     s = settings or EpisodeSettings()
+    if force_setpoint is not None and rng is None:
+        raise SettingsError("run_grasp: force_setpoint needs rng, a seeded numpy Generator for the FSR noise")
     g = bench.config.gripper
     dt = bench.config.timestep
     m, d = bench.model, bench.data
@@ -365,7 +368,7 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     if force_setpoint is not None:
         # ... or hand the fingers to the force loop (the motor may push up to its maximum)
         bench.set_force_limit(g.max_force)
-        regulator = _ForceRegulator(bench, force_setpoint, loop, rng or np.random.default_rng(0))
+        regulator = _ForceRegulator(bench, force_setpoint, loop, rng)
     if grip_controller is None:
         # ... then hold with the force limit until the fingers rest (heavy objects take longer)
         if regulator is None:
