@@ -16,7 +16,7 @@ import argparse
 import time
 
 import numpy as np
-from _machine import machine
+from _machine import machine, record_results
 from sklearn.neighbors import NearestNeighbors
 from threadpoolctl import threadpool_limits
 
@@ -63,12 +63,13 @@ def main() -> None:
             ms = np.asarray(times) * 1000
             rows.append((name, np.median(ms), np.percentile(ms, 99)))
     same = all(np.array_equal(learner.nearest(q), sklearn_neighbours(q)) for q in queries[:50])
-    print(f"Machine: {machine()}\n")
-    print(f"| decision, {a.memory} stored observations x {n_features} features, k = 4, one core | median (ms) | "
-          f"p99 (ms) | target |\n|---|---|---|---|")
-    for name, med, p99 in rows:
-        print(f"| {name} | {med:.3f} | {p99:.3f} | <= 5 |")
-    print(f"\nthe same 4 neighbours in the same order in 50 decisions: {same}")
+    lines = [f"| decision, {a.memory} stored observations x {n_features} features, k = 4, one core | median (ms) | "
+             "p99 (ms) | target |", "|---|---|---|---|"]
+    lines += [f"| {name} | {med:.3f} | {p99:.3f} | <= 5 |" for name, med, p99 in rows]
+    lines.append(f"\nthe same 4 neighbours in the same order in 50 decisions: {same}")
+    text = "\n".join(lines) + "\n"
+    print(f"Machine: {machine()}\n\n{text}")
+    print("results:", record_results("contact_learning_speed", {"decision": text}))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _machine import machine
+from _machine import machine, record_results
 from threadpoolctl import threadpool_limits
 
 from tvgd.stability.closed_loop import tactile_features
@@ -33,15 +33,15 @@ from tvgd.stability.studies import StudySettings, ratio_study
 from tvgd.stability.table import read_tactile_table
 
 
-def study_section(table, workers: int) -> None:
+def study_section(table, workers: int) -> str:
     s = StudySettings(workers=workers, progress=False)
     t0 = time.perf_counter()
     rows = ratio_study(table, s)
     seconds = time.perf_counter() - t0
     fits = len(rows) // len(s.models)
-    print(f"| ratio study | grasps | objects | splits | time (s) | target |\n|---|---|---|---|---|---|\n"
-          f"| 9 ratios x {s.repeats} repeats x {len(s.models)} models, all + per object, + Table 2 raw, "
-          f"{workers} workers | {len(table)} | {len(table.group_names)} | {fits} | {seconds:.1f} | <= 120 |\n")
+    return (f"| ratio study | grasps | objects | splits | time (s) | target |\n|---|---|---|---|---|---|\n"
+            f"| 9 ratios x {s.repeats} repeats x {len(s.models)} models, all + per object, + Table 2 raw, "
+            f"{workers} workers | {len(table)} | {len(table.group_names)} | {fits} | {seconds:.1f} | <= 120 |\n")
 
 
 def _percentiles(times) -> tuple[float, float]:
@@ -49,7 +49,7 @@ def _percentiles(times) -> tuple[float, float]:
     return float(np.median(ms)), float(np.percentile(ms, 99))
 
 
-def decision_section(table, n: int) -> None:
+def decision_section(table, n: int) -> str:
     model = make_model("ensemble").fit(table.features, table.stable)
     fast = compile_predictor(model)
 
@@ -72,11 +72,11 @@ def decision_section(table, n: int) -> None:
                 times.append(time.perf_counter() - t0)
             rows.append((name, *_percentiles(times)))
     base = rows[0][2]
-    print("| one decision: pads read + features + ensemble p(stable), one core | median (ms) | p99 (ms) | "
-          "speed-up of p99 |\n|---|---|---|---|")
-    for name, med, p99 in rows:
-        print(f"| {name} | {med:.3f} | {p99:.3f} | {base / p99:.1f}x |")
-    print(f"\n(ensemble fitted on {len(table)} grasps x {table.features.shape[1]} taxels; target p99 <= 1 ms)\n")
+    lines = ["| one decision: pads read + features + ensemble p(stable), one core | median (ms) | p99 (ms) | "
+             "speed-up of p99 |", "|---|---|---|---|"]
+    lines += [f"| {name} | {med:.3f} | {p99:.3f} | {base / p99:.1f}x |" for name, med, p99 in rows]
+    return "\n".join(lines) + (f"\n\n(ensemble fitted on {len(table)} grasps x {table.features.shape[1]} taxels; "
+                               "target p99 <= 1 ms)\n")
 
 
 def main() -> None:
@@ -93,10 +93,14 @@ def main() -> None:
         build_stability_dataset(path, s)
     table = read_tactile_table(path, "stable", "object")
     print(f"Machine: {machine()}\n")
+    tables = {}
     if "study" in a.sections:
-        study_section(table, a.workers)
+        tables["study_speed"] = study_section(table, a.workers)
+        print(tables["study_speed"])
     if "decision" in a.sections:
-        decision_section(table, a.decisions)
+        tables["decision"] = decision_section(table, a.decisions)
+        print(tables["decision"])
+    print("results:", record_results("stability_speed", tables))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,149 @@
+"""The figures in benchmarks/README.md come from the results files the runs wrote.
+
+    python benchmarks/report.py record NAME RUN_DIR     # a run's tables -> benchmarks/results/NAME.json
+    python benchmarks/report.py --check                  # fails when a quoted table differs from its results
+    python benchmarks/report.py --write                  # rewrites the quoted tables from the results
+
+A results file (``benchmarks/results/NAME.json``) holds the tables of one run as Markdown, with
+the date, the machine and the command that made them. ``record`` takes them from an experiment's
+run directory (its ``*.md`` tables and the command from Hydra's ``.hydra/overrides.yaml``);
+benchmark scripts write theirs with ``_machine.record_results``. In the README a quoted table
+sits between two markers, and ``--check`` compares it with the results file, line by line:
+
+    <!-- results NAME TABLE -->
+    _2026-12-18 · AMD EPYC (...), 2 cores · `python train.py +experiment=...`_
+
+    | the table, exactly as the run wrote it |
+    <!-- end results -->
+
+Nothing here runs a benchmark: ``--write`` only copies tables from results that exist, so a
+figure changes in the README only when somebody ran what produced it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+README = HERE / "README.md"
+BLOCK = re.compile(r"<!-- results (\S+) (\S+) -->\n(.*?)<!-- end results -->", re.S)
+
+
+def render(result: dict, table: str) -> str:
+    """A quoted table: its provenance line, then the table as the run wrote it."""
+    if table not in result["tables"]:
+        raise KeyError(f"results {result['name']!r} have no table {table!r} (they have {sorted(result['tables'])})")
+    return (f"_{result['date']} · {result['machine']} · `{result['command']}`_\n\n"
+            f"{result['tables'][table].strip()}\n")
+
+
+def load_results(results_dir: Path, name: str) -> dict:
+    path = results_dir / f"{name}.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no results file; run what produces it, then `report.py record`")
+    return json.loads(path.read_text())
+
+
+def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
+    """Every quoted table that differs from its results file (or lacks one), as messages."""
+    problems = []
+    text = readme.read_text()
+    for m in BLOCK.finditer(text):
+        name, table, quoted = m.groups()
+        line = text[:m.start()].count("\n") + 1
+        try:
+            expected = render(load_results(results_dir, name), table)
+        except (FileNotFoundError, KeyError) as e:
+            problems.append(f"{readme.name}:{line}: {e}")
+            continue
+        if quoted.strip() != expected.strip():
+            ours, theirs = quoted.strip().splitlines(), expected.strip().splitlines()
+            k = next((i for i, (a, b) in enumerate(zip(ours, theirs)) if a != b), min(len(ours), len(theirs)))
+            problems.append(f"{readme.name}:{line + 1 + k}: {name}/{table} differs from "
+                            f"{results_dir.name}/{name}.json\n  README:  {ours[k] if k < len(ours) else '(missing)'}\n"
+                            f"  results: {theirs[k] if k < len(theirs) else '(missing)'}")
+    return problems
+
+
+def write(readme: Path = README, results_dir: Path = RESULTS) -> int:
+    """Rewrite every quoted table from its results file; returns how many changed."""
+    text = readme.read_text()
+    changed = 0
+
+    def replace(m):
+        nonlocal changed
+        name, table, quoted = m.groups()
+        new = render(load_results(results_dir, name), table)
+        changed += quoted.strip() != new.strip()
+        return f"<!-- results {name} {table} -->\n{new}<!-- end results -->"
+    out = BLOCK.sub(replace, text)
+    if changed:
+        tmp = readme.with_suffix(".md.tmp")
+        tmp.write_text(out)
+        tmp.replace(readme)
+    return changed
+
+
+def record(name: str, run_dir: Path, results_dir: Path = RESULTS, command: str | None = None) -> Path:
+    """An experiment's run directory -> ``results_dir/NAME.json``: its Markdown tables, the date
+    its metrics were written, the machine and the command."""
+    import datetime
+
+    from _machine import machine
+    run_dir = Path(run_dir)
+    tables = {p.stem: p.read_text() for p in sorted(run_dir.glob("*.md"))}
+    if not tables:
+        raise FileNotFoundError(f"{run_dir}: no *.md tables; is it an experiment's run directory?")
+    if command is None:
+        overrides = run_dir / ".hydra" / "overrides.yaml"
+        if not overrides.is_file():
+            raise FileNotFoundError(f"{overrides}: not found; give the command with --command")
+        import yaml
+        args = [a for a in yaml.safe_load(overrides.read_text()) if not a.startswith("hydra.")]
+        command = "python train.py " + " ".join(args)
+    stamp = max(p.stat().st_mtime for p in run_dir.glob("*.md"))
+    result = {"name": name, "date": datetime.date.fromtimestamp(stamp).isoformat(), "machine": machine(),
+              "command": command, "tables": tables}
+    return save(result, results_dir)
+
+
+def save(result: dict, results_dir: Path = RESULTS) -> Path:
+    results_dir.mkdir(parents=True, exist_ok=True)
+    path = results_dir / f"{result['name']}.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--check", action="store_true", help="fail when a quoted table differs from its results")
+    ap.add_argument("--write", action="store_true", help="rewrite the quoted tables from the results files")
+    ap.add_argument("--readme", type=Path, default=README)
+    ap.add_argument("--results", type=Path, default=RESULTS)
+    ap.add_argument("--command", help="with record: the command, when the run directory has no Hydra overrides")
+    ap.add_argument("action", nargs="*", help="record NAME RUN_DIR")
+    a = ap.parse_args(argv)
+    if a.action:
+        if len(a.action) != 3 or a.action[0] != "record":
+            ap.error("the only action is: record NAME RUN_DIR")
+        print(record(a.action[1], Path(a.action[2]), a.results, a.command))
+        return 0
+    if a.write:
+        print(f"{write(a.readme, a.results)} quoted tables rewritten")
+    problems = check(a.readme, a.results)
+    for p in problems:
+        print(p, file=sys.stderr)
+    quoted = len(BLOCK.findall(a.readme.read_text()))
+    print(f"{quoted} quoted tables, {len(problems)} differ from their results")
+    return 1 if problems and (a.check or a.write) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""benchmarks/report.py: the README's quoted tables are checked against the runs' results files."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+TABLE = "| model | accuracy (%) |\n|---|---|\n| lr | 74.3 |\n"
+
+
+def report(*args):
+    return subprocess.run([sys.executable, str(REPO / "benchmarks" / "report.py"), *map(str, args)],
+                          capture_output=True, text=True, cwd=REPO, timeout=60)
+
+
+def setup(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "study.json").write_text(json.dumps({
+        "name": "study", "date": "2026-12-18", "machine": "AMD EPYC (avx2), 2 cores", "command": "python train.py x=1",
+        "tables": {"cv": TABLE}}))
+    readme = tmp_path / "README.md"
+    readme.write_text("# Benchmarks\n\ntext\n\n<!-- results study cv -->\nstale\n<!-- end results -->\n\nmore text\n")
+    return readme, results
+
+
+def test_write_then_check_passes_and_an_edited_figure_fails(tmp_path):
+    readme, results = setup(tmp_path)
+    assert report("--check", "--readme", readme, "--results", results).returncode == 1     # stale
+    assert report("--write", "--readme", readme, "--results", results).returncode == 0
+    text = readme.read_text()
+    assert "_2026-12-18 · AMD EPYC (avx2), 2 cores · `python train.py x=1`_" in text and "| lr | 74.3 |" in text
+    assert text.startswith("# Benchmarks\n\ntext\n") and text.endswith("more text\n")
+    assert report("--check", "--readme", readme, "--results", results).returncode == 0
+    readme.write_text(text.replace("74.3", "75.1"))                   # a figure edited by hand
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "README:  | lr | 75.1 |" in r.stderr and "results: | lr | 74.3 |" in r.stderr
+
+
+def test_a_quote_without_its_results_file_fails(tmp_path):
+    readme, results = setup(tmp_path)
+    readme.write_text(readme.read_text().replace("results study cv", "results other cv"))
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "other.json: no results file" in r.stderr
+
+
+def test_record_takes_a_run_directorys_tables_and_command(tmp_path):
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / "closed_loop.md").write_text(TABLE)
+    (run / ".hydra" / "overrides.yaml").write_text("- +experiment=stability_ensemble\n- hydra.run.dir=/tmp/x\n")
+    r = report("record", "stab", run, "--results", tmp_path / "results")
+    assert r.returncode == 0, r.stderr
+    saved = json.loads((tmp_path / "results" / "stab.json").read_text())
+    assert saved["tables"] == {"closed_loop": TABLE} and saved["command"] == "python train.py +experiment=stability_ensemble"
+    assert "cores" in saved["machine"]
+
+
+def test_the_repository_readme_matches_its_results():
+    r = report("--check")
+    assert r.returncode == 0, r.stderr
