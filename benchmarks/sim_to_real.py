@@ -4,15 +4,20 @@ test on real Cornell (and Jacquard) images.
     python benchmarks/sim_to_real.py --real ../data/cornell --jacquard ../data/jacquard
     python benchmarks/sim_to_real.py --real DIR --sections scaling --scenes 200 1000 5000 --steps 3000
 
+The real Cornell images are split in two halves, by sorted name: the first half is for
+development (look at it, tune on it, choose on it: pcd0100-0109 of the 20 sample images), the
+second is reported only (pcd0110-0119). Every table gives the two halves in their own columns,
+``cornell_dev`` and ``cornell_report``; only ``cornell_report`` is a held-out figure.
+
 Sections (each prints a Markdown table; all of them are written to WORK/results.md and .json):
 - ablation: GG-CNN (depth) trained on ``--ablation-scenes`` simulated scenes of each data variant
   (``--variants``),
   each leaving out one factor of realism (the Cornell camera, the structured-light depth model,
   mesh objects, randomised looks, Cornell-wide openings), plus the plain bench data; IoU accuracy
-  on all real images.
+  on both halves of the real images.
 - scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
-- finetune: GG-CNN on the first half of the real images alone, and the same after pre-training
-  on the full variant's largest set, both tested on the other half.
+- finetune: GG-CNN on the development half of the real images alone, and the same after
+  pre-training on the full variant's largest set, both tested on the report half.
 
 Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
 benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
@@ -32,7 +37,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _machine import machine
+from _machine import machine, record_results
 
 from tvgd.datasets import BuildSettings, GraspH5Dataset, build_grasp_dataset
 from tvgd.evaluation import evaluate_prediction
@@ -180,7 +185,14 @@ def main() -> None:
     results = Results(work)
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
-    tests = {size: {"cornell": h5(real, work / f"real_cornell_{size}.h5", size)} for size in MODELS.values()}
+    half = len(real_stems) // 2
+    dev_stems, report_stems = real_stems[:half], real_stems[half:]
+    print(f"real Cornell images: development {dev_stems[0]}-{dev_stems[-1]} ({half}), "
+          f"report {report_stems[0]}-{report_stems[-1]} ({len(report_stems)})")
+    dev_root, report_root = subset(real, dev_stems, work / "real_train"), subset(real, report_stems, work / "real_test")
+    tests = {size: {"cornell_dev": h5(dev_root, work / f"real_train_{size}.h5", size),
+                    "cornell_report": h5(report_root, work / f"real_test_{size}.h5", size)}
+             for size in MODELS.values()}
     if a.jacquard:
         for size in MODELS.values():
             tests[size]["jacquard"] = h5(Path(a.jacquard), work / f"real_jacquard_{size}.h5", size, "jacquard", 1024.0)
@@ -204,21 +216,21 @@ def main() -> None:
 
     def ablation() -> str:
         n, steps = a.ablation_scenes, a.ablation_steps
-        rows = [results.get(f"ablation/{v}/{n}/{steps}", lambda v=v: sim_row(v, n, "ggcnn", steps))
+        rows = [results.get(f"halves/ablation/{v}/{n}/{steps}", lambda v=v: sim_row(v, n, "ggcnn", steps))
                 for v in (a.variants or variants(library, n))]
-        return table(f"GG-CNN (depth), {n} simulated scenes, {steps} steps; IoU accuracy (%) on real images",
+        return table(f"GG-CNN (depth), {n} simulated scenes, {steps} steps; IoU accuracy (%) on the real "
+                     "development and report halves",
                      rows, "variant")
 
     def scaling() -> str:
-        rows = [results.get(f"scaling/{m}/{n}/{a.steps}", lambda m=m, n=n: sim_row("full", n, m, a.steps))
+        rows = [results.get(f"halves/scaling/{m}/{n}/{a.steps}", lambda m=m, n=n: sim_row("full", n, m, a.steps))
                 for m in a.models for n in a.scenes]
-        return table(f"The full variant, {a.steps} steps; IoU accuracy (%) on real images", rows, "model")
+        return table(f"The full variant, {a.steps} steps; IoU accuracy (%) on the real development and report "
+                     "halves", rows, "model")
 
     def finetune() -> str:
-        half = len(real_stems) // 2
         size = MODELS["ggcnn"]
-        train_h5 = h5(subset(real, real_stems[:half], work / "real_train"), work / f"real_train_{size}.h5", size)
-        test_h5 = h5(subset(real, real_stems[half:], work / "real_test"), work / f"real_test_{size}.h5", size)
+        train_h5, test_h5 = tests[size]["cornell_dev"], tests[size]["cornell_report"]
         n = max(a.scenes)
         pre = train_run(work, f"ggcnn_full_{n}_{a.steps}", "ggcnn", sim_data("full", n, size), a.steps)
 
@@ -227,23 +239,25 @@ def main() -> None:
                              a.finetune_steps, init)
             acc, images = iou_accuracy(ckpt, test_h5)
             return {"training": label, "real_train_images": half, "test_images": images, "steps": a.finetune_steps,
-                    "cornell": acc}
+                    "cornell_report": acc}
         key = f"finetune/{a.finetune_steps}"
         rows = [results.get(f"{key}/real_only", lambda: finetune_row("real_only", None)),
                 results.get(f"{key}/sim{n}_then_real", lambda: finetune_row(f"sim{n}_then_real", pre)),
-                results.get(f"finetune/sim{n}_only/{a.steps}", lambda: {"training": f"sim{n}_only", "cornell":
+                results.get(f"finetune/sim{n}_only/{a.steps}", lambda: {"training": f"sim{n}_only", "cornell_report":
                                                                          iou_accuracy(pre, test_h5)[0]})]
-        return table(f"GG-CNN: {half} real Cornell images (one of them for validation), with and without "
-                     f"simulated pre-training; IoU accuracy (%) on the other {len(real_stems) - half}", rows, "training")
+        return table(f"GG-CNN: the {half} development images (one of them for validation), with and without "
+                     f"simulated pre-training; IoU accuracy (%) on the {len(report_stems)} report images", rows,
+                     "training")
 
     sections = {"ablation": ablation, "scaling": scaling, "finetune": finetune}
     unknown = set(a.sections) - set(sections)
     if unknown:
         ap.error(f"unknown sections {sorted(unknown)}; choose from {list(sections)}")
-    tables = [f"machine: {machine()}\n"] + [sections[name]() for name in a.sections]   # in the order asked
-    text = "\n".join(tables)
+    made = {name: sections[name]() for name in a.sections}        # in the order asked
+    text = "\n".join([f"machine: {machine()}\n", *made.values()])
     write_text_atomic(work / "results.md", text)
     print(text)
+    print("results:", record_results("sim_to_real", made))
 
 
 def table(title: str, rows: list[dict], first: str) -> str:
