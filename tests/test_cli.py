@@ -83,6 +83,7 @@ def test_bad_settings_are_one_line_before_any_work(cornell_root, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cornell", "run"]
 
 
+@pytest.mark.slow
 def test_training_and_evaluation_settings_are_checked_before_any_work(tmp_path):
     from hydra import compose, initialize_config_dir
 

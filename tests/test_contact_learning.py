@@ -34,7 +34,7 @@ def test_raw_moments_match_a_hand_computed_map():
 
 
 def test_expected_reward_is_the_mean_of_own_and_children_rewards():
-    L = InstanceLearner(2, LIMITS)
+    L = InstanceLearner(2, LIMITS, rng=np.random.default_rng(0))
     root = L.record([0, 0], np.zeros(4), 1.0)          # 0
     L.record([1, 0], np.ones(4) * 0.01, 0.0)           # 1, random
     a = L.record([0, 1], np.zeros(4), 1.0, parent=root)   # 2, child of 0
@@ -57,7 +57,7 @@ def test_a_decision_reuses_the_best_of_the_k_nearest_and_explores_after_a_failur
     random = L.decide([0.05, 0.0])
     assert random.parent == -1 and np.all(np.abs(random.action) <= LIMITS)
     # standardisation: a feature with a large spread counts no more than one with a small spread
-    S = InstanceLearner(2, LIMITS, k=1)
+    S = InstanceLearner(2, LIMITS, k=1, rng=np.random.default_rng(0))
     S.record([0.0, 1000.0], good, 1.0)
     S.record([1.0, 0.0], far, 1.0)
     np.testing.assert_array_equal(S.decide([0.0, 0.0]).action, good)   # 1 std away vs ~2 std away
@@ -120,6 +120,18 @@ def test_the_environment_passes_the_gymnasium_checker():
         env.close()
 
 
+def test_the_environment_rewards_the_across_grasp_and_not_the_uncorrected_one():
+    import gymnasium
+    import tvgd.contact_learning  # noqa: F401
+    env = gymnasium.make("tvgd/ContactCorrection-v0").unwrapped
+    env.reset(seed=2)
+    env.task.place(0.01, -0.02, 0.0)           # the long axis along the opening axis: yaw 0 cannot hold it
+    assert env.step(np.zeros(4))[1] == 0.0
+    env.reset()                                # not lifted: the same pose again
+    assert env.step(np.array([0, 0, 0, 1.0]))[1] == 1.0      # +90 degrees: across the block
+    env.close()
+
+
 def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     r = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=1",
                         "td3.long_attempts=0", "td3.learning_starts=4", f"hydra.run.dir={tmp_path / 'run'}",
@@ -129,6 +141,7 @@ def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     assert set(metrics) == {"contact", "vision", "random", "td3"}
     for m in metrics.values():
         assert "final_window_lifted_rate" in m and "first_above_0_8" in m and m["attempts"] == 12
+    assert set(metrics["contact"]["minus_random"]["lifted_rate"]) == {"per_run", "mean"}
     # the saved memory holds every attempt, and its rewards are the lifted the metrics count
     memory = InstanceLearner.load(tmp_path / "run" / "memory_contact_run0.h5")
     assert memory.n == 12 and memory.rewards.mean() == pytest.approx(metrics["contact"]["lifted_rate"])
@@ -145,3 +158,52 @@ def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     bad = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "variant=touch",
                           f"hydra.run.dir={tmp_path / 'run3'}"], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "variant must be contact, vision or both" in bad.stderr + bad.stdout
+
+
+# ---- the same random world for every method ------------------------------------------------
+def test_every_method_sees_the_same_block_poses_in_the_same_run():
+    from tvgd.contact_learning.experiment import ExperimentSettings, run_learner, run_random, run_td3
+    from tvgd.contact_learning.task import ContactTaskSettings
+    ts, s = ContactTaskSettings(), ExperimentSettings(attempts=1, seed=3)
+    contact, _ = run_learner("contact", ts, s, run=0)
+    vision, _ = run_learner("vision", ts, s, run=0)
+    random = run_random(ts, s, run=0)
+    td3 = run_td3(ts, s, run=0, attempts=1)
+    assert contact["poses"][0] == vision["poses"][0] == random["poses"][0] == td3["poses"][0]
+    other, _ = run_learner("contact", ts, s, run=1)        # another run: other poses
+    assert other["poses"][0] != contact["poses"][0]
+
+
+def test_paired_differences_compare_each_run_with_randoms_run_on_the_same_poses():
+    from tvgd.contact_learning.experiment import paired_differences
+    results = [{"method": "contact", "run": 0, "lifted": [1, 1, 1, 1]},
+               {"method": "contact", "run": 1, "lifted": [0, 1, 1, 1]},
+               {"method": "random", "run": 0, "lifted": [0, 1, 0, 0]},
+               {"method": "random", "run": 1, "lifted": [1, 1, 1, 0]}]
+    d = paired_differences(results, window=2)["contact"]
+    assert d["lifted_rate"]["per_run"] == [0.75, 0.0] and d["lifted_rate"]["mean"] == 0.375
+    # final window of 2: run 0 1.0 - 0.0, run 1 1.0 - 0.5
+    assert d["final_window_lifted_rate"]["per_run"] == [1.0, 0.5]
+
+
+def test_td3_gives_the_same_actions_for_the_same_seed():
+    from tvgd.contact_learning.experiment import ExperimentSettings, run_td3
+    from tvgd.contact_learning.task import ContactTaskSettings
+    s = ExperimentSettings(attempts=6, td3_learning_starts=2, seed=5)
+    a, b = (run_td3(ContactTaskSettings(), s, run=0, attempts=6) for _ in range(2))
+    assert len(a["actions"]) == 6 and a["actions"] == b["actions"] and a["lifted"] == b["lifted"]
+    # the learnt steps (after learning_starts) are not the exploration of the first ones replayed
+    c = run_td3(ContactTaskSettings(), ExperimentSettings(attempts=6, td3_learning_starts=2, seed=6), 0, 6)
+    assert c["actions"] != a["actions"]
+
+
+def test_no_public_function_hides_a_fixed_seed():
+    from tvgd.contact_learning.task import ContactTask
+    from tvgd.errors import SettingsError
+    from tvgd.stability.closed_loop import StabilityController
+    with pytest.raises(SettingsError, match="rng"):
+        InstanceLearner(2, LIMITS)
+    with pytest.raises(SettingsError, match="rng"):
+        ContactTask()
+    with pytest.raises(SettingsError, match="rng"):
+        StabilityController(lambda x: 0.5, noise=0.1)

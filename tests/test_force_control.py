@@ -45,7 +45,8 @@ def settle_time(rec, target):
 @pytest.mark.parametrize("target", [3.0, 12.0])
 def test_the_force_loop_settles_within_ten_percent_on_a_rigid_object(target):
     bench = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)), BenchConfig())
-    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=target)
+    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=target,
+                    rng=np.random.default_rng(0))
     assert rec.outcome == "held"
     assert settle_time(rec, target) < 0.15
     # the pads hold the set-point while the object is lifted, shaken and held
@@ -58,7 +59,7 @@ def test_the_force_loop_settles_within_ten_percent_on_a_rigid_object(target):
 def test_the_force_loop_does_not_crush_a_soft_object():
     fruit = SimObject("sphere", (0.035,), 0.1, 0.8, stiffness=2.5e4)
     bench = Bench(Scene((PlacedObject(fruit, (0.0, 0.0)),)), BenchConfig())
-    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.035, 0.0, 0.07), force_setpoint=4.0)
+    rec = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.035, 0.0, 0.07), force_setpoint=4.0, rng=np.random.default_rng(0))
     f = rec.series["pad_force"][rec.series["phase"] >= 1].mean(axis=1)
     assert rec.outcome == "held" and f.max() < 1.5 * 4.0
     limited = run_grasp(bench, WorldGrasp(0.0, 0.0, 0.035, 0.0, 0.07))     # no force control: the limit
@@ -110,6 +111,8 @@ def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeyp
     assert ball["fq_with"] == pytest.approx(1.0, abs=0.1)
     assert ball["fq_without"] == pytest.approx(12.0 / 5.0, rel=0.1)
     assert ball["frr"] == pytest.approx(1 - ball["fq_with"] / ball["fq_without"])
+    # known answer: holding 5 N instead of 12 N saves 1 - 5/12 of the force
+    assert ball["frr"] == pytest.approx(1 - 5.0 / 12.0, abs=0.06)
     assert metrics["baselines"]["limit"]["mean_frr"] > metrics["baselines"]["fixed95"]["mean_frr"]
     assert metrics["mean_frr"] == metrics["baselines"]["fixed95"]["mean_frr"] and "| **all 2** |" in r["table"]
     assert (tmp_path / "force_sequences_tennis_ball.png").is_file()
@@ -146,3 +149,10 @@ def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp
     assert metrics["fixed95_force_n"] == record["fixed95_force_n"] is not None
     bad = run(ckpts["ggcnn"], tmp_path / "bad")
     assert bad.returncode == 2 and "has no force head" in bad.stderr + bad.stdout
+
+
+def test_a_force_controlled_grasp_needs_a_seeded_generator():
+    from tvgd.errors import SettingsError
+    bench = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)), BenchConfig())
+    with pytest.raises(SettingsError, match="force_setpoint needs rng"):
+        run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=3.0)

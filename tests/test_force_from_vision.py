@@ -26,6 +26,7 @@ def look_statistics(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
                             np.percentile(edges, 90), np.percentile(v, 98) - np.median(v)]])
 
 
+@pytest.mark.slow
 def test_a_familys_look_survives_look_randomisation():
     from sklearn.ensemble import RandomForestClassifier
     from tvgd.sim.appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance

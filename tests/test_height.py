@@ -181,6 +181,7 @@ def run(*args):
     return subprocess.run([sys.executable, *map(str, args)], cwd=REPO, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
     data = tmp_path / "h.h5"
     common = ["data.objects=[brick,fruit]", "data.n_scenes=8", "data.candidates_per_scene=1", "data.image_size=[96,96]",
@@ -207,6 +208,15 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
         # the file holds metres, the table shows cm
         assert f"| {name} | " + " | ".join(f"{100 * v:.3f}" for v in per_fold) in (out / "regressors.md").read_text()
     assert metrics["grasps"] + metrics["no_contact_at_any_height"] == 8
+    # known answer, from the dataset file alone: the constant baseline's error per scene-grouped
+    # fold is the test targets' mean distance from the training targets' median, in metres
+    from tvgd.height.dataset import load_height_dataset
+    from tvgd.height.regression import outer_folds
+    d = load_height_dataset(data)
+    usable = d.best >= 0
+    target, scene = d.target[usable], d.scene[usable]
+    expected = [float(np.abs(target[te] - np.median(target[tr])).mean()) for tr, te in outer_folds(scene, 4, 0)]
+    np.testing.assert_allclose(metrics["baseline_mae_m"]["folds"], expected, rtol=1e-6)
     evaluation = json.loads((out / "evaluation.json").read_text())
     assert [g["object"] for g in evaluation["grasps"]] == ["brick", "thin_plate"]
     assert set(evaluation["groups"]) == {"seen", "difficult"}

@@ -224,6 +224,7 @@ def test_a_mesh_asset_is_converted_once_settles_and_can_be_grasped(tmp_path):
 
 # ---- a Cornell-like build ----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_a_cornell_like_build_has_dense_labels_and_goes_through_the_cornell_builder(tmp_path):
     pytest.importorskip("trimesh")
     from tvgd.datasets import BuildSettings, GraspH5Dataset, build_grasp_dataset

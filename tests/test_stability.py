@@ -1,9 +1,11 @@
 """Grasp stability from tactile arrays: the table reader, the models, the studies, the simulated
 dataset and the closed loop."""
 
+import dataclasses
 import json
 import subprocess
 import sys
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -178,6 +180,7 @@ def test_the_closed_loop_stops_when_stable_and_otherwise_closes_to_the_force_lim
 
 
 # ---- the simulated dataset and the whole experiment -------------------------------------------
+@pytest.mark.slow
 def test_simulated_dataset_is_deterministic_resumes_and_joins_shards(tmp_path):
     from tvgd.stability.dataset import StabilityDatasetSettings, build_stability_dataset
     s = StabilityDatasetSettings(objects=("egg", "pop_top_can"), grasps_per_object=30)
@@ -230,7 +233,8 @@ def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
     # a model fitted on 60 grasps is rarely 90% sure: the loop stops at p > 0.5 here
     r = run("train.py", "+experiment=stability_ensemble", "data.objects=[egg,pop_top_can]",
             "data.grasps_per_object=30", f"paths.cache_dir={tmp_path / 'cache'}", "study.tuned=false",
-            "closed_loop.trials_per_object=2", "closed_loop.threshold=0.5", f"hydra.run.dir={tmp_path / 'run'}", *QUICK)
+            "closed_loop.trials_per_object=2", "closed_loop.threshold=0.5", "closed_loop.thresholds=[0.5,0.6]",
+            "closed_loop.validation_trials_per_object=1", f"hydra.run.dir={tmp_path / 'run'}", *QUICK)
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     loop = metrics["closed_loop"]
@@ -243,9 +247,63 @@ def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
                                     t["closed_loop"]["force"] == 40.0 for t in trials)
     held = np.mean([t["closed_loop"]["outcome"] == "held" for t in trials])
     assert loop["all"]["closed_loop"]["held_rate"] == pytest.approx(held)
+    # known answer: the limit starts at 0.1 N and grows by 15% a cycle, and the loop lifts at the
+    # first cycle whose p(stable) exceeds the threshold (or at the gripper's maximum)
+    for t in trials:
+        c = t["closed_loop"]
+        np.testing.assert_allclose(c["force_limits"], np.minimum(0.1 * 1.15 ** np.arange(c["cycles"]), 40.0))
+        above = [p > 0.5 for p in c["p_stable"]]
+        assert not any(above[:-1]) and (above[-1] or c["force"] == 40.0)
     assert loop["all"]["decision_ms"]["p99"] > 0
-    for f in ("closed_loop.md", "closed_loop.png", "dataset_preview.png"):
+    for f in ("closed_loop.md", "closed_loop.png", "dataset_preview.png", "closed_loop_thresholds.png"):
         assert (tmp_path / "run" / f).is_file()
+    # a fixed threshold: the sweep is shown (on the validation trials), nothing is chosen
+    sweep = json.loads((tmp_path / "run" / "closed_loop_thresholds.json").read_text())
+    assert sweep["chosen"] is None and [r["threshold"] for r in sweep["sweep"]] == [0.5, 0.6]
+    assert all(r["trials"] == 2 for r in sweep["sweep"]) and all(t["threshold"] == 0.5 for t in trials)
+
+
+def _fake_trial(best_on):
+    """Trials whose outcome depends only on the threshold and on which trials they are: seeds
+    ``best_on`` maps to the threshold that holds every grasp."""
+    def trial(task):
+        _, settings, _, name, k, seed, thresholds, baselines = task
+        def loop(t):
+            ok = t >= best_on[seed]
+            return {"outcome": "held" if ok else "dropped", "force": 10 * t, "cycles": 1, "force_limits": [10 * t],
+                    "grip_forces": [10 * t], "p_stable": [t], "decision_ms": [0.1]}
+        out = {"object": name, "trial": k, "seed": seed, "minimal_force": 1.0, "closed_loop": loop(thresholds[0]),
+               "threshold": thresholds[0], "sweep": {str(t): loop(t) for t in thresholds}}
+        if baselines:
+            out["fixed_force"] = out["force_limit"] = {"outcome": "held", "force": 20.0}
+        return out
+    return trial
+
+
+@pytest.mark.parametrize("test_best", [0.5, 0.95])
+def test_the_threshold_is_chosen_on_the_validation_trials_whatever_the_test_trials_say(monkeypatch, test_best):
+    from tvgd.stability import closed_loop as cl
+    s = cl.ClosedLoopSettings(objects=("egg", "pear"), trials_per_object=3, validation_trials_per_object=2,
+                              thresholds=(0.5, 0.7, 0.8, 0.9, 0.95), seed=1000, validation_seed=2000)
+    # validation trials all held from 0.8 on; the test trials would favour another threshold
+    monkeypatch.setattr(cl, "_trial", _fake_trial({2000: 0.8, 1000: test_best}))
+    trials, sweep = cl.threshold_sweep(None, s, cl.StabilityDatasetSettings(), workers=1, progress=False)
+    assert {t["seed"] for t in trials} == {2000} and len(trials) == 4
+    assert [r["held_rate"] for r in sweep] == [0, 0, 1, 1, 1]
+    chosen = cl.choose_threshold(sweep)
+    assert chosen == 0.8                       # held all, with the least force among those that did
+    test = cl.closed_loop_study(None, dataclasses.replace(s, threshold=chosen), cl.StabilityDatasetSettings(),
+                                workers=1, progress=False)
+    assert {t["seed"] for t in test} == {1000} and all(t["threshold"] == 0.8 for t in test)
+
+
+def test_choose_threshold_prefers_held_then_less_force():
+    from tvgd.stability.closed_loop import choose_threshold
+    rows = [{"threshold": 0.5, "held_rate": 0.5, "force_over_minimal": 0.9},
+            {"threshold": 0.8, "held_rate": 0.9, "force_over_minimal": 2.0},
+            {"threshold": 0.9, "held_rate": 0.9, "force_over_minimal": 1.8},
+            {"threshold": 0.95, "held_rate": 0.85, "force_over_minimal": 3.0}]
+    assert choose_threshold(rows) == 0.9
 
 
 def test_a_bad_table_ends_the_experiment_with_one_line(tmp_path):
@@ -264,3 +322,39 @@ def test_the_real_biotac_table_reads_as_published(shared_data):
     t = read_tactile_table(path, label_column="slipped", group_column="object", positive_label=0)
     assert t.features.shape == (1273, 72) and len(t.group_names) == 41
     assert t.feature_names[0] == "ff_biotac_1" and t.feature_names[-1] == "th_biotac_24"
+
+
+# ---- small tables: the SVC's Platt scaling ----------------------------------------------------
+def separable_table(n=40, n_features=128, seed=0):
+    """Two classes apart in every feature: any sound classifier separates them."""
+    rng = np.random.default_rng(seed)
+    y = np.repeat([0, 1], n // 2)
+    return rng.normal(0, 1, (n, n_features)) + 0.8 * y[:, None], y
+
+
+def test_a_separable_40_row_table_scores_90_percent_with_every_member():
+    from sklearn.model_selection import StratifiedKFold, cross_val_score
+    X, y = separable_table()
+    for name in PAPER_MODELS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            score = cross_val_score(make_model(name), X, y, cv=StratifiedKFold(10, shuffle=True, random_state=0))
+        assert score.mean() >= 0.9, (name, score.mean())
+
+
+def test_an_inverted_or_impossible_platt_fit_warns_and_keeps_the_svcs_sign(tmp_path):
+    from tvgd.stability.models import CalibrationWarning
+    X, y = separable_table(36)
+    with pytest.warns(CalibrationWarning, match="inverted"):
+        model = make_model("svc").fit(X, y)
+    calibrated = model.named_steps["model"].calibrated_classifiers_[0]
+    assert calibrated.calibrators[0].a_ < 0            # p(stable) grows with the SVC's decision
+    assert (model.predict(X) == y).all()
+    with pytest.warns(CalibrationWarning, match="fewer than the 5 calibration folds"):
+        tiny = make_model("svc").fit(X[[0, 1, 2, 20, 21, 22]], y[[0, 1, 2, 20, 21, 22]])
+    assert (tiny.predict(X) == y).mean() > 0.9
+    # the fallback model compiles for the loop and loads back
+    p = np.array([tiny.predict_proba(x[None])[0, 1] for x in X[:5]])
+    np.testing.assert_allclose([compile_predictor(tiny)(x) for x in X[:5]], p, atol=1e-9)
+    np.testing.assert_allclose(load_model(save_model(tiny, tmp_path / "m.skops")).predict_proba(X)[:, 1],
+                               tiny.predict_proba(X)[:, 1])

@@ -261,6 +261,7 @@ def test_safetensors_export_round_trip(checkpoint, tmp_path, rng):
     assert b.width_scale == a.width_scale and b.crop_size == a.crop_size
 
 
+@pytest.mark.slow
 def test_evaluate_cli_test_and_plan_modes(checkpoint, tmp_path, rng):
     import subprocess
     import sys
