@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-slow test-all bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -19,8 +19,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m tvgd.pipelines.demo
 
-# the suite on every core (pytest-xdist); `.venv/bin/pytest tests/test_x.py` runs one file in-process
+# the suite on every core (pytest-xdist), less the slow end-to-end runs (test-slow; CI runs both);
+# `.venv/bin/pytest tests/test_x.py` runs one file in-process
 test: $(STAMP)
+	$(BIN)/python -m pytest -n auto -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -n auto -m slow
+
+test-all: $(STAMP)
 	$(BIN)/python -m pytest -n auto
 
 bench: $(STAMP)
