@@ -1,7 +1,8 @@
 """The fastest correct numeric precision for the hardware at hand (``precision=auto``).
 
-bf16 is 4-6x faster than fp32 on CPUs with AMX or AVX-512 bf16 units (recent Xeons) and on GPUs
-with bf16 support, and 10x slower where it is emulated (an AVX2-only CPU). So ``auto`` means:
+bf16 is faster than fp32 on CPUs with AMX or AVX-512 bf16 units (recent Xeons: 1.7-3.9x measured
+for these networks' forward and training steps) and on GPUs with bf16 support, and 8-50x slower
+where it is emulated (an AVX2-only CPU). So ``auto`` means:
 
 - training: ``bf16-mixed`` on such hardware, else ``32-true``;
 - inference: ``bf16`` (autocast) with channels_last on such hardware, else fp32 with channels_last.
