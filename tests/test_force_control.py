@@ -118,6 +118,7 @@ def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeyp
     assert (tmp_path / "force_sequences_tennis_ball.png").is_file()
 
 
+@pytest.mark.slow
 def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp_path):
     sys.path.insert(0, str(REPO / "tests"))
     from test_training import config                      # the training tests' Hydra helper

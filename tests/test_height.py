@@ -169,9 +169,9 @@ def test_regressor_study_learns_a_learnable_target_and_beats_the_mean():
     x = rng.normal(size=(120, 3))
     y = 1.5 * x[:, 0] - 0.5 * x[:, 1]
     groups = np.repeat(np.arange(40), 3)
-    study = regressor_study(x, y, groups, names=("linear", "random_forest"), folds=4, workers=1, progress=False)
+    study = regressor_study(x, y, groups, names=("linear", "svr"), folds=4, workers=1, progress=False)
     assert study["mean"]["linear"] < 1e-6
-    assert study["mean"]["random_forest"] < 0.5 * study["baseline"]["mean"]
+    assert study["mean"]["svr"] < 0.5 * study["baseline"]["mean"]
     assert len(study["folds"]) == 8
     with pytest.raises(ValueError, match="at least 4 scenes"):
         regressor_study(x[:6], y[:6], groups[:6], names=("linear",), folds=4)

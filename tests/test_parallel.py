@@ -39,6 +39,7 @@ def h5_arrays(path) -> dict:
     return out
 
 
+@pytest.mark.slow
 def test_a_build_on_a_two_worker_dask_cluster_writes_the_same_files_as_the_local_build(tmp_path):
     from tvgd.datasets import BuildSettings, build_grasp_dataset
     from tvgd.sim.bench import CameraConfig

@@ -318,6 +318,7 @@ def test_accuracies_are_pooled_over_processes_not_averaged():
     assert summary["n_images"] == 5 and summary["iou_accuracy"] == pytest.approx(0.4)
 
 
+@pytest.mark.slow
 def test_validation_on_two_processes_sees_every_image_once(checkpoint, tiny_h5):
     import lightning as L
     from tvgd.datasets import GraspDataModule
