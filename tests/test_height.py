@@ -167,10 +167,10 @@ def test_regressor_study_learns_a_learnable_target_and_beats_the_mean():
     from tvgd.height.regression import regressor_study
     rng = np.random.default_rng(0)
     x = rng.normal(size=(120, 3))
-    y = 1.5 * x[:, 0] - 0.5 * x[:, 1]
+    y = 0.01 * (1.5 * x[:, 0] - 0.5 * x[:, 1])                   # corrections in metres, about +-2 cm
     groups = np.repeat(np.arange(40), 3)
     study = regressor_study(x, y, groups, names=("linear", "svr"), folds=4, workers=1, progress=False)
-    assert study["mean"]["linear"] < 1e-6
+    assert study["mean"]["linear"] < 1e-8
     assert study["mean"]["svr"] < 0.5 * study["baseline"]["mean"]
     assert len(study["folds"]) == 8
     with pytest.raises(ValueError, match="at least 4 scenes"):

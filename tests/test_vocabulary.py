@@ -1,6 +1,7 @@
 """One word, one meaning, across the methods: a grasp's ``Outcome`` is held, slipped, dropped or
 collided; "kept" is held or slipped; every rate is named for what it counts."""
 
+import numpy as np
 import pytest
 
 from tvgd.sim.episodes import OUTCOMES, Outcome, held, kept
@@ -86,3 +87,24 @@ def test_force_control_counts_drops_over_every_trial():
     summary = summarise(trials)
     _check_words(summary)
     assert summary["objects"]["tennis_ball"]["drops_with"] == 2
+
+
+# ---- one place for each thing -------------------------------------------------------------------
+def test_depth_noise_is_drawn_by_the_depth_camera_model_only():
+    """Every simulated depth image gets its noise from ``DepthNoise``; nothing adds it by hand."""
+    import re
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1] / "tvgd"
+    by_hand = re.compile(r"depth\s*\+\s*[\w.]*normal\(")
+    found = [f"{p.relative_to(root)}:{k + 1}" for p in root.rglob("*.py") if p.name != "depth_noise.py"
+             for k, line in enumerate(p.read_text().splitlines()) if by_hand.search(line)]
+    # the synthetic test-data generator is not a camera: it makes images with known answers
+    assert [f for f in found if not f.startswith("datasets/synthetic.py")] == []
+
+
+def test_pressure_is_pascal_from_the_bench_to_the_features():
+    from tvgd.stability.dataset import StabilityDatasetSettings, taxel_readings
+    from tvgd.contact_learning.task import ContactTaskSettings
+    maps = np.full((2, 2, 2), 5000.0)                     # Pa, as Bench.pressure_maps gives them
+    np.testing.assert_array_equal(taxel_readings(maps, None, 0.0), maps)
+    assert StabilityDatasetSettings().pressure_noise == 300.0 and ContactTaskSettings().skin_noise == 300.0

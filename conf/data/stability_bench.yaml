@@ -6,6 +6,6 @@ objects: [pear, nectarine, orange, plastic_bottle, egg, pop_top_can]
 grasps_per_object: 300
 force_spread: 2.5        # closing forces log-uniform within this factor of each grasp's minimal holding force
 force_tolerance: 0.05    # relative precision of that minimal holding force
-pressure_noise: 0.3      # kPa, taxel read-out noise
+pressure_noise: 300.0    # Pa, taxel read-out noise
 pad_grid: [8, 8]
 seed: 0

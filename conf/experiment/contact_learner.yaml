@@ -34,5 +34,5 @@ task:
   grasp_force: 15.0                 # N
   correction_limits: [0.05, 0.05, 0.0125, 1.5707963]   # |dx|, |dy|, |dz| (m), |dyaw| (rad)
   lifted_aperture: 0.05             # lifted: aperture after the lift above this fraction of full opening
-  skin_noise: 0.3                   # kPa
+  skin_noise: 300.0                 # Pa
   depth_noise: 0.0008               # m

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..sim.bench import (Bench, BenchConfig, CameraConfig, GripperConfig, PlacedObject, Scene, quat_to_matrix,
                          yaw_quat)
+from ..sim.depth_noise import DepthNoise
 from ..sim.episodes import PHASES, WorldGrasp, run_grasp
 from ..sim.objects import MATERIALS, SimObject
 from .features import contact_features, vision_features
@@ -37,8 +38,8 @@ class ContactTaskSettings:
     grasp_force: float = 15.0                     # N, the corrected grasp's
     correction_limits: tuple = (0.05, 0.05, 0.0125, np.pi / 2)   # |dx|, |dy|, |dz| (m), |dyaw| (rad)
     lifted_aperture: float = 0.05                # fraction of the full opening
-    skin_offset: float = 2.0                      # kPa, the largest per-taxel offset of the e-skin at rest
-    skin_noise: float = 0.3                       # kPa, read-out noise
+    skin_offset: float = 2000.0                   # Pa, the largest per-taxel offset of the e-skin at rest
+    skin_noise: float = 300.0                     # Pa, read-out noise
     depth_noise: float = 0.0008                   # m
     image_size: tuple = (160, 160)
 
@@ -60,7 +61,7 @@ class ContactTaskSettings:
 class Touch:
     finger_positions: np.ndarray       # (2,) half-openings, m
     finger_efforts: np.ndarray         # (2,) N
-    maps: np.ndarray                   # (2, rows, cols) kPa, no-contact mean subtracted
+    maps: np.ndarray                   # (2, rows, cols) Pa, no-contact mean subtracted
     collided: bool                     # the approach landed on the block
 
     def features(self) -> np.ndarray:
@@ -131,7 +132,7 @@ class ContactTask:
                 self._renderer = SceneRenderer(self.s.image_size)
             self.bench.reset()
             _, depth = self._renderer.render(self.bench)
-            depth = depth + self.rng.normal(0, self.s.depth_noise, depth.shape)
+            depth = DepthNoise(sigma=self.s.depth_noise).apply(depth, self.config.camera.intrinsics[0, 0], self.rng)
             points = self.config.camera.back_project(depth)
             mask = points[..., 2] > 0.005                       # above the table
             if not mask.any():
@@ -147,7 +148,7 @@ class ContactTask:
 
     # ---- touching and grasping -------------------------------------------------------------
     def _read_skin(self) -> np.ndarray:
-        return self.bench.pressure_maps() / 1000 + self.skin_baseline + \
+        return self.bench.pressure_maps() + self.skin_baseline + \
             self.rng.normal(0, self.s.skin_noise, self.skin_baseline.shape)
 
     def _grasp(self, correction=(0.0, 0.0, 0.0, 0.0)) -> WorldGrasp:

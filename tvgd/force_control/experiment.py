@@ -35,6 +35,7 @@ from ..errors import SettingsError
 from ..evaluation import force_quality, force_reduce_rate
 from ..io.atomic import write_text_atomic
 from ..parallel import ordered_map
+from ..sim.depth_noise import DepthNoise
 from ..sim.appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from ..sim.bench import Bench, BenchConfig, Scene
 from ..sim.episodes import WorldGrasp, kept, minimal_holding_force, run_grasp
@@ -78,6 +79,7 @@ class CheckpointFacts:
     fixed95: float | None              # N; None where the checkpoint has no force labels on record
     families: tuple | None             # material families of its training scenes; None: real images
     appearance: bool = False           # trained on randomised looks: the test scenes get them too
+    depth_noise: DepthNoise = DepthNoise()   # the depth camera it was trained with (older records: the ideal one)
 
 
 _PLANNERS: dict = {}
@@ -112,7 +114,8 @@ def run_trial(task) -> dict:
     import torch
     torch.set_num_threads(1)           # one process per core already
     ckpt_path, settings, facts, name, trial = task
-    s, facts = ForceExperimentSettings(**settings), CheckpointFacts(**facts)
+    s = ForceExperimentSettings(**settings)
+    facts = CheckpointFacts(**{**facts, "depth_noise": DepthNoise(**facts["depth_noise"])})
     obj, rng = force_test_object(name, s.seed, trial)
     scene = Scene(place_objects(rng, [obj]))
     cam = BenchConfig().camera
@@ -125,7 +128,7 @@ def run_trial(task) -> dict:
     rgb, depth = process_renderer(cam.image_size).render(bench)
     if exposure is not None:
         rgb = expose(rgb, exposure)
-    depth = depth + rng.normal(0, 0.0008, depth.shape).astype(np.float32)
+    depth = facts.depth_noise.apply(depth, cam.intrinsics[0, 0], rng, rgb)
     planner = _planner(ckpt_path, s.precision)
     out = {"object": name, "trial": trial, "mass": obj.mass, "friction": obj.friction}
     grasps = planner.plan(rgb, depth)
@@ -306,7 +309,9 @@ def checkpoint_facts(ckpt_path: str, settings: ForceExperimentSettings) -> Check
     if families is None:
         log.warning("%s has no record of simulated training scenes (real images?): the test objects cannot be checked "
                     "against its training data", ckpt_path)
-    return CheckpointFacts(fixed95=fixed95, families=families, appearance=bool(sim and sim.get("appearance_enabled")))
+    noise = DepthNoise(**sim["depth_noise"]) if sim and sim.get("depth_noise") else DepthNoise()
+    return CheckpointFacts(fixed95=fixed95, families=families, appearance=bool(sim and sim.get("appearance_enabled")),
+                           depth_noise=noise)
 
 
 def run_force_experiment(ckpt_path, out_dir, settings: ForceExperimentSettings = ForceExperimentSettings(),

@@ -3,8 +3,8 @@
 ``make_height_corrector(vae, regressor)`` is a Pipeline of
 - ``PatchEncoder``: the patch VAE's latent means (the VAE's weights held as numpy arrays, so the
   whole pipeline saves with ``skops`` and loads without running code), and
-- a ``TransformedTargetRegressor`` that trains ``regressor`` on the correction in centimetres, as
-  the regressor study does, while the pipeline takes and predicts metres.
+- ``regression.in_metres(regressor)``: it trains ``regressor`` on the correction in centimetres,
+  as the regressor study does, while the pipeline takes and predicts metres.
 
 It cross-validates, grid-searches and saves like the stability models, e.g.
 ``cross_val_score(make_height_corrector(vae, make_regressor("svr")), patches, target_m,
@@ -16,21 +16,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.compose import TransformedTargetRegressor
 from sklearn.pipeline import Pipeline
 
 from ..errors import SettingsError
 from ..io.sklearn_models import load_sklearn_model, save_sklearn_model
 from ..models.patch_vae import PatchVAE
-from .regression import TRUSTED_TYPES
-
-
-def metres_to_cm(y):
-    return 100.0 * np.asarray(y)           # the target's own dtype, as the regressor study computes it
-
-
-def cm_to_metres(y):
-    return np.asarray(y) / 100.0           # the prediction's own dtype, as the evaluation computed it
+from .regression import TRUSTED_TYPES, in_metres
 
 
 @torch.no_grad()
@@ -85,15 +76,10 @@ class PatchEncoder(TransformerMixin, BaseEstimator):
 
 def make_height_corrector(vae: PatchVAE, regressor) -> Pipeline:
     """Patch -> correction (m): the VAE's latent means, then ``regressor`` trained in cm."""
-    return Pipeline([("encode", PatchEncoder.from_vae(vae)),
-                     ("correct", TransformedTargetRegressor(regressor=regressor, func=metres_to_cm,
-                                                            inverse_func=cm_to_metres, check_inverse=False))])
+    return Pipeline([("encode", PatchEncoder.from_vae(vae)), ("correct", in_metres(regressor))])
 
 
-CORRECTOR_TRUSTED_TYPES = TRUSTED_TYPES + [
-    "sklearn.compose._target.TransformedTargetRegressor", "tvgd.height.corrector.PatchEncoder",
-    "tvgd.height.corrector.metres_to_cm", "tvgd.height.corrector.cm_to_metres",
-]
+CORRECTOR_TRUSTED_TYPES = TRUSTED_TYPES + ["tvgd.height.corrector.PatchEncoder"]
 
 
 def save_height_corrector(corrector: Pipeline, path):

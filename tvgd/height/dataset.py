@@ -31,6 +31,7 @@ from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig
+from ..sim.depth_noise import DepthNoise
 from ..sim.episodes import OUTCOMES, WorldGrasp, height_sweep
 from ..sim.grasp_sampling import narrowest_side, support_width
 from ..sim.render import process_renderer
@@ -152,7 +153,7 @@ def best_height(epsilon: np.ndarray) -> int:
 def observe(bench: Bench, s: HeightDatasetSettings, rng: np.random.Generator):
     """The camera's view: RGB and the height map (with depth noise)."""
     rgb, depth = process_renderer(s.image_size).render(bench)
-    depth = depth + rng.normal(0, s.depth_noise, depth.shape).astype(np.float32)
+    depth = DepthNoise(sigma=s.depth_noise).apply(depth, bench.config.camera.intrinsics[0, 0], rng)
     return rgb, height_map(depth, bench.config.camera)
 
 

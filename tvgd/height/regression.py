@@ -1,8 +1,10 @@
 """The height-correction regressors and their study (the source paper's Figure 11).
 
 Features: the VAE's latent mean of each grasp patch. Target: the best height's correction
-z_c - z_i, in centimetres. Six regressors, each a scikit-learn Pipeline (StandardScaler, model)
-grid-searched inside every training split: SVR, Random Forest, AdaBoost, Gaussian Process, Linear
+z_c - z_i, in metres, at every function here. Six regressors, each a scikit-learn Pipeline
+(StandardScaler, model) grid-searched inside every training split, wrapped in a
+``TransformedTargetRegressor`` that trains it on the correction in centimetres (the grids are
+set in cm: an SVR's epsilon of 0.1 cm, say) and predicts metres: SVR, Random Forest, AdaBoost, Gaussian Process, Linear
 Regression and an MLP. Outer k-fold (default 4) cross-validation groups the candidates of a scene
 together (they share one object), so no object instance is in both training and test.
 """
@@ -14,6 +16,7 @@ from sklearn.ensemble import AdaBoostRegressor, RandomForestRegressor
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from sklearn.linear_model import LinearRegression
+from sklearn.compose import TransformedTargetRegressor
 from sklearn.model_selection import GridSearchCV
 from sklearn.neural_network import MLPRegressor
 from sklearn.pipeline import Pipeline
@@ -27,9 +30,24 @@ from ..errors import SettingsError
 REGRESSOR_NAMES = ("svr", "random_forest", "adaboost", "gaussian_process", "linear", "mlp")
 
 
+def metres_to_cm(y):
+    return 100.0 * np.asarray(y)           # the target's own dtype
+
+
+def cm_to_metres(y):
+    return np.asarray(y) / 100.0           # the prediction's own dtype
+
+
+def in_metres(regressor) -> TransformedTargetRegressor:
+    """``regressor`` (set up for a target in cm) as an estimator of a target in metres."""
+    return TransformedTargetRegressor(regressor=regressor, func=metres_to_cm, inverse_func=cm_to_metres,
+                                      check_inverse=False)
+
+
 def make_regressor(name: str, random_state: int = 0, inner_folds: int = 3, groups=None) -> GridSearchCV:
-    """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``), scored by MAE; with
-    ``groups`` (the scene of each row it will be fitted on) the grid search's folds keep scenes apart."""
+    """A grid-searched Pipeline for ``name`` (one of ``REGRESSOR_NAMES``) of the correction in cm,
+    scored by MAE; ``in_metres`` wraps it for metres. With ``groups`` (the scene of each row it
+    will be fitted on) the grid search's folds keep scenes apart."""
     kernel = ConstantKernel(1.0) * RBF(length_scale=3.0) + WhiteKernel(0.5)
     models = {
         "svr": (SVR(), {"model__C": [0.3, 1, 3], "model__epsilon": [0.1, 0.3], "model__gamma": ["scale", 0.03]}),
@@ -57,8 +75,9 @@ def outer_folds(groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndar
 
 def _fold_task(task) -> dict:
     name, fold, x, y, groups, train, test, seed = task
-    search = make_regressor(name, random_state=seed, groups=groups[train]).fit(x[train], y[train])
-    error = np.abs(search.predict(x[test]) - y[test])
+    fitted = in_metres(make_regressor(name, random_state=seed, groups=groups[train])).fit(x[train], y[train])
+    search = fitted.regressor_
+    error = np.abs(fitted.predict(x[test]) - y[test])
     return {"regressor": name, "fold": fold, "mae": float(error.mean()), "best_params": {
         k.removeprefix("model__"): v if isinstance(v, (int, float, str, type(None))) else str(v)
         for k, v in search.best_params_.items()}}
@@ -66,8 +85,8 @@ def _fold_task(task) -> dict:
 
 def regressor_study(x: np.ndarray, y: np.ndarray, groups: np.ndarray, names=REGRESSOR_NAMES, folds: int = 4,
                     seed: int = 0, workers: int | None = None, progress: bool = True) -> dict:
-    """MAE per regressor and fold (the target's units), and a baseline that predicts the training
-    median (the constant with the least absolute error):
+    """MAE per regressor and fold (m, as the target ``y``), and a baseline that predicts the
+    training median (the constant with the least absolute error):
     ``{"folds": [...], "mean": {name: mae}, "baseline": {"folds": [...], "mean": mae}}``."""
     from ..parallel import ordered_map
     splits = outer_folds(groups, folds, seed)
@@ -83,10 +102,11 @@ def markdown(study: dict) -> str:
     lines = [f"| regressor | {' | '.join(f'fold {i + 1}' for i in range(k))} | mean MAE (cm) |",
              "|---|" + "---|" * (k + 1)]
     for name, mean in study["mean"].items():
-        per = [r["mae"] for r in study["folds"] if r["regressor"] == name]
-        lines.append(f"| {name} | {' | '.join(f'{v:.3f}' for v in per)} | {mean:.3f} |")
+        per = [100 * r["mae"] for r in study["folds"] if r["regressor"] == name]
+        lines.append(f"| {name} | {' | '.join(f'{v:.3f}' for v in per)} | {100 * mean:.3f} |")
     b = study["baseline"]
-    lines.append(f"| training median (baseline) | {' | '.join(f'{v:.3f}' for v in b['folds'])} | {b['mean']:.3f} |")
+    lines.append(f"| training median (baseline) | {' | '.join(f'{100 * v:.3f}' for v in b['folds'])} | "
+                 f"{100 * b['mean']:.3f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -101,9 +121,10 @@ def fold_figure(study: dict, out_png):
     fig, ax = plt.subplots(figsize=(7, 3.4))
     width = 0.8 / k
     for fold in range(k):
-        values = [next(r["mae"] for r in study["folds"] if r["regressor"] == n and r["fold"] == fold) for n in names]
+        values = [100 * next(r["mae"] for r in study["folds"] if r["regressor"] == n and r["fold"] == fold)
+                  for n in names]
         ax.bar(np.arange(len(names)) + (fold - (k - 1) / 2) * width, values, width, label=f"fold {fold + 1}")
-    ax.axhline(study["baseline"]["mean"], color="k", ls="--", lw=1, label="predict the training median")
+    ax.axhline(100 * study["baseline"]["mean"], color="k", ls="--", lw=1, label="predict the training median")
     ax.set_xticks(np.arange(len(names)), names, rotation=20, fontsize=8)
     ax.set_ylabel("MAE of z_c - z_i (cm)")
     ax.legend(fontsize=7, ncol=k + 1)
@@ -122,4 +143,6 @@ TRUSTED_TYPES = COMMON_TRUSTED_TYPES + [
     "sklearn.gaussian_process.kernels.RBF", "sklearn.gaussian_process.kernels.WhiteKernel",
     "sklearn.linear_model._base.LinearRegression", "sklearn.neural_network._multilayer_perceptron.MLPRegressor",
     "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
+    "sklearn.compose._target.TransformedTargetRegressor", "tvgd.height.regression.metres_to_cm",
+    "tvgd.height.regression.cm_to_metres",
 ]

@@ -163,24 +163,25 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     # Figure 11: the regressors on the VAE's latent means, target in cm
     usable = data.best >= 0
     x = encode(vae, data.patch[usable])
-    y = 100.0 * data.target[usable]
+    y = data.target[usable]                                           # m
     study = regression.regressor_study(x, y, data.scene[usable], names, setting(cfg, "folds", int), seed, workers,
                                        progress)
     table = regression.markdown(study)
     write_text_atomic(out_dir / "regressors.md", table)
     regression.fold_figure(study, out_dir / "regressor_folds.png")
     chosen = min(study["mean"], key=study["mean"].get) if final == "best" else final
-    best = regression.make_regressor(chosen, random_state=seed, groups=data.scene[usable]).fit(x, y).best_estimator_
+    best = regression.in_metres(regression.make_regressor(chosen, random_state=seed, groups=data.scene[usable])
+                                ).fit(x, y).regressor_.best_estimator_
     # the whole patch -> correction (m) estimator, its regressor refit with the chosen settings
     corrector = make_height_corrector(vae, best).fit(data.patch[usable], data.target[usable])
     model_path = save_height_corrector(corrector, out_dir / "height_corrector.skops")
-    # files hold metres; the study ran in cm (its grids are set in cm), and its tables show cm
-    metrics = {"regressors": {n: {"mae_m_per_fold": [r["mae"] / 100 for r in study["folds"] if r["regressor"] == n],
-                                  "mae_m_mean": study["mean"][n] / 100,
+    # metres throughout (the regressors learn in cm inside their estimator); the tables show cm
+    metrics = {"regressors": {n: {"mae_m_per_fold": [r["mae"] for r in study["folds"] if r["regressor"] == n],
+                                  "mae_m_mean": study["mean"][n],
                                   "best_params_per_fold": [r["best_params"] for r in study["folds"]
                                                            if r["regressor"] == n]} for n in names},
-               "baseline_mae_m": {"folds": [v / 100 for v in study["baseline"]["folds"]],
-                                  "mean": study["baseline"]["mean"] / 100}, "grasps": int(usable.sum()),
+               "baseline_mae_m": {"folds": study["baseline"]["folds"],
+                                  "mean": study["baseline"]["mean"]}, "grasps": int(usable.sum()),
                "no_contact_at_any_height": int((~usable).sum()), "final_regressor": chosen,
                "epsilon_confusion": conf}
 
@@ -191,7 +192,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     if n_eval > 0:
         s = settings_from_dict({**data.settings, "candidates_per_scene": setting(ev, "candidates_per_scene", int)})
         tasks = evaluation.evaluation_tasks(s, list(ev.seen) + list(ev.difficult), n_eval, setting(ev, "seed", int),
-                                            model_path.resolve(), float(np.median(y)) / 100)
+                                            model_path.resolve(), float(np.median(y)))
         rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
                                            unit="scene", progress=progress) for r in scene]
         difficult = set(ev.difficult)

@@ -38,7 +38,7 @@ def simulation_record(path) -> dict | None:
     return {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
             "families": training_families(excluded), "exclude_families": list(excluded),
             "safety_factor": s.get("safety_factor"), "appearance_enabled": bool(s.get("appearance", {}).get("enabled")),
-            "dataset_version": s.get("dataset_version")}
+            "dataset_version": s.get("dataset_version"), "depth_noise": s.get("depth_noise")}
 
 
 def training_record(path, train_images, fsr: FSRModel) -> dict:

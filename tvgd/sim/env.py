@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .bench import Bench, BenchConfig, CameraConfig, GripperConfig
+from .depth_noise import DepthNoise
 from .episodes import WorldGrasp, run_grasp
 from .render import SceneRenderer
 from .scenes import WORKSPACE, random_scene
@@ -59,7 +60,7 @@ class TopDownGraspEnv(gymnasium.Env):
         if self._renderer is None:
             self._renderer = SceneRenderer(self.config.camera.image_size)
         rgb, depth = self._renderer.render(self.bench)
-        depth = depth + self.np_random.normal(0, self.depth_noise, depth.shape).astype(np.float32)
+        depth = DepthNoise(sigma=self.depth_noise).apply(depth, self.config.camera.intrinsics[0, 0], self.np_random)
         self._observation = {"rgb": rgb, "depth": np.clip(depth, 0.0, 10.0).astype(np.float32)}
         return self._observation
 

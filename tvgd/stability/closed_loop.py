@@ -1,7 +1,7 @@
 """Closed-loop grasping on the bench: tighten until the stability model says "stable".
 
 Once both pads touch, the gripper holds with a small force limit; every control cycle it reads
-both pads' pressure maps (as the dataset's features: kPa plus sensor noise), asks the model for
+both pads' pressure maps (as the dataset's features: Pa plus sensor noise), asks the model for
 p(stable), and either stops tightening (p > threshold) and lifts, or raises the limit by the
 factor ``growth``, up to the gripper's maximum. The study compares, per object, this loop with
 a fixed force and with closing to the force limit: success rate (held through lift and shake),
@@ -34,7 +34,7 @@ from .fast import compile_predictor
 
 
 def tactile_features(bench: Bench, rng: np.random.Generator | None = None, noise: float = 0.0) -> np.ndarray:
-    """Both pads' pressure maps in kPa, flattened (left then right, row-major), as the dataset stores them."""
+    """Both pads' pressure maps in Pa, flattened (left then right, row-major), as the dataset stores them."""
     return taxel_readings(bench.pressure_maps(), rng, noise).ravel()
 
 

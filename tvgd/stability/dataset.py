@@ -8,7 +8,7 @@ centre, left / right along the object, higher / lower). The closing force is dra
 around that grasp's own minimal holding force (within ``force_spread`` times either way), so
 about half the grasps hold.
 
-Features: both pads' pressure maps (kPa, with sensor noise) when the grip has closed, before the
+Features: both pads' pressure maps (Pa, with sensor noise) when the grip has closed, before the
 lift. Label: stable = the object is ``held`` through the lift and the shake; ``slipped`` and
 ``dropped`` are unstable. A grasp that collides on its way down is drawn again at a new pose.
 
@@ -51,6 +51,7 @@ STABILITY_OBJECTS: dict[str, Material] = {
 # grasp locations: offsets along the object (across the pads) and up, as fractions of its half-extents
 LOCATIONS = ((0.0, 0.0), (0.35, 0.0), (-0.35, 0.0), (0.0, 0.3), (0.0, -0.3))
 CHUNK = 25            # grasps per task and per file in OUT.parts/
+DATASET_VERSION = 2    # of the file layout and units: 2 = features in Pa (1 held kPa); a cache of another is rebuilt
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,7 @@ class StabilityDatasetSettings:
     grasps_per_object: int = 300
     force_spread: float = 2.5          # forces log-uniform in [f_min / spread, f_min * spread]
     force_tolerance: float = 0.05      # relative precision of each grasp's minimal holding force
-    pressure_noise: float = 0.3        # kPa, std of the taxels' read-out noise
+    pressure_noise: float = 300.0      # Pa, std of the taxels' read-out noise
     pad_grid: tuple = (8, 8)
     seed: int = 0
 
@@ -83,12 +84,12 @@ class StabilityDatasetSettings:
 
 
 def taxel_readings(pressure: np.ndarray, rng: np.random.Generator | None, noise: float) -> np.ndarray:
-    """What the pads' arrays read: the pressure maps (Pa) in kPa with read-out noise of std
-    ``noise`` kPa, never below 0. The dataset's features and the closed loop's both come from here."""
-    kpa = np.asarray(pressure, dtype=np.float64) / 1000
+    """What the pads' arrays read: the pressure maps (Pa) with read-out noise of std ``noise`` Pa,
+    never below 0. The dataset's features and the closed loop's both come from here."""
+    pa = np.asarray(pressure, dtype=np.float64)
     if rng is not None and noise > 0:
-        kpa = kpa + rng.normal(0, noise, kpa.shape)
-    return np.maximum(kpa, 0)
+        pa = pa + rng.normal(0, noise, pa.shape)
+    return np.maximum(pa, 0)
 
 
 def feature_names(pad_grid) -> list[str]:
@@ -152,7 +153,7 @@ _FIELDS = ("features", "stable", "outcome", "location", "force", "minimal_force"
 
 def _simulate_chunk(task) -> int:
     path, settings, indices = task
-    s = StabilityDatasetSettings(**{k: v for k, v in settings.items() if k != "physics_version"})
+    s = StabilityDatasetSettings(**{k: v for k, v in settings.items() if k not in ("physics_version", "dataset_version")})
     rows = [(i, r) for i in indices if (r := simulate_grasp(s, i)) is not None]
     arrays = {k: np.array([r[k] for _, r in rows]) for k in _FIELDS}
     arrays["object"] = np.array([r["object"] for _, r in rows], dtype="U32")
@@ -165,14 +166,15 @@ def _simulate_chunk(task) -> int:
 def default_dataset_path(cache_dir, s: StabilityDatasetSettings) -> Path:
     """Where the experiments cache the dataset of these settings; the name carries the bench's
     physics version, so data labelled under older physics is not reused."""
-    return Path(cache_dir) / f"stability_{len(s.objects)}x{s.grasps_per_object}_s{s.seed}_p{PHYSICS_VERSION}.h5"
+    return Path(cache_dir) / (f"stability_{len(s.objects)}x{s.grasps_per_object}_s{s.seed}_p{PHYSICS_VERSION}"
+                              f"_v{DATASET_VERSION}.h5")
 
 
 def build_stability_dataset(out, settings: StabilityDatasetSettings = StabilityDatasetSettings(),
                             workers: int | None = None, shard: str | None = None, progress: bool = True) -> Path | None:
     """Simulate (or resume) the dataset; returns ``out`` once every chunk is there and joined, or
     None when other shards are still missing."""
-    wanted = {**asdict(settings), "physics_version": PHYSICS_VERSION}
+    wanted = {**asdict(settings), "physics_version": PHYSICS_VERSION, "dataset_version": DATASET_VERSION}
     return build_in_chunks(out, wanted, settings.n_grasps, CHUNK, _simulate_chunk,
                            lambda paths, path: _join(paths, path, settings), workers, shard, progress)
 
@@ -189,10 +191,11 @@ def _join(paths: list[Path], out: Path, s: StabilityDatasetSettings) -> None:
             f.create_dataset(k, data=data[k])
         for k in ("force", "minimal_force", "grip_force", "mass", "friction", "stiffness"):
             f.create_dataset(k, data=data[k].astype(np.float32))
-        f.attrs["settings"] = json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION})
+        f.attrs["settings"] = json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION,
+                                          "dataset_version": DATASET_VERSION})
         f.attrs["feature_names"] = json.dumps(feature_names(s.pad_grid))
         f.attrs["outcomes"] = json.dumps(list(OUTCOMES))
-        f.attrs["units"] = "features: kPa per taxel, (grasp, pad left/right, row, col); forces N; mass kg"
+        f.attrs["units"] = "features: Pa per taxel, (grasp, pad left/right, row, col); forces N; mass kg"
 
 
 def dataset_summary(table: TactileTable, path) -> dict:

@@ -34,7 +34,7 @@ def dataset_preview(table: TactileTable, out_png) -> Path:
             maps, n = means[label]
             if maps is not None:
                 ax.imshow(np.concatenate(list(maps), axis=1), vmin=0, vmax=vmax, cmap="magma")
-            ax.set_title(f"{g}: {title} (n={n}, max {vmax:.0f} kPa)", fontsize=8)
+            ax.set_title(f"{g}: {title} (n={n}, max {vmax / 1000:.0f} kPa)", fontsize=8)     # features in Pa
             ax.axis("off")
         ax = axes[k, 2]
         counts = [int((table.stable[mask] == 1).sum()), int((table.stable[mask] == 0).sum())]
