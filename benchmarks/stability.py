@@ -7,8 +7,9 @@ Sections (each prints a Markdown table):
   grasps and on each object's alone, plus the unnormalised runs of Table 2) on all cores.
   Target: <= 2 minutes on 2 cores for the six-object bench dataset.
 - decision: one control-loop decision (both pads' pressure maps read from the bench, features,
-  p(stable) of the paper's ensemble) on one core, with the compiled predictor the loop uses
-  against scikit-learn's ``predict_proba``, side by side. Target: p99 <= 1 ms.
+  p(stable) of the paper's ensemble) on one core, side by side: scikit-learn's ``predict_proba``,
+  the compiled predictor the loop uses, and onnxruntime running the exported graph of the
+  ensemble and of each member alone. Target: p99 <= 1 ms.
 
 Without ``--data`` the default bench dataset (300 grasps x 6 objects) is simulated once into
 data/cache, as ``train.py +experiment=stability_ensemble`` does.
@@ -22,13 +23,15 @@ from pathlib import Path
 
 import numpy as np
 from _machine import machine, record_results
+from sklearn.pipeline import Pipeline
 from threadpoolctl import threadpool_limits
 
 from tvgd.stability.closed_loop import tactile_features
 from tvgd.stability.dataset import (STABILITY_OBJECTS, StabilityDatasetSettings, build_stability_dataset,
                                     default_dataset_path, trial_bench, trial_grasp)
+from tvgd.stability.deploy import onnx_predictor
 from tvgd.stability.fast import compile_predictor
-from tvgd.stability.models import make_model
+from tvgd.stability.models import MEMBERS, make_model
 from tvgd.stability.studies import StudySettings, ratio_study
 from tvgd.stability.table import read_tactile_table
 
@@ -52,6 +55,10 @@ def _percentiles(times) -> tuple[float, float]:
 def decision_section(table, n: int) -> str:
     model = make_model("ensemble").fit(table.features, table.stable)
     fast = compile_predictor(model)
+    runtimes = {"ensemble": onnx_predictor(model, table.features[:256])}
+    for name, member in zip(MEMBERS, model.named_steps["model"].estimators_):
+        runtimes[name] = onnx_predictor(Pipeline([("scale", model.named_steps["scale"]), ("model", member)]),
+                                        table.features[:256])
 
     def sklearn_p(x):
         return float(model.predict_proba(x.reshape(1, -1))[0, 1])
@@ -64,7 +71,10 @@ def decision_section(table, n: int) -> str:
     run_grasp(bench, grasp, force=2.0, object_index=0, record=False)
     rows = []
     with threadpool_limits(1):
-        for name, predict in (("scikit-learn predict_proba", sklearn_p), ("compiled predictor (the loop's)", fast)):
+        candidates = [("scikit-learn predict_proba", sklearn_p), ("compiled predictor (the loop's)", fast)]
+        candidates += [(f"onnxruntime, {name}" + (" (the whole ensemble)" if name == "ensemble" else " member only"),
+                        runtime) for name, runtime in runtimes.items()]
+        for name, predict in candidates:
             times = []
             for _ in range(n):
                 t0 = time.perf_counter()

@@ -3,7 +3,8 @@ table (simulated on the bench, or a real one with ``data=tactile_table``), the f
 with skops, and, on bench data, the closed loop that tightens until the model says stable.
 
 Outputs in the run directory: ``metrics.json``, ``cross_validation.md``, ``ratio_study.csv`` /
-``.png``, ``table1.md`` / ``.json``, ``table2.md`` / ``.json``, ``model.skops``, and for bench data
+``.png``, ``table1.md`` / ``.json``, ``table2.md`` / ``.json``, ``model.skops``, ``model.onnx`` (the
+same model for onnxruntime, when it exports exactly), and for bench data
 ``dataset_preview.png``, ``closed_loop.md`` / ``.json`` / ``.png`` and, when thresholds are swept,
 ``closed_loop_thresholds.md`` / ``.json`` / ``.png`` (on the validation trials).
 """
@@ -122,7 +123,12 @@ def run_stability(cfg: DictConfig) -> dict:
     final = make_model(final_name, scale=s.scale, random_state=s.seed, groups=table.groups).fit(table.features,
                                                                                               table.stable)
     model_path = save_model(final, out_dir / "model.skops")
+    from ..stability.deploy import export_onnx
+    onnx_path, why = export_onnx(final, table.features[:256], out_dir / "model.onnx")
+    if onnx_path is None:
+        log.warning("model.onnx not written: %s", why)
     metrics = {**cv, "data": table.summary(), "final_model": final_name}
+    metrics["onnx"] = {"written": onnx_path is not None, "why_not": why or None}
     result = {"output_dir": str(out_dir), "model": str(model_path), "cv_table": studies.cv_table(cv),
               "table1": t1, "table2": t2}
 

@@ -113,12 +113,12 @@ def make_model(name: str, scale: bool = True, random_state: int = 0, inner_folds
     (the object of each row the model will be fitted on) makes a tuned model's grid search
     cross-validate over objects, so it never picks settings on folds that share an object."""
     if name == "ensemble":
-        return _pipeline(VotingClassifier([(m, _member(m, random_state)) for m in MEMBERS], voting="soft"), scale)
+        return _pipeline(VotingClassifier([(m, _member(m, random_state)) for m in MEMBERS], voting="soft", flatten_transform=False), scale)
     if name in MEMBERS:
         return _pipeline(_member(name, random_state), scale)
     if name == "tuned_ensemble":
         members = [(m, make_model(m, scale, random_state, inner_folds, n_jobs, groups)) for m in TUNED_MEMBERS]
-        return VotingClassifier(members, voting="soft")
+        return VotingClassifier(members, voting="soft", flatten_transform=False)
     if name in TUNED_MEMBERS:
         base = name.removeprefix("tuned_")
         folds = inner_cv(inner_folds, groups, random_state)

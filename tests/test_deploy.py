@@ -1,0 +1,67 @@
+"""The stability models on onnxruntime: the exported graphs give predict_proba's probabilities."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from tvgd.stability.deploy import TOLERANCE, DeploymentWarning, OnnxPredictor, export_onnx, onnx_predictor
+from tvgd.stability.models import PAPER_MODELS, TUNED_MODELS, make_model
+from tvgd.stability.table import read_tactile_table
+
+
+def table(n=120, n_features=16, seed=0):
+    rng = np.random.default_rng(seed)
+    y = rng.integers(0, 2, n)
+    x = rng.normal(0, 1, (n, n_features)) * 2000 + 900 * y[:, None]        # pressures in Pa
+    return x, y, rng.integers(0, 4, n)
+
+
+@pytest.mark.parametrize("name", PAPER_MODELS + ("tuned_svc", "tuned_lr", "tuned_forest"))
+def test_every_exported_model_gives_predict_probas_probabilities(name):
+    x, y, groups = table()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)         # Platt fallbacks on the small folds
+        model = make_model(name, groups=groups[:80]).fit(x[:80], y[:80])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeploymentWarning)    # nothing falls back
+        predict = onnx_predictor(model, x[:80])
+    assert isinstance(predict, OnnxPredictor)
+    expected = model.predict_proba(x[80:])[:, 1]
+    np.testing.assert_allclose(predict.proba(x[80:]), expected, atol=TOLERANCE)
+    assert predict(x[80]) == pytest.approx(expected[0], abs=TOLERANCE)
+
+
+def test_a_member_that_does_not_export_exactly_is_named_and_answers_through_predict_proba():
+    from sklearn.ensemble import VotingClassifier
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.neighbors import KNeighborsClassifier
+    x, y, _ = table()
+    # skl2onnx's graph of a distance-weighted 5-NN does not give scikit-learn's probabilities
+    model = VotingClassifier([("lr", LogisticRegression(max_iter=2000)),
+                              ("knn5", KNeighborsClassifier(5, weights="distance"))], voting="soft",
+                             flatten_transform=False).fit(x[:80], y[:80])
+    with pytest.warns(DeploymentWarning, match="member 'knn5'"):
+        predict = onnx_predictor(model, x[:80])
+    expected = model.predict_proba(x[80:90])[:, 1]
+    np.testing.assert_allclose([predict(row) for row in x[80:90]], expected, atol=TOLERANCE)
+
+
+def test_the_exported_file_runs_on_its_own(tmp_path):
+    x, y, _ = table()
+    model = make_model("ensemble").fit(x, y)
+    path, why = export_onnx(model, x[:50], tmp_path / "model.onnx")
+    assert why == "" and path.is_file()
+    np.testing.assert_allclose(OnnxPredictor.load(path).proba(x), model.predict_proba(x)[:, 1], atol=TOLERANCE)
+
+
+def test_the_real_biotac_ensemble_exports_exactly(shared_data, tmp_path):
+    path = shared_data / "tactile" / "bts3_palmside" / "biotac-palmside-grasps.csv"
+    if not path.is_file():
+        pytest.skip("the BioTac table is not present")
+    t = read_tactile_table(path, label_column="slipped", group_column="object", positive_label=0)
+    model = make_model("ensemble").fit(t.features[:1000], t.stable[:1000])
+    saved, why = export_onnx(model, t.features[:1000], tmp_path / "model.onnx")
+    assert why == ""
+    np.testing.assert_allclose(OnnxPredictor.load(saved).proba(t.features[1000:]),
+                               model.predict_proba(t.features[1000:])[:, 1], atol=TOLERANCE)
