@@ -1,9 +1,21 @@
+import os
 from pathlib import Path
 
-import numpy as np
-import pytest
+# Under pytest-xdist every core already runs a test: a test's torch, BLAS and OpenMP threads (and
+# those of the programs it starts, which inherit the environment) would only fight over the cores,
+# and spin-waiting threads make an oversubscribed step many times slower. One thread each.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[variable] = "1"
 
-from tvgd.datasets import write_synthetic_cornell
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from tvgd.datasets import write_synthetic_cornell  # noqa: E402
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    import torch
+    torch.set_num_threads(1)
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
