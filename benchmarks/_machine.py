@@ -35,11 +35,24 @@ def machine() -> str:
             f"Python {platform.python_version()}")
 
 
+def portable_argument(arg: str) -> str:
+    """An argument as a results file should show it: a path outside the repository (the user's
+    own data) becomes ``<its name>``, since nobody else has that folder."""
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[1]
+    key, sep, value = arg.partition("=") if "=" in arg and not arg.startswith("-") else ("", "", arg)
+    path = Path(value)
+    if value and path.exists() and repo not in path.resolve().parents and path.resolve() != repo:
+        value = f"<{path.resolve().name}>"
+    return f"{key}{sep}{value}"
+
+
 def record_results(name: str, tables: dict, argv=None) -> str:
     """Write a benchmark's Markdown tables to ``benchmarks/results/NAME.json`` with today's date,
     this machine and the command, for ``report.py`` to check the README against."""
     import datetime
     import json
+    import re
     import shlex
     import sys
     from pathlib import Path
@@ -47,10 +60,57 @@ def record_results(name: str, tables: dict, argv=None) -> str:
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
     path = out / f"{name}.json"
-    command = "python " + " ".join(shlex.quote(a) for a in [f"benchmarks/{Path(argv[0]).name}", *argv[1:]])
+    plain = re.compile(r"[\w@%+=:,./<>\[\]-]+")           # shown as it is; anything else shell-quoted
+    command = "python " + " ".join(a if plain.fullmatch(a) else shlex.quote(a)
+                                   for a in [f"benchmarks/{Path(argv[0]).name}", *map(portable_argument, argv[1:])])
     result = {"name": name, "date": datetime.date.today().isoformat(), "machine": machine(), "command": command,
               "tables": {k: v.strip() + "\n" for k, v in tables.items()}}
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(result, indent=1) + "\n")
     tmp.replace(path)
     return str(path)
+
+
+def markdown_tables(text: str) -> dict:
+    """The Markdown tables in a benchmark's printed output, in order: ``table1``, ``table2``, ...
+    (each with the lines right after it that are not blank, its notes)."""
+    tables, current = {}, []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables[f"table{len(tables) + 1}"] = "\n".join(current) + "\n"
+            current = []
+    return tables
+
+
+class recorded:
+    """``with recorded("grasp_metric"):`` around a benchmark's main: what it prints still goes
+    to the terminal, and its Markdown tables are written to ``benchmarks/results/NAME.json``."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __enter__(self):
+        import io
+        import sys
+        self._stdout, self._buffer = sys.stdout, io.StringIO()
+
+        class Tee(io.TextIOBase):
+            def write(inner, text):
+                self._stdout.write(text)
+                return self._buffer.write(text)
+
+            def flush(inner):
+                self._stdout.flush()
+        sys.stdout = Tee()
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        import sys
+        sys.stdout = self._stdout
+        if kind is None:
+            tables = markdown_tables(self._buffer.getvalue())
+            if tables:
+                print("results:", record_results(self.name, tables))
+        return False

@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _machine import machine
+from _machine import machine, recorded
 import tvgd.datasets.build as build
 from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
 
@@ -57,4 +57,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("build"):
+        main()

@@ -21,7 +21,7 @@ from skimage.draw import polygon
 from skimage.transform import resize, rotate
 from torch.utils.data import DataLoader, Dataset
 
-from _machine import machine
+from _machine import machine, recorded
 from tvgd.datasets import BuildSettings, GraspDataModule, build_grasp_dataset, write_synthetic_cornell
 from tvgd.io import find_cornell_samples, read_cornell_rectangles, read_depth, read_rgb
 
@@ -117,4 +117,5 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("datamodule"):
+        main()

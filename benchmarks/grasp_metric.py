@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from _machine import machine
+from _machine import machine, recorded
 from tvgd.grasp import (GraspRectangles, angle_difference, corners_from_params, grasp_match, rectangle_iou,
                         rectangle_iou_rasterised)
 
@@ -109,5 +109,6 @@ if __name__ == "__main__":
     ap.add_argument("--pairs", type=int, default=20000)
     ap.add_argument("--cornell", default=None, help="a Cornell folder: real label layouts for the per-prediction test")
     args = ap.parse_args()
-    main(args.pairs)
-    per_prediction(args.cornell)
+    with recorded("grasp_metric"):
+        main(args.pairs)
+        per_prediction(args.cornell)

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from _machine import machine
+from _machine import machine, recorded
 from tvgd.lit import GraspDetectionModule
 from tvgd.models import GGCNN, GRConvNet, UGNet
 from tvgd.planning import GraspPlanner
@@ -250,4 +250,5 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("networks"):
+        main()

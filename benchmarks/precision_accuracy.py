@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from _machine import machine
+from _machine import machine, recorded
 from tvgd.datasets import GraspH5Dataset
 from tvgd.evaluation import evaluate_prediction
 from tvgd.planning import GraspPlanner
@@ -64,4 +64,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("precision_accuracy"):
+        main()

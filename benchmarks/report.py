@@ -107,7 +107,8 @@ def record(name: str, run_dir: Path, results_dir: Path = RESULTS, command: str |
         args = [a for a in yaml.safe_load(overrides.read_text()) if not a.startswith("hydra.")]
         hydra_file = run_dir / ".hydra" / "hydra.yaml"
         script = yaml.safe_load(hydra_file.read_text())["hydra"]["job"]["name"] if hydra_file.is_file() else "train"
-        command = f"python {script}.py " + " ".join(args)
+        from _machine import portable_argument
+        command = f"python {script}.py " + " ".join(map(portable_argument, args))
     stamp = max(p.stat().st_mtime for p in run_dir.glob("*.md"))
     result = {"name": name, "date": datetime.date.fromtimestamp(stamp).isoformat(), "machine": machine(),
               "command": command, "tables": tables}

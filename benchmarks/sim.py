@@ -20,7 +20,7 @@ import shutil
 import tempfile
 import time
 
-from _machine import machine
+from _machine import machine, recorded
 from tvgd.sim import mujoco
 from tvgd.sim.bench import Bench, BenchConfig, CameraConfig, GripperConfig, PlacedObject, Scene
 from tvgd.sim.episodes import WorldGrasp, run_grasp
@@ -174,4 +174,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("sim"):
+        main()

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _machine import machine
+from _machine import machine, recorded
 
 from tvgd.tactile import ContactArea
 from tvgd.tactile.optical import background_image
@@ -238,4 +238,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with recorded("tactile"):
+        main()
