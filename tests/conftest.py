@@ -7,6 +7,10 @@ from pathlib import Path
 if os.environ.get("PYTEST_XDIST_WORKER"):
     for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[variable] = "1"
+# trainer.compile=auto compiles GG-CNN on a CPU: seconds of compiling for each tiny test run, which
+# checks nothing about compiling. torch's own switch turns torch.compile into a no-op here and in
+# the programs the tests start; the test of compiling turns it back on.
+os.environ["TORCHDYNAMO_DISABLE"] = "1"
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -36,11 +36,14 @@ def test_a_member_that_does_not_export_exactly_is_named_and_answers_through_pred
     from sklearn.ensemble import VotingClassifier
     from sklearn.linear_model import LogisticRegression
     from sklearn.neighbors import KNeighborsClassifier
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import StandardScaler
     x, y, _ = table()
     # skl2onnx's graph of a distance-weighted 5-NN does not give scikit-learn's probabilities
-    model = VotingClassifier([("lr", LogisticRegression(max_iter=2000)),
-                              ("knn5", KNeighborsClassifier(5, weights="distance"))], voting="soft",
-                             flatten_transform=False).fit(x[:80], y[:80])
+    voting = VotingClassifier([("lr", LogisticRegression(max_iter=2000)),
+                               ("knn5", KNeighborsClassifier(5, weights="distance"))], voting="soft",
+                              flatten_transform=False)
+    model = Pipeline([("scale", StandardScaler()), ("model", voting)]).fit(x[:80], y[:80])
     with pytest.warns(DeploymentWarning, match="member 'knn5'"):
         predict = onnx_predictor(model, x[:80])
     expected = model.predict_proba(x[80:90])[:, 1]

@@ -397,3 +397,53 @@ def test_fine_tuning_starts_from_the_checkpoint_weights_with_a_fresh_optimiser(c
     with pytest.raises(DataFormatError, match="is not the one configured"):
         train(config(tmp_path / "other", "+experiment=grconvnet", f"data.path={tiny_h5}", "trainer.max_steps=1",
                      "test=false", f"init_from={checkpoint}"))
+
+
+def test_trainer_compile_is_taken_out_of_the_trainers_arguments_and_auto_follows_the_measurements():
+    from omegaconf import OmegaConf
+    from tvgd.pipelines.train import COMPILE_WINS, compile_choice
+    def cfg(value):
+        return OmegaConf.create({"trainer": {"compile": value, "accelerator": "cpu", "precision": "32-true"}})
+    for value, expected in ((True, True), (False, False)):
+        c = cfg(value)
+        assert compile_choice(c, "grconvnet") is expected and "compile" not in c.trainer
+    # auto: GG-CNN + F was measured 1.63x faster compiled in fp32 on a CPU, GR-ConvNet + F 1.22x
+    assert ("ggcnn", "cpu", "32-true") in COMPILE_WINS
+    assert compile_choice(cfg("auto"), "ggcnn") and not compile_choice(cfg("auto"), "grconvnet")
+
+
+@pytest.mark.slow
+def test_a_compiled_network_trains_with_the_same_first_losses(monkeypatch):
+    from torch._inductor.compile_fx import compile_fx
+    from tvgd.lit import GraspDetectionModule
+    from tvgd.models import GGCNN
+    monkeypatch.delenv("TORCHDYNAMO_DISABLE", raising=False)          # the suite turns compiling off
+    graphs = []
+
+    def inductor(graph, example_inputs):                             # the default backend, counted
+        graphs.append(graph)
+        return compile_fx(graph, example_inputs)
+    g = torch.Generator().manual_seed(0)
+    batch = {"rgb": torch.rand(2, 3, 32, 32, generator=g), "depth": torch.rand(2, 1, 32, 32, generator=g),
+             "force": torch.rand(2, 2, 32, 32, generator=g)}
+    for key in ("q", "cos2", "sin2", "width", "force_mask"):
+        batch[key] = torch.rand(2, 1, 32, 32, generator=g)
+    curves = []
+    for compiled in (False, True):
+        torch.manual_seed(0)
+        module = GraspDetectionModule(GGCNN(inputs="depth", force_channels=1), log_images=0, lr=1e-2)
+        if compiled:
+            module.net.compile(backend=inductor)
+        opt = module.configure_optimizers()
+        losses = []
+        for _ in range(5):
+            opt.zero_grad()
+            loss = module.losses(module(batch["rgb"], batch["depth"]), batch)["total"]
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+        curves.append(losses)
+        # compiling in place keeps the network's own parameter names (checkpoints load as before)
+        assert all(not k.startswith("_orig_mod") for k in module.net.state_dict())
+    assert graphs                                                    # it did compile
+    np.testing.assert_allclose(curves[1], curves[0], rtol=1e-4)

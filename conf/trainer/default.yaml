@@ -6,6 +6,7 @@ devices: auto            # e.g. 1, 4, [0, 1]
 num_nodes: 1
 strategy: auto           # ddp for several GPUs / nodes
 precision: auto          # bf16-mixed where the CPU (AMX, AVX-512 bf16) or GPU has bf16 units, else 32-true
+compile: auto            # torch.compile the network (inductor): true | false | auto (where it was measured >= 1.3x faster)
 max_epochs: 30
 max_steps: -1
 max_time: null          # e.g. 00:00:05:00 (DD:HH:MM:SS)

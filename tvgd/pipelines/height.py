@@ -89,7 +89,7 @@ def run_height_vae(cfg: DictConfig) -> dict:
     from ..datasets.patches import PatchDataModule
     from ..lit.height_vae import PatchVAEModule
     from ..models.patch_vae import PatchVAE, save_patch_vae
-    from .train import check_trainer, instantiate_all
+    from .train import check_trainer, compile_choice, instantiate_all
     check_config_vae(cfg)
     check_trainer(cfg)
     L.seed_everything(int(cfg.seed), workers=True)
@@ -102,6 +102,8 @@ def run_height_vae(cfg: DictConfig) -> dict:
                    width=setting(cfg, "vae.width", int))
     module = PatchVAEModule(vae, lr=setting(cfg, "lr", float), beta=setting(cfg, "beta", float),
                             log_images=setting(cfg, "log_images", int))
+    if compile_choice(cfg, "patch_vae"):
+        vae.compile()                            # in place: the saved weights keep their names
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
                                       logger=instantiate_all(cfg.get("logger")) or False)
     if len(val_rows):

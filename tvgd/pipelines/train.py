@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from pathlib import Path
 
 import hydra
@@ -18,6 +19,11 @@ from .default_data import default_grasp_dataset
 from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
+
+# (network, device type, precision) where torch.compile made a training step >= 1.3x faster with
+# the same loss curve (benchmarks/compile.py; AMD EPYC, AVX2, fp32: GG-CNN + F 1.63x, GR-ConvNet + F
+# 1.22x); ``trainer.compile=auto`` compiles there only. Unmeasured combinations stay eager.
+COMPILE_WINS = {("ggcnn", "cpu", "32-true")}
 
 
 def dataset_path(cfg: DictConfig) -> str:
@@ -112,6 +118,36 @@ def check_trainer(cfg: DictConfig) -> None:
     if precision in ("16", "16-mixed") and device_type(t.get("accelerator")) == "cpu":
         raise SettingsError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
                             "instead; choose trainer.precision=bf16-mixed or 32-true")
+    choice = t.get("compile", False)
+    if choice not in (True, False, "auto"):
+        raise SettingsError(f"trainer.compile must be true, false or auto, got {choice!r}")
+
+
+def compile_choice(cfg: DictConfig, network: str | None) -> bool:
+    """Whether to torch.compile ``network``, taking ``trainer.compile`` out of the Trainer's
+    arguments. ``auto`` compiles where ``benchmarks/compile.py`` measured a training step at least
+    1.3x faster with the same loss curve: ``COMPILE_WINS`` (network, device type, precision)."""
+    with open_dict(cfg):
+        choice = cfg.trainer.pop("compile", False)
+    if choice != "auto":
+        return bool(choice)
+    if cfg.trainer.get("fast_dev_run"):          # one batch to check the run: compiling would be most of it
+        return False
+    key = (network, device_type(cfg.trainer.get("accelerator")), str(cfg.trainer.precision))
+    return key in COMPILE_WINS
+
+
+class CompileTime(L.Callback):
+    """Logs once how long the first training step took: with a compiled network, mostly compiling."""
+
+    def on_train_batch_start(self, trainer, module, batch, batch_idx):
+        if trainer.global_step == 0 and batch_idx == 0:
+            self.t0 = time.perf_counter()
+
+    def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx):
+        if getattr(self, "t0", None) is not None:
+            log.info("torch.compile: the first training step (compiling) took %.1f s", time.perf_counter() - self.t0)
+            self.t0 = None
 
 
 def train(cfg: DictConfig) -> dict:
@@ -137,6 +173,10 @@ def train(cfg: DictConfig) -> dict:
     if start is not None:
         init_weights(module, start, cfg.init_from)
     callbacks = instantiate_all(cfg.get("callbacks"))
+    if compile_choice(cfg, net_config.get("name")):
+        module.net.compile()           # in place: the checkpoint's keys stay the network's own
+        callbacks.append(CompileTime())
+        log.info("trainer.compile: the network is compiled with torch.compile (inductor)")
     if not cfg.trainer.get("enable_progress_bar", True):   # Lightning refuses a bar callback then
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.ProgressBar)]
     trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks,
