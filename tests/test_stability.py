@@ -229,6 +229,7 @@ def test_stability_experiment_on_a_real_style_table(tmp_path):
     assert model.predict(t.features[:5]).shape == (5,)
 
 
+@pytest.mark.slow
 def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
     # a model fitted on 60 grasps is rarely 90% sure: the loop stops at p > 0.5 here
     r = run("train.py", "+experiment=stability_ensemble", "data.objects=[egg,pop_top_can]",
