@@ -47,28 +47,35 @@ def portable_argument(arg: str) -> str:
     return f"{key}{sep}{value}"
 
 
-def record_results(name: str, tables: dict, argv=None) -> str:
-    """Write a benchmark's Markdown tables to ``benchmarks/results/NAME.json`` with today's date,
-    this machine and the command, for ``report.py`` to check the README against."""
+def save_results(name: str, tables: dict, command: str, date: str | None = None, results_dir=None) -> str:
+    """Write ``results_dir/NAME.json`` (default ``benchmarks/results``), atomically: the Markdown
+    tables with the date (default today), this machine and the command, for ``report.py`` to
+    check the README against."""
     import datetime
     import json
+    from pathlib import Path
+    out = Path(results_dir) if results_dir is not None else Path(__file__).resolve().parent / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
+    result = {"name": name, "date": date or datetime.date.today().isoformat(), "machine": machine(),
+              "command": command, "tables": {k: v.strip() + "\n" for k, v in tables.items()}}
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
+    tmp.replace(path)
+    return str(path)
+
+
+def record_results(name: str, tables: dict, argv=None) -> str:
+    """A benchmark's Markdown tables to ``benchmarks/results/NAME.json``, with the command it ran."""
     import re
     import shlex
     import sys
     from pathlib import Path
     argv = sys.argv if argv is None else argv
-    out = Path(__file__).resolve().parent / "results"
-    out.mkdir(exist_ok=True)
-    path = out / f"{name}.json"
     plain = re.compile(r"[\w@%+=:,./<>\[\]-]+")           # shown as it is; anything else shell-quoted
     command = "python " + " ".join(a if plain.fullmatch(a) else shlex.quote(a)
                                    for a in [f"benchmarks/{Path(argv[0]).name}", *map(portable_argument, argv[1:])])
-    result = {"name": name, "date": datetime.date.today().isoformat(), "machine": machine(), "command": command,
-              "tables": {k: v.strip() + "\n" for k, v in tables.items()}}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=1) + "\n")
-    tmp.replace(path)
-    return str(path)
+    return save_results(name, tables, command)
 
 
 def markdown_tables(text: str) -> dict:

@@ -21,7 +21,7 @@ import time
 import numpy as np
 import torch
 from _machine import cpu_flags, machine, recorded
-from networks import MODELS                  # the networks and sizes of the other network benchmarks
+from networks import MODELS, fake_batch      # the networks, sizes and batches of the other network benchmarks
 
 from tvgd.lit import GraspDetectionModule
 
@@ -29,22 +29,14 @@ from tvgd.lit import GraspDetectionModule
 def batches(n: int, batch: int, size: int):
     """``n`` seeded random training batches of the right shapes (the step's cost does not depend
     on the values; the loss curves compare like with like)."""
-    out = []
-    for k in range(n):
-        g = torch.Generator().manual_seed(k)
-        b = {"rgb": torch.rand(batch, 3, size, size, generator=g), "depth": torch.rand(batch, 1, size, size, generator=g)}
-        for key in ("q", "cos2", "sin2", "width", "force_mask"):
-            b[key] = torch.rand(batch, 1, size, size, generator=g)
-        b["force"] = torch.rand(batch, 2, size, size, generator=g)
-        out.append(b)
-    return out
+    return [fake_batch(batch, size, seed=k) for k in range(n)]
 
 
 def run(name: str, data: list, channels_last: bool, compiled: bool, bf16: bool) -> dict:
     torch.manual_seed(0)
     module = GraspDetectionModule(MODELS[name][0](), log_images=0, channels_last=channels_last)
     if compiled:
-        module.net = torch.compile(module.net)
+        module.net.compile()                     # in place, as trainer.compile does
     opt = module.configure_optimizers()
     times, losses = [], []
     for b in data:

@@ -94,7 +94,7 @@ def record(name: str, run_dir: Path, results_dir: Path = RESULTS, command: str |
     its metrics were written, the machine and the command."""
     import datetime
 
-    from _machine import machine
+    from _machine import portable_argument, save_results
     run_dir = Path(run_dir)
     tables = {p.stem: p.read_text() for p in sorted(run_dir.glob("*.md"))}
     if not tables:
@@ -107,21 +107,9 @@ def record(name: str, run_dir: Path, results_dir: Path = RESULTS, command: str |
         args = [a for a in yaml.safe_load(overrides.read_text()) if not a.startswith("hydra.")]
         hydra_file = run_dir / ".hydra" / "hydra.yaml"
         script = yaml.safe_load(hydra_file.read_text())["hydra"]["job"]["name"] if hydra_file.is_file() else "train"
-        from _machine import portable_argument
         command = f"python {script}.py " + " ".join(map(portable_argument, args))
     stamp = max(p.stat().st_mtime for p in run_dir.glob("*.md"))
-    result = {"name": name, "date": datetime.date.fromtimestamp(stamp).isoformat(), "machine": machine(),
-              "command": command, "tables": tables}
-    return save(result, results_dir)
-
-
-def save(result: dict, results_dir: Path = RESULTS) -> Path:
-    results_dir.mkdir(parents=True, exist_ok=True)
-    path = results_dir / f"{result['name']}.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=1) + "\n")
-    tmp.replace(path)
-    return path
+    return Path(save_results(name, tables, command, datetime.date.fromtimestamp(stamp).isoformat(), results_dir))
 
 
 def main(argv=None) -> int:

@@ -148,13 +148,18 @@ def threshold_sweep(model, settings: ClosedLoopSettings, data_settings: Stabilit
     rows = []
     for t in thresholds:
         runs = [tr["sweep"][str(t)] if "sweep" in tr else tr["closed_loop"] for tr in trials]
-        ratio = np.array([r["force"] / tr["minimal_force"] if tr["minimal_force"] else np.nan
-                          for r, tr in zip(runs, trials)])
-        rows.append({"threshold": t, "trials": len(runs),
-                     "held_rate": float(np.mean([held(r["outcome"]) for r in runs])),
-                     "mean_force": float(np.mean([r["force"] for r in runs])),
-                     "force_over_minimal": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else None})
+        rows.append({"threshold": t, "trials": len(runs), **_grip_summary(runs, trials)})
     return trials, rows
+
+
+def _grip_summary(runs: list[dict], trials: list[dict]) -> dict:
+    """``held_rate``, mean final force and median force over the minimal holding force of one
+    method's ``runs`` (``{"outcome", "force"}``) on ``trials``."""
+    forces = np.array([r["force"] for r in runs])
+    minimal = np.array([np.nan if t["minimal_force"] is None else t["minimal_force"] for t in trials])
+    ratio = forces / minimal
+    return {"held_rate": float(np.mean([held(r["outcome"]) for r in runs])), "mean_force": float(forces.mean()),
+            "force_over_minimal": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else None}
 
 
 def choose_threshold(sweep: list[dict]) -> float:
@@ -202,14 +207,7 @@ def summarise_closed_loop(trials: list[dict]) -> dict:
     names = list(dict.fromkeys(t["object"] for t in trials)) + ["all"]
     for name in names:
         ts = [t for t in trials if name in ("all", t["object"])]
-        row = {}
-        for m in METHODS:
-            forces = np.array([t[m]["force"] for t in ts])
-            minimal = np.array([np.nan if t["minimal_force"] is None else t["minimal_force"] for t in ts])
-            ratio = forces / minimal
-            row[m] = {"held_rate": float(np.mean([held(t[m]["outcome"]) for t in ts])),
-                      "mean_force": float(forces.mean()),
-                      "force_over_minimal": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else None}
+        row = {m: _grip_summary([t[m] for t in ts], ts) for m in METHODS}
         row["trials"] = len(ts)
         row["mean_cycles"] = float(np.mean([t["closed_loop"]["cycles"] for t in ts]))
         out[name] = row

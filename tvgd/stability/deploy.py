@@ -26,9 +26,8 @@ from sklearn.ensemble import VotingClassifier
 from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import Pipeline
 
-from ..errors import SettingsError
 from ..io.atomic import atomic_path
-from .models import PlattSVC
+from .models import PlattSVC, stable_column
 
 TOLERANCE = 1e-5            # largest difference from predict_proba allowed for an exported model
 _REGISTERED = False
@@ -78,6 +77,7 @@ class OnnxPredictor:
 
     def __init__(self, graph: bytes, classes=(0, 1)):
         import onnxruntime as ort
+        self.graph = graph
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1            # one decision at a time: threads cost more than they give
         options.inter_op_num_threads = 1
@@ -103,20 +103,13 @@ class OnnxPredictor:
         return cls(path.read_bytes(), classes)
 
 
-def _stable_column(model) -> int:
-    classes = list(model.classes_)
-    if sorted(classes) != [0, 1]:
-        raise SettingsError(f"a stability model predicts classes 0 and 1, this one {classes}")
-    return classes.index(1)
-
-
 def _exact(model, check: np.ndarray) -> tuple[OnnxPredictor | None, str]:
     """The model on onnxruntime if its export matches ``predict_proba`` on ``check``, else why not."""
     try:
         runtime = OnnxPredictor(to_onnx_bytes(model, check.shape[1]), model.classes_)
     except Exception as e:                       # a converter missing for one of its types
         return None, f"not exportable ({type(e).__name__}: {str(e)[:120]})"
-    diff = float(np.abs(runtime.proba(check) - model.predict_proba(check)[:, _stable_column(model)]).max())
+    diff = float(np.abs(runtime.proba(check) - model.predict_proba(check)[:, stable_column(model)]).max())
     if diff > TOLERANCE:
         return None, f"exported, but its probabilities differ from predict_proba by {diff:.1e}"
     return runtime, ""
@@ -142,7 +135,7 @@ def onnx_predictor(model, check: np.ndarray) -> Callable[[np.ndarray], float]:
     front, voting = _members(model)
     if voting is None or voting.voting != "soft" or voting.weights is not None:
         warnings.warn(f"{type(model).__name__}: {why}; p(stable) comes from predict_proba", DeploymentWarning)
-        column = _stable_column(model)
+        column = stable_column(model)
         return lambda x: float(model.predict_proba(np.atleast_2d(x))[0, column])
     inner = check if front is None else front.transform(check)
     parts = []
@@ -151,7 +144,7 @@ def onnx_predictor(model, check: np.ndarray) -> Callable[[np.ndarray], float]:
         if member_runtime is None:
             warnings.warn(f"ensemble member {name!r}: {member_why}; it answers through predict_proba",
                           DeploymentWarning)
-            column = _stable_column(member)
+            column = stable_column(member)
             parts.append(lambda x, m=member, c=column: float(m.predict_proba(x)[0, c]))
         else:
             parts.append(member_runtime)
@@ -173,5 +166,5 @@ def export_onnx(model, check: np.ndarray, path) -> tuple[Path | None, str]:
         return None, why
     path = Path(path)
     with atomic_path(path, suffix=".onnx") as tmp:
-        Path(tmp).write_bytes(to_onnx_bytes(model, check.shape[1]))
+        Path(tmp).write_bytes(runtime.graph)          # the graph just checked
     return path, ""

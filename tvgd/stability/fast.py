@@ -23,14 +23,7 @@ from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
-from ..errors import SettingsError
-
-
-def _stable_column(model) -> int:
-    classes = list(model.classes_)
-    if sorted(classes) != [0, 1]:
-        raise SettingsError(f"a stability model predicts classes 0 and 1, this one {classes}")
-    return classes.index(1)
+from .models import stable_column
 
 
 def _scaler(step) -> Callable | None:
@@ -53,7 +46,7 @@ def _svc(model: CalibratedClassifierCV) -> Callable | None:
     sv, coef, b, gamma = svc.support_vectors_, svc.dual_coef_[0], svc.intercept_[0], svc._gamma
     a_, b_ = calibrator.a_, calibrator.b_
     # binary SVC: decision > 0 means classes_[1]; the calibrator maps it to p(classes_[1])
-    flip = _stable_column(model) == 0
+    flip = stable_column(model) == 0
 
     def proba(x):
         decision = np.exp(-gamma * cdist(x[None], sv, "sqeuclidean")[0]) @ coef + b
@@ -67,7 +60,7 @@ def _knn(model: KNeighborsClassifier) -> Callable | None:
         return None
     p = {"manhattan": 1, "euclidean": 2}.get(model.effective_metric_, model.effective_metric_params_.get("p", 2))
     X, y, k = model._fit_X, model._y, model.n_neighbors
-    stable = _stable_column(model)
+    stable = stable_column(model)
 
     def proba(x):
         dist = cdist(x[None], X, "minkowski", p=p)[0]
@@ -86,7 +79,7 @@ def _lr(model: LogisticRegression) -> Callable | None:
     if model.coef_.shape[0] != 1:
         return None
     w, b = model.coef_[0], model.intercept_[0]
-    flip = _stable_column(model) == 0
+    flip = stable_column(model) == 0
 
     def proba(x):
         p = float(expit(x @ w + b))
@@ -129,5 +122,5 @@ def compile_predictor(model) -> Callable[[np.ndarray], float]:
     fast = _compile(model)
     if fast is not None:
         return lambda x: fast(np.asarray(x, dtype=np.float64).ravel())
-    stable = _stable_column(model)
+    stable = stable_column(model)
     return lambda x: float(model.predict_proba(np.asarray(x, dtype=np.float64).reshape(1, -1))[0, stable])

@@ -58,6 +58,14 @@ _GRIDS = {
 }
 
 
+def stable_column(model) -> int:
+    """The column of p(stable) in a fitted model's ``predict_proba``."""
+    classes = list(model.classes_)
+    if sorted(classes) != [0, 1]:
+        raise SettingsError(f"a stability model predicts classes 0 and 1, this one {classes}")
+    return classes.index(1)
+
+
 class CalibrationWarning(UserWarning):
     """Platt scaling of the SVC fell back to its in-sample decision values."""
 
