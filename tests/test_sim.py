@@ -73,6 +73,54 @@ def test_minimal_holding_force_is_a_bracket_to_the_stated_tolerance_with_no_floo
         holding_force_bracket(bench, across_box(), tolerance=2.0)
 
 
+def test_a_try_resumed_at_contact_is_the_same_episode_and_one_ended_at_slip_gives_the_same_answer():
+    bench, grasp = box_bench(mass=0.1, friction=0.6), across_box()
+    first = run_grasp(bench, grasp, force=20.0, record=False, keep_contact_state=True)
+    assert first.contact_state is not None
+    for force in (0.8, 1.2, 3.0):                   # slips, holds, holds
+        fresh = run_grasp(bench, grasp, force=force, record=False)
+        end_fresh = bench.data.time
+        resumed = run_grasp(bench, grasp, force=force, record=False, resume=first.contact_state)
+        assert (resumed.outcome, resumed.slip_distance, resumed.slip_angle) == \
+            (fresh.outcome, fresh.slip_distance, fresh.slip_angle)
+        assert np.array_equal(resumed.grip_force, fresh.grip_force)
+        quick = run_grasp(bench, grasp, force=force, record=False, resume=first.contact_state, until_slip=True)
+        assert (quick.outcome == "held") == (fresh.outcome == "held")
+        if fresh.outcome != "held":                 # it stopped at the slip, well before the end
+            assert quick.outcome == "slipped" and bench.data.time < end_fresh - 0.3
+    with pytest.raises(ValueError, match="force-limited"):
+        run_grasp(bench, grasp, close_to=0.01, keep_contact_state=True)
+
+
+def test_the_force_ramp_and_a_search_started_from_its_guess_against_the_search():
+    from tvgd.sim.episodes import holding_force_bracket, holding_force_ramp, static_holding_force
+
+    def compare(bench, grasp):
+        first = run_grasp(bench, grasp, force=20.0, record=False, keep_contact_state=True)
+        lo, hi = holding_force_bracket(bench, grasp, tolerance=0.02, resume=first.contact_state)
+        ramp = holding_force_ramp(bench, grasp, 8 * static_holding_force(bench, 0), rate=0.1,
+                                  resume=first.contact_state)
+        assert ramp is not None and ramp.onset_force < ramp.force < ramp.start_force and ramp.cycles > 1
+        # the search from the ramp's guess: a bracket to the tolerance around the same threshold
+        g_lo, g_hi = holding_force_bracket(bench, grasp, tolerance=0.02, resume=first.contact_state,
+                                           guess=ramp.force)
+        assert g_hi / g_lo <= 1.02 and max(lo, g_lo) < min(hi, g_hi)
+        for wrong in (0.5 * hi, 2.0 * hi):          # a poor guess still ends in a right bracket
+            w_lo, w_hi = holding_force_bracket(bench, grasp, tolerance=0.02, resume=first.contact_state, guess=wrong)
+            assert w_hi / w_lo <= 1.02 and max(lo, w_lo) < min(hi, w_hi)
+        return ramp.force / hi
+
+    # a soft sphere (2e4 N/m): the ramp agrees with the search within 5%
+    sphere = SimObject("sphere", (0.025,), 0.1, 0.8, stiffness=2e4)
+    ratio = compare(Bench(Scene((PlacedObject(sphere, (0.0, 0.0)),))), WorldGrasp(0.0, 0.0, 0.025, 0.0, 0.05))
+    assert ratio == pytest.approx(1.0, abs=0.05)
+    # a rigid box reads 5-15% low: lifted at the secure force, it never has to survive the lift at
+    # the low force the way each try of the search does (why the ramp does not make the labels)
+    assert 0.85 < compare(box_bench(mass=0.1, friction=0.6), across_box()) < 0.95
+    with pytest.raises(ValueError, match="rate"):
+        holding_force_ramp(box_bench(), across_box(), 5.0, rate=1.5)
+
+
 def test_the_close_reaches_the_object_at_any_force_so_the_opening_does_not_matter():
     # a force-limited close from the start would move at limit / damping and never arrive
     bench = box_bench(mass=0.02, friction=1.0)

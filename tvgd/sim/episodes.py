@@ -20,6 +20,8 @@ procedure.
 Derived procedures: a force-controlled grasp at a commanded force, a sweep of one grasp over
 several heights, and the minimal holding force of a grasp (a bracket search over force limits that
 starts at the static estimate m g / (2 mu)), from which the simulated dataset's force labels are made.
+The search's tries resume from the contact state of the first one and stop at the slip; a one-episode
+force ramp (``holding_force_ramp``) estimates the same force, less accurately (benchmarks/holding_force.py).
 """
 
 from __future__ import annotations
@@ -109,6 +111,9 @@ class EpisodeRecord:
     slip_phase: str | None = None      # phase in which the slip threshold was first passed
     collision: tuple = ()              # what the gripper hit on its way down ("table", "obj1", ...)
     grip_pressure: np.ndarray | None = field(default=None, repr=False)  # (2, rows, cols) Pa when the grip closed, before the lift
+    # the bench's state at the moment both pads touched (``keep_contact_state=True``): ``run_grasp(resume=...)``
+    # continues from it at another force without repeating the approach and the close
+    contact_state: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def kept(self) -> bool:
@@ -252,7 +257,9 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
               settings: EpisodeSettings | None = None, record: bool = True, close_to: float | None = None,
               reset: bool = True, grip_controller: GripController | None = None,
               max_cycles: int = 500, lift: bool = True, force_setpoint: float | None = None,
-              force_loop: ForceLoop | None = None, rng: np.random.Generator | None = None) -> EpisodeRecord:
+              force_loop: ForceLoop | None = None, rng: np.random.Generator | None = None,
+              keep_contact_state: bool = False, resume: np.ndarray | None = None,
+              until_slip: bool = False) -> EpisodeRecord:
     """Execute one grasp-lift-shake episode from the settled scene.
 
     ``force`` is the force limit of each finger (N) for a force-limited close (default: the
@@ -267,6 +274,14 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     ``fsr_force``, the force the loop read. ``lift=False`` stops once the grip has
     closed (a touch), with outcome ``"touched"`` and the bench left in that state, so its
     read-outs show the touch (an approach that collides stops where it touched, as always).
+
+    For searches over the force limit of one grasp: the approach and the close until both pads
+    touch do not depend on the force limit, so ``keep_contact_state=True`` keeps the bench's state
+    at that moment in ``EpisodeRecord.contact_state``, and ``resume=`` that state continues from it
+    (the same episode, step for step, as one started from the settled scene). ``until_slip=True``
+    ends the episode as soon as the object has moved in the hand by more than the slip thresholds
+    (outcome ``"slipped"``, even if it would have been dropped later): for questions that only ask
+    whether a force holds.
     """
     s = settings or EpisodeSettings()
     if force_setpoint is not None and rng is None:
@@ -288,6 +303,9 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         raise SettingsError(f"close_to is a half-opening in [0, {g.max_opening / 2:g}] m, got {close_to!r}")
     if sum(x is not None for x in (grip_controller, close_to, force_setpoint)) > 1:
         raise SettingsError("pass at most one of close_to, grip_controller and force_setpoint")
+    if (resume is not None or keep_contact_state) and (grip_controller, close_to, force_setpoint) != (None,) * 3:
+        raise SettingsError("keep_contact_state and resume are for force-limited closes: not with close_to, "
+                            "grip_controller or force_setpoint")
     if force_setpoint is not None and not 0 < force_setpoint <= g.max_force:
         raise SettingsError(f"force_setpoint must be in (0, {g.max_force:g}] N, got {force_setpoint!r}")
     # a force-limited close holds with its set-point past closed, so the servo saturates at the limit
@@ -321,6 +339,8 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
             rec.sample(phase)
         if phase >= 2 and k % s.check_every == 0:
             slip.check(phase)
+            if until_slip and slip.phase is not None:
+                raise _SlippedEarly
 
     def run(pos_path, quat_path, ctrl, phase, after_step=None):
         """Step along a hand path with a finger set-point, one physics step per entry."""
@@ -337,34 +357,41 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
 
     grip_pressure = None
 
+    contact_state = None
+
     def episode(outcome, lifted=False, grip_force=np.zeros(2), collision=()):
         series = rec.arrays()
         if regulator is not None and record:
             series["fsr_force"] = np.asarray(regulator.measured, dtype=np.float32).reshape(-1, 3)
         return EpisodeRecord(outcome, lifted, grip_force, slip.distance, limit, series, slip.angle,
-                             slip.phase, tuple(sorted(collision)), grip_pressure)
+                             slip.phase, tuple(sorted(collision)), grip_pressure, contact_state)
 
-    # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
-    n = steps(abs(start[2] - grasp.z) / s.approach_speed)
-    path = start + np.outer(_smooth(n), grasp.position - start)
-    for k in range(n):
-        step(path[k], quat, half_open, 0, k)
-        if bench.gripper_touches():
-            return episode("collided", collision=bench.gripper_contacts())
-    # close at close_speed under position control until both pads touch (or, for a
-    # position-controlled close, until the set-point is reached) ...
-    goal = close_to if close_to is not None else 0.0
-    if force_setpoint is not None:
-        # a guarded close: until both pads touch, the motor pushes at most the set-point (or the
-        # force its damping takes at close_speed, so it still closes at that speed), so pushing an
-        # off-centre object along does not spike the force before the loop takes over
-        bench.set_force_limit(min(max(force_setpoint, 1.5 * g.finger_damping * g.close_speed), g.max_force))
-    n_close = steps(abs(half_open - goal) / g.close_speed)
-    ramp = half_open + (goal - half_open) * np.arange(1, n_close + 1) / n_close
-    for k in range(n_close):
-        step(grasp.position, quat, ramp[k], 1, k)
-        if close_to is None and (bench.pad_normal_forces() > s.contact_force).all():
-            break
+    if resume is not None:
+        bench.restore_state(resume)
+    else:
+        # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
+        n = steps(abs(start[2] - grasp.z) / s.approach_speed)
+        path = start + np.outer(_smooth(n), grasp.position - start)
+        for k in range(n):
+            step(path[k], quat, half_open, 0, k)
+            if bench.gripper_touches():
+                return episode("collided", collision=bench.gripper_contacts())
+        # close at close_speed under position control until both pads touch (or, for a
+        # position-controlled close, until the set-point is reached) ...
+        goal = close_to if close_to is not None else 0.0
+        if force_setpoint is not None:
+            # a guarded close: until both pads touch, the motor pushes at most the set-point (or the
+            # force its damping takes at close_speed, so it still closes at that speed), so pushing an
+            # off-centre object along does not spike the force before the loop takes over
+            bench.set_force_limit(min(max(force_setpoint, 1.5 * g.finger_damping * g.close_speed), g.max_force))
+        n_close = steps(abs(half_open - goal) / g.close_speed)
+        ramp = half_open + (goal - half_open) * np.arange(1, n_close + 1) / n_close
+        for k in range(n_close):
+            step(grasp.position, quat, ramp[k], 1, k)
+            if close_to is None and (bench.pad_normal_forces() > s.contact_force).all():
+                break
+        if keep_contact_state:
+            contact_state = bench.save_state()
     if force_setpoint is not None:
         # ... or hand the fingers to the force loop (the motor may push up to its maximum)
         bench.set_force_limit(g.max_force)
@@ -398,46 +425,61 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
     grip_pressure = bench.pressure_maps()
     if not lift:
         return episode("touched", grip_force=bench.pad_normal_forces())
-    n_settle = steps(s.settle_time)
-    # lift, then settle; from here on the object must not move in the hand
-    slip.start()
-    n_lift = steps(s.lift_time)
-    lifted_pos = grasp.position + [0, 0, s.lift_height]
-    path = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
-                           np.repeat(lifted_pos[None], n_settle, 0)])
-    object_z0 = bench.object_pose(obj)[0][2]
-    forces = []                        # the pads' forces while the lifted object hangs still
 
-    def read_forces(k):
-        if k >= n_lift and (k - n_lift) % 5 == 0:
-            forces.append(bench.pad_normal_forces())
+    def lift_and_shake():
+        n_settle = steps(s.settle_time)
+        # lift, then settle; from here on the object must not move in the hand
+        slip.start()
+        n_lift = steps(s.lift_time)
+        lifted_pos = grasp.position + [0, 0, s.lift_height]
+        path = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
+                               np.repeat(lifted_pos[None], n_settle, 0)])
+        object_z0 = bench.object_pose(obj)[0][2]
+        forces = []                        # the pads' forces while the lifted object hangs still
 
-    run(path, still(len(path)), hold_target, 2, after_step=read_forces)
-    grip_force = np.mean(forces, axis=0) if forces else np.zeros(2)
-    lifted = bool(bench.contacts_with_pads(obj).all()
-                  and bench.object_pose(obj)[0][2] - object_z0 > 0.5 * s.lift_height)
-    if not lifted and not record:      # nothing left to learn from this episode: skip the shake
-        return episode("dropped", grip_force=grip_force)
-    # shake: windowed sinusoids of translation and rotation in the hand frame
-    n_shake = steps(s.shake_time)
+        def read_forces(k):
+            if k >= n_lift and (k - n_lift) % 5 == 0:
+                forces.append(bench.pad_normal_forces())
+
+        run(path, still(len(path)), hold_target, 2, after_step=read_forces)
+        grip_force = np.mean(forces, axis=0) if forces else np.zeros(2)
+        lifted = bool(bench.contacts_with_pads(obj).all()
+                      and bench.object_pose(obj)[0][2] - object_z0 > 0.5 * s.lift_height)
+        if not lifted and not record:      # nothing left to learn from this episode: skip the shake
+            return episode("dropped", grip_force=grip_force)
+        run(*shake_path(s, dt, lifted_pos, quat), hold_target, 3)
+        run(np.repeat(lifted_pos[None], n_settle, 0), still(n_settle), hold_target, 4)
+        slip.check(4)
+
+        if not lifted or not bench.contacts_with_pads(obj).all():
+            outcome = "dropped"
+        elif slip.phase is not None:
+            outcome = "slipped"
+        else:
+            outcome = "held"
+        return episode(outcome, lifted, grip_force)
+
+    try:
+        return lift_and_shake()
+    except _SlippedEarly:                     # until_slip: the answer is known, the rest is not simulated
+        return episode("slipped", True)
+
+
+def shake_path(s: EpisodeSettings, dt: float, lifted_pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The shake's hand poses, one per physics step: windowed sinusoids of translation and
+    rotation in the hand frame, about the lifted pose."""
+    n_shake = max(int(round(s.shake_time / dt)), 1)
     t = np.arange(n_shake) * dt
     window = np.sin(np.pi * t / s.shake_time) ** 2
     w = 2 * np.pi * np.asarray(s.shake_frequency)[:, None] * t
     offsets = (np.asarray(s.shake_translation)[:, None] * np.sin(w) * window).T
     angles = (np.asarray(s.shake_rotation)[:, None] * np.sin(w) * window).T
     pos_path = lifted_pos + offsets @ quat_to_matrix(quat).T
-    quat_path = _quat_multiply(quat, _rotvec_quats(angles))      # rotations about the hand's own axes
-    run(pos_path, quat_path, hold_target, 3)
-    run(np.repeat(lifted_pos[None], n_settle, 0), still(n_settle), hold_target, 4)
-    slip.check(4)
+    return pos_path, _quat_multiply(quat, _rotvec_quats(angles))      # rotations about the hand's own axes
 
-    if not lifted or not bench.contacts_with_pads(obj).all():
-        outcome = "dropped"
-    elif slip.phase is not None:
-        outcome = "slipped"
-    else:
-        outcome = "held"
-    return episode(outcome, lifted, grip_force)
+
+class _SlippedEarly(Exception):
+    """Raised inside an ``until_slip`` episode the moment the object passes the slip thresholds."""
 
 
 class _SlipWatch:
@@ -477,25 +519,53 @@ def static_holding_force(bench: Bench, object_index: int) -> float:
 
 def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
                           settings: EpisodeSettings | None = None, object_index: int | None = None,
-                          high_holds: bool | None = None) -> tuple[float, float] | None:
+                          high_holds: bool | None = None, resume: np.ndarray | None = None,
+                          guess: float | None = None, spread: float = 0.05) -> tuple[float, float] | None:
     """Forces (lo, hi) with hi / lo <= 1 + ``tolerance``: the grasp holds the object through the lift
     and the shake without slipping at hi, and does not at lo. ``None`` when even ``high`` (default:
     the gripper's maximum) does not hold it; pass ``high_holds`` when that outcome is known.
 
     The search starts at the static estimate m g / (2 mu), which cannot hold, doubles until a force
-    holds, then bisects in log space."""
+    holds, then bisects in log space. Each try starts from the moment the pads touched (``resume``,
+    a ``contact_state``; recorded by the first try when not given), since the approach and the close
+    do not depend on the force, and a try that slips ends there: the same answers as full episodes
+    at a fraction of the physics.
+
+    With a ``guess`` (e.g. from ``holding_force_ramp``) the search first tries ``guess`` times and
+    over ``1 + spread``, widening the step geometrically until the two sides differ, then bisects."""
     if not 0 < tolerance < 1:
         raise SettingsError(f"tolerance is relative, in (0, 1), got {tolerance!r}")
     hi = bench.config.gripper.max_force if high is None else float(high)
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
 
+    state = [resume]
+
     def holds(f):
-        return run_grasp(bench, grasp, force=f, settings=settings, record=False,
-                         object_index=obj).outcome == "held"
+        r = run_grasp(bench, grasp, force=f, settings=settings, record=False, object_index=obj,
+                      resume=state[0], keep_contact_state=state[0] is None, until_slip=True)
+        state[0] = r.contact_state if state[0] is None else state[0]
+        return r.outcome == "held"
 
     lo = static_holding_force(bench, obj)
     if lo >= hi or not (holds(hi) if high_holds is None else high_holds):
         return None
+    if guess is not None and lo < guess < hi:
+        factor = 1 + spread
+        f = min(guess * factor, hi)
+        if holds(f):                       # hi is the guess' upper side: widen downwards until a force fails
+            hi, f = f, guess / factor
+            while f > lo and holds(f):
+                hi, factor = f, factor ** 2
+                f = hi / factor
+            if f > lo:
+                lo = f
+                return _bisect(holds, lo, hi, tolerance)
+        else:                              # widen upwards until a force holds
+            lo = f
+            while lo * factor < hi and not holds(lo * factor):
+                lo, factor = lo * factor, factor ** 2
+            hi = min(lo * factor, hi)
+            return _bisect(holds, lo, hi, tolerance)
     if holds(lo):
         # more than friction holds it (e.g. the pads' edges carry it from below): search downwards
         hi, lo = lo, lo / 2
@@ -509,6 +579,11 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
             hi = f
             break
         lo, f = f, 2 * f
+    return _bisect(holds, lo, hi, tolerance)
+
+
+def _bisect(holds, lo: float, hi: float, tolerance: float) -> tuple[float, float]:
+    """Narrow a bracket (lo fails, hi holds) in log space to hi / lo <= 1 + tolerance."""
     while hi / lo > 1 + tolerance:
         mid = float(np.sqrt(lo * hi))
         if holds(mid):
@@ -518,11 +593,94 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
     return lo, hi
 
 
+@dataclass(frozen=True)
+class RampMeasurement:
+    """What one force-ramp episode measured (``holding_force_ramp``)."""
+
+    force: float                       # the estimate of the minimal holding force, N per finger
+    onset_force: float                 # the force limit at the moment the object slipped, N
+    start_force: float                 # the secure force it was lifted with, N
+    cycles: int                        # shake cycles run (the last one is where it slipped)
+    sim_time: float                    # simulated seconds of the episode after the grip closed
+
+
+def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate: float = 0.15,
+                       settings: EpisodeSettings | None = None, object_index: int | None = None,
+                       resume: np.ndarray | None = None, floor: float = 0.0) -> RampMeasurement | None:
+    """The minimal holding force in one episode, as grip-force studies measure it: lift at a secure
+    ``start_force``, then repeat the episode's shake while the force limit falls by ``rate`` per
+    cycle (geometrically), until the object slips.
+
+    Each shake cycle asks what one episode asks (does it move in the hand by more than the slip
+    thresholds during a shake?), at a force that falls within the cycle. The cycle that slips ran
+    from f to f / (1 + rate) and the one before it held, so the estimate is the cycle's middle,
+    f / sqrt(1 + rate): the force at the slip onset corrected for the ramp rate.
+
+    ``None`` when the object is not lifted or slips at ``start_force`` already (it is not a secure
+    force), or when it still holds at ``floor``. ``resume`` is a contact state from ``run_grasp``
+    (``keep_contact_state=True``) to start from instead of approaching again."""
+    if not 0 < rate < 1:
+        raise SettingsError(f"rate is the force's relative fall per shake cycle, in (0, 1), got {rate!r}")
+    s = settings or EpisodeSettings()
+    g, dt = bench.config.gripper, bench.config.timestep
+    m, d = bench.model, bench.data
+    obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
+    touch = run_grasp(bench, grasp, force=start_force, object_index=obj, settings=s, record=False,
+                      lift=False, resume=resume)
+    if touch.outcome != "touched":
+        return None
+    quat = yaw_quat(grasp.yaw)
+    hold_target = -start_force / g.finger_kp         # past closed: the servo saturates at the (falling) limit
+    steps = lambda duration: max(int(round(duration / dt)), 1)
+    n_lift, n_settle = steps(s.lift_time), steps(s.settle_time)
+    lifted_pos = grasp.position + [0, 0, s.lift_height]
+    object_z0 = bench.object_pose(obj)[0][2]
+    t0 = d.time
+
+    def moved_beyond(reference) -> bool:
+        p, q = _relative_pose(bench, obj)
+        return (np.linalg.norm(p - reference[0]) > s.slip_distance or _angle_between(q, reference[1]) > s.slip_angle
+                or not bench.contacts_with_pads(obj).all())
+
+    d.ctrl[:2] = hold_target
+    reference = _relative_pose(bench, obj)
+    lift = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
+                           np.repeat(lifted_pos[None], n_settle, 0)])
+    for k, pos in enumerate(lift):
+        d.mocap_pos[bench.mocap] = pos
+        mujoco.mj_step(m, d)
+        if k % s.check_every == 0 and moved_beyond(reference):
+            return None
+    if bench.object_pose(obj)[0][2] - object_z0 < 0.5 * s.lift_height:
+        return None
+    shake_pos, shake_quat = shake_path(s, dt, lifted_pos, quat)
+    n = len(shake_pos)
+    fall = np.log1p(rate) / n                        # per physics step
+    force = float(start_force)
+    cycle = 0
+    while force > floor:
+        cycle += 1
+        reference = _relative_pose(bench, obj)
+        for k in range(n):
+            force = start_force * np.exp(-fall * ((cycle - 1) * n + k + 1))
+            bench.set_force_limit(force)
+            d.mocap_pos[bench.mocap] = shake_pos[k]
+            d.mocap_quat[bench.mocap] = shake_quat[k]
+            mujoco.mj_step(m, d)
+            if k % s.check_every == 0 and moved_beyond(reference):
+                if cycle == 1:
+                    return None                  # it slips at the start force: not a secure force
+                cycle_start = start_force * np.exp(-fall * (cycle - 1) * n)
+                return RampMeasurement(float(cycle_start / np.sqrt(1 + rate)), float(force), float(start_force),
+                                       cycle, float(d.time - t0))
+    return None
+
+
 def minimal_holding_force(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
                           settings: EpisodeSettings | None = None, object_index: int | None = None,
-                          high_holds: bool | None = None) -> float | None:
+                          high_holds: bool | None = None, resume: np.ndarray | None = None) -> float | None:
     """The smallest finger force limit (N) at which the grasp holds the object through the lift and
     the shake without slipping, to within ``tolerance`` (relative; the value returned holds, and a
     force ``1 + tolerance`` times smaller does not). ``None`` when even ``high`` does not hold it."""
-    bracket = holding_force_bracket(bench, grasp, tolerance, high, settings, object_index, high_holds)
+    bracket = holding_force_bracket(bench, grasp, tolerance, high, settings, object_index, high_holds, resume)
     return None if bracket is None else bracket[1]

@@ -189,7 +189,10 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
     records = []
     for i in range(bench.n_objects):
         for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth, s.opening_beyond_object):
-            first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False)
+            # every later try of this grasp starts from the moment its pads touched (the approach and
+            # the close do not depend on the force): the same episodes, step for step, with less physics
+            first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False,
+                              keep_contact_state=True)
             rec = {"object": i, "grasp": asdict(grasp), "outcome": first.outcome}
             if first.collision:
                 rec["collision"] = list(first.collision)
@@ -197,11 +200,13 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
                 rec["slip_phase"] = first.slip_phase
             if first.kept:
                 bracket = holding_force_bracket(bench, grasp, s.force_tolerance, high=s.test_force, settings=settings,
-                                                object_index=i, high_holds=first.outcome == "held")
+                                                object_index=i, high_holds=first.outcome == "held",
+                                                resume=first.contact_state)
                 f_min = None if bracket is None else bracket[1]
                 max_force = bench.config.gripper.max_force
                 f_label = s.test_force if f_min is None else min(f_min * s.safety_factor, max_force)
-                measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False)
+                measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False,
+                                     resume=first.contact_state)
                 if not measured.kept:          # the search is not exact: fall back to the first try
                     measured, f_label = first, s.test_force
                 volts = fsr.newtons_to_volts(measured.grip_force) + rng.normal(0, s.voltage_noise, 2)
