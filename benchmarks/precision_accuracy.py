@@ -36,7 +36,7 @@ def main() -> None:
         gt = ds.rectangles(row)
         for p, planner in planners.items():
             t0 = time.perf_counter()
-            maps, _ = planner.predict_maps(rgb, depth)
+            maps = planner.crop_maps(rgb, depth)          # a dataset row is already the input crop
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_prediction(maps, gt, width_scale=planner.width_scale, fsr=fsr))
     same, force_diff = 0, []

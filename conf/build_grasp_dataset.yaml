@@ -7,6 +7,8 @@ root: ???            # dataset folder (Cornell: the folder holding 01/ 02/ ..., 
 out: ???             # output HDF5 file
 output_size: 336     # 336 UG-Net, 300 GG-CNN, 224 GR-ConvNet
 width_scale: 150.0   # gripper opening (pixels of the output) that maps to width 1.0
+depth_input: range   # the network's depth channel: range (camera depth, the published recipes) or height
+                     # (above the table plane fitted in each image); checkpoints and the planner follow the file
 augment:
   copies: 1          # augmented copies per image, besides the un-augmented one
   rotations_deg: [0, 90, 180, 270]

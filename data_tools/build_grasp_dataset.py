@@ -29,7 +29,7 @@ def settings_from_config(cfg: DictConfig) -> BuildSettings:
                          augment_copies=setting(cfg, "augment.copies", int),
                          rotations_deg=setting(cfg, "augment.rotations_deg", (tuple, float)),
                          zoom_range=setting(cfg, "augment.zoom_range", (tuple, float)),
-                         seed=setting(cfg, "seed", int),
+                         seed=setting(cfg, "seed", int), depth_input=setting(cfg, "depth_input", str),
                          fsr=FSRModel(**{k: setting(cfg, f"fsr.{k}", float) for k in cfg.fsr}))
 
 

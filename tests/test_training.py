@@ -447,3 +447,17 @@ def test_a_compiled_network_trains_with_the_same_first_losses(monkeypatch):
         assert all(not k.startswith("_orig_mod") for k in module.net.state_dict())
     assert graphs                                                    # it did compile
     np.testing.assert_allclose(curves[1], curves[0], rtol=1e-4)
+
+
+def test_callbacks_ema_checkpoints_the_moving_average_of_the_weights(tiny_h5, tmp_path):
+    runs = {}
+    for callbacks in ("default", "ema"):
+        extra = ["callbacks.weight_averaging.update_starting_at_step=1"] if callbacks == "ema" else []
+        result = train(config(tmp_path / callbacks, "+experiment=ggcnn", f"data.path={tiny_h5}", "trainer.max_epochs=2",
+                              "data.batch_size=2", f"callbacks={callbacks}", "test=false", *extra))
+        runs[callbacks] = torch.load(result["last_checkpoint"], weights_only=True)
+    plain, ema = (runs[k]["state_dict"] for k in ("default", "ema"))
+    assert plain.keys() == ema.keys() and runs["default"]["global_step"] == runs["ema"]["global_step"] > 2
+    # the same seed and batches: only the averaging differs
+    assert any(not torch.equal(plain[k], ema[k]) for k in plain)
+    assert GraspPlanner.from_checkpoint(tmp_path / "ema" / "checkpoints" / "last.ckpt", device="cpu").net is not None

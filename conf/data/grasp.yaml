@@ -1,5 +1,6 @@
 _target_: tvgd.datasets.GraspDataModule
 path: null               # HDF5 from data_tools/build_grasp_dataset.py; null = the default dataset (built and cached)
+depth_input: null        # range | height (tvgd.inputs): must match the file's; null = whatever the file holds
 batch_size: 8
 split: ${split}
 folds: ${folds}

@@ -50,6 +50,7 @@ import h5py
 import numpy as np
 
 from ..grasp import render_grasp_maps
+from ..inputs import DEPTH_INPUTS, PlaneFitWarning, depth_input_image
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
@@ -83,6 +84,7 @@ class BuildSettings:
     zoom_range: tuple[float, float] = (0.5, 1.0)
     seed: int = 0
     fsr: FSRModel = field(default_factory=FSRModel)
+    depth_input: str = "range"           # or "height": above the table plane fitted in each image (tvgd.inputs)
 
     def __post_init__(self):
         zoom = tuple(self.zoom_range)
@@ -91,6 +93,7 @@ class BuildSettings:
             (isinstance(self.output_size, int) and self.output_size >= 16, "output_size", "an integer of at least 16"),
             (self.crop_size is None or self.crop_size > 0, "crop_size", "positive (source pixels) or null"),
             (self.width_scale > 0, "width_scale", "positive"),
+            (self.depth_input in DEPTH_INPUTS, "depth_input", f"one of {', '.join(DEPTH_INPUTS)}"),
             (isinstance(self.augment_copies, int) and self.augment_copies >= 0, "augment.copies",
              "an integer, 0 or more", self.augment_copies),
             (len(self.rotations_deg) > 0 and np.isfinite(self.rotations_deg).all(), "augment.rotations_deg",
@@ -157,6 +160,7 @@ def _process_image(task):
     messages = [str(w.message) for w in caught]
     rng = np.random.default_rng([settings.seed, image_index])   # independent of worker count
     rgb, depth, rects = data["rgb"], data["depth"], data["positives"]
+    plane_failed = False
     size = settings.output_size
     crop = float(settings.crop_size or size)
     center = clamped_center(rects.centers.mean(axis=0), rgb.shape, crop)
@@ -169,12 +173,17 @@ def _process_image(task):
             zoom = float(rng.uniform(*settings.zoom_range))
         m = crop_matrix(center, crop, size, rot, zoom)
         rgb_s, depth_s = warp_rgbd(rgb, depth, m, size)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PlaneFitWarning)
+            depth_s, plane = depth_input_image(depth_s, settings.depth_input)      # the planner does the same
+        messages += [f"{data['name']} (copy {copy}): {w.message}" for w in caught]
+        plane_failed |= plane is not None and not plane.fitted
         rects_s = rects.transformed(m)
         maps = render_grasp_maps(rects_s, (size, size), settings.width_scale,
                                  settings.fsr.volts_to_target(rects_s.volts))
         out.append({"rgb": rgb_s, "depth": depth_s, "maps": maps, "affine": m, "copy": copy,
                     "rects": rects_s.corners, "volts": rects_s.volts})
-    return image_index, data["name"], data["nan_skipped"], messages, out
+    return image_index, data["name"], data["nan_skipped"], messages, out, plane_failed
 
 
 def _create_layout(f: h5py.File, size: int) -> None:
@@ -307,9 +316,11 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
     results = ordered_map(_process_image, tasks, workers if len(tasks) >= POOL_MIN_IMAGES else 1,
                           desc=f"build {out.name}", unit="img", progress=progress, total=len(indices),
                           done=len(indices) - len(tasks))
-    for image_index, name, nan_skipped, messages, samples_out in results:
+    plane_failures = 0
+    for image_index, name, nan_skipped, messages, samples_out, plane_failed in results:
         for m in messages:
             log.warning(m)
+        plane_failures += plane_failed
         k = image_index // CHUNK_IMAGES
         pending.setdefault(k, []).append((image_index, name, int(object_ids[indices[image_index]]), samples_out))
         skipped[k] = skipped.get(k, 0) + nan_skipped
@@ -327,6 +338,11 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
                 f.attrs["simulation"] = simulated.read_text()
             _create_layout(f, settings.output_size)
             f.attrs["nan_groups_skipped"] = _join(chunk_files, f)
+            if settings.depth_input == "height":     # images whose table plane was not found (this run's share)
+                f.attrs["plane_fit_failures"] = plane_failures
+                if plane_failures:
+                    log.warning("%s: the table plane was not found in %d of %d images (see the warnings above)",
+                                out, plane_failures, len(tasks))
     os.replace(joined, out)
     shutil.rmtree(parts)
     log.info("wrote %s: %d images (%s)", out, len(indices), object_note)

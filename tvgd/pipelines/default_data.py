@@ -22,13 +22,13 @@ DEFAULT_CROP = 256
 
 
 def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_scenes: int = DEFAULT_SCENES,
-                          seed: int = 0) -> Path:
+                          seed: int = 0, depth_input: str = "range") -> Path:
     from ..sim.bench import PHYSICS_VERSION
     from ..sim.grasp_dataset import SIM_DATASET_VERSION
     cache_dir = Path(cache_dir)
     # the name carries the bench's physics and the labels' versions: a cache made otherwise is not reused
     name = f"sim_cornell_{n_scenes}_s{seed}_p{PHYSICS_VERSION}_d{SIM_DATASET_VERSION}"
-    out = cache_dir / f"{name}_{output_size}_c{DEFAULT_CROP}.h5"
+    out = cache_dir / f"{name}_{output_size}_c{DEFAULT_CROP}{'' if depth_input == 'range' else '_' + depth_input}.h5"
     if out.is_file():
         return out
     from ..sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
@@ -37,4 +37,5 @@ def default_grasp_dataset(output_size: int, cache_dir="data/cache", n_scenes: in
     settings = SimDatasetSettings(n_scenes=n_scenes, seed=seed)
     build_sim_grasp_dataset(root, settings)
     return build_grasp_dataset(root, out, BuildSettings(output_size=output_size, crop_size=float(DEFAULT_CROP),
-                                                        augment_copies=0, seed=seed), progress=False)
+                                                        augment_copies=0, seed=seed, depth_input=depth_input),
+                               progress=False)

@@ -25,7 +25,7 @@ from ..inputs import normalise_inputs
 from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
-from ..errors import SettingsError
+from ..errors import DataFormatError, SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -72,15 +72,23 @@ def module_from_checkpoint(ckpt: dict, path) -> GraspDetectionModule:
 def timings(module: GraspDetectionModule, test, n_images: int, precision: str, device) -> dict:
     """Forward and end-to-end planning time (ms, median) on the first test images: raw uint8 RGB
     and metres in, grasps with newtons out, one image at a time, as a robot would call it."""
+    depth_input = (module.hparams.get("data_settings") or {}).get("depth_input", "range")
     planner = GraspPlanner(module.net, output_size=test.output_size, crop_size=test.output_size,
                            width_scale=module.hparams.width_scale, fsr=module.fsr, precision=precision,
-                           device=str(device))
+                           device=str(device), depth_input=depth_input)
+
+    def camera_depth(item):
+        d = item["depth"][0].numpy()
+        # a height dataset holds heights, not the camera's depth: the planner (and its plane fit) is
+        # timed on a table 1 m away with the same heights standing on it
+        return 1.0 - d if depth_input == "height" else d
+
     fwd, plan = [], []
     first = test[0]
-    planner.plan(first["rgb"].permute(1, 2, 0).numpy(), first["depth"][0].numpy())     # warm-up
+    planner.plan(first["rgb"].permute(1, 2, 0).numpy(), camera_depth(first))     # warm-up
     for i in range(min(n_images, len(test))):
         item = test[i]
-        rgb, depth = item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy()
+        rgb, depth = item["rgb"].permute(1, 2, 0).numpy(), camera_depth(item)
         x = normalise_inputs(item["rgb"][None].to(planner.device), item["depth"][None].to(planner.device))
         x = [t.contiguous(memory_format=planner.memory_format) for t in x]
         with torch.inference_mode(), planner._autocast():
@@ -147,6 +155,13 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
         # one image at a time is faster on a CPU than the training batch (UG-Net at 336 px:
         # 60 s against 72 s for 101 images, benchmarks/README.md)
         dm_hp["batch_size"] = 1
+    from ..datasets import open_grasp_file
+    with open_grasp_file(dm_hp["path"]) as f:
+        held = json.loads(f.attrs["settings"]).get("depth_input", "range")
+    trained = (ckpt["hyper_parameters"].get("data_settings") or {}).get("depth_input", "range")
+    if held != trained:
+        raise DataFormatError(dm_hp["path"], f"it holds depth_input={held}, but {ckpt_path} was trained on "
+                                             f"depth_input={trained}")
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
     if len(dm.datasets["test"]) == 0:

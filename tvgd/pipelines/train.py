@@ -29,7 +29,7 @@ COMPILE_WINS = {("ggcnn", "cpu", "32-true")}
 def dataset_path(cfg: DictConfig) -> str:
     if cfg.data.path:
         return str(cfg.data.path)
-    path = default_grasp_dataset(int(cfg.input_size), cfg.paths.cache_dir)
+    path = default_grasp_dataset(int(cfg.input_size), cfg.paths.cache_dir, depth_input=cfg.data.get("depth_input") or "range")
     log.info("no data.path given: using the default dataset %s", path)
     return str(path)
 
@@ -57,7 +57,8 @@ def build_module(cfg: DictConfig, settings: dict, training_data: dict | None = N
         net.start_force_at(float(fsr.volts_to_target(fsr.newtons_to_volts(median))))
     module_cls = hydra.utils.get_class(kwargs.pop("_target_"))
     return module_cls(net=net, net_config=net_config, width_scale=settings["width_scale"], fsr=settings["fsr"],
-                      data_settings={k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
+                      data_settings={**{k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
+                                     "depth_input": settings.get("depth_input", "range")},
                       training_data=training_data, **kwargs)
 
 
@@ -71,6 +72,23 @@ def matching_checkpoint(net_config: dict, path) -> dict:
         raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
                                     f"configured here ({net_config})")
     return ckpt
+
+
+def check_depth_input(cfg: DictConfig, path, settings: dict, start: dict | None, start_path=None) -> str:
+    """The dataset's depth input (``tvgd.inputs``), which ``data.depth_input`` (when set) and a
+    checkpoint to fine-tune from must both match: a network never sees the other kind of depth."""
+    from ..io import DataFormatError
+    held = settings.get("depth_input", "range")
+    wanted = cfg.data.get("depth_input")
+    if wanted and wanted != held:
+        raise DataFormatError(path, f"it was built with depth_input={held}, but data.depth_input={wanted}; "
+                                    f"build it again with python data_tools/build_grasp_dataset.py ... depth_input={wanted}")
+    if start is not None:
+        trained = (start["hyper_parameters"].get("data_settings") or {}).get("depth_input", "range")
+        if trained != held:
+            raise DataFormatError(start_path, f"it was trained on depth_input={trained} and cannot be fine-tuned "
+                                              f"on {path}, which holds depth_input={held}")
+    return held
 
 
 def init_weights(module, ckpt: dict, path) -> None:
@@ -164,7 +182,10 @@ def train(cfg: DictConfig) -> dict:
     if int(settings["output_size"]) != int(cfg.input_size):
         log.warning("dataset %s is %d px but input_size is %d: the network runs at the dataset's size",
                     path, settings["output_size"], cfg.input_size)
-    datamodule = hydra.utils.instantiate(cfg.data, path=path, _convert_="all")
+    check_depth_input(cfg, path, settings, start, cfg.get("init_from"))
+    data_cfg = OmegaConf.to_container(cfg.data, resolve=True)
+    data_cfg.pop("depth_input", None)             # a property of the file, checked above
+    datamodule = hydra.utils.instantiate(data_cfg, path=path, _convert_="all")
     datamodule.setup("fit")
     from .provenance import training_record
     from ..tactile import FSRModel

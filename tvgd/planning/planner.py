@@ -19,7 +19,7 @@ from ..grasp import Grasp, GraspRectangles, detect_grasps
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
-from ..inputs import normalise_inputs
+from ..inputs import DEPTH_INPUTS, depth_input_image, normalise_inputs
 from ..models.precision import resolve
 from ..tactile import FSRModel
 from ..errors import SettingsError
@@ -29,14 +29,15 @@ def _planner_settings(meta: dict) -> dict:
     """Constructor arguments from a checkpoint's hyper-parameters (or the exported .json)."""
     data = meta.get("data_settings") or {}
     return dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
-                width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})))
+                width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})),
+                depth_input=data.get("depth_input", "range"))
 
 
 class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
                  device: str | None = None, precision: str = "auto", channels_last: bool = True,
-                 depth_scale: float = 1.0):
+                 depth_scale: float = 1.0, depth_input: str = "range"):
         # measured in benchmarks/README.md: channels_last always; bf16 only where the hardware has
         # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
         precision = str(precision)
@@ -45,6 +46,9 @@ class GraspPlanner:
         if not depth_scale > 0:
             raise SettingsError(f"depth_scale is metres per depth unit (0.001 for millimetres), got {depth_scale!r}")
         self.depth_scale = float(depth_scale)
+        if depth_input not in DEPTH_INPUTS:
+            raise SettingsError(f"depth_input must be one of {DEPTH_INPUTS}, got {depth_input!r}")
+        self.depth_input = depth_input           # from the checkpoint: what the network was trained on
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         precision = resolve(precision, self.device.type, "inference")
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
@@ -88,10 +92,11 @@ class GraspPlanner:
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
-    @torch.inference_mode()
-    def predict_maps(self, rgb: np.ndarray, depth: np.ndarray, center=None):
-        """Network maps for the crop around ``center`` (x, y pixels; default: the image centre) and
-        the crop's affine map."""
+    def prepare(self, rgb: np.ndarray, depth: np.ndarray, center=None):
+        """The network's input crop around ``center`` (x, y pixels; default: the image centre) of
+        a full image, as the dataset builder makes it: cropped and resized, then the checkpoint's
+        depth input (the depth, or its height above the table fitted in the crop). Returns
+        (rgb crop, depth crop, the crop's affine map)."""
         depth = self.check_inputs(rgb, depth)
         h, w = depth.shape
         if center is None:
@@ -101,13 +106,26 @@ class GraspPlanner:
             raise SettingsError(f"center must be an (x, y) pixel of the {w}x{h} image, got {center!r}")
         m = crop_matrix(clamped_center(c, depth.shape, self.crop_size), self.crop_size, self.output_size)
         rgb_c, depth_c = warp_rgbd(rgb, depth, m, self.output_size)
-        x_rgb, x_depth = normalise_inputs(torch.from_numpy(rgb_c).permute(2, 0, 1)[None].to(self.device),
-                                          torch.from_numpy(depth_c)[None, None].to(self.device))
+        depth_c, _ = depth_input_image(depth_c, self.depth_input)
+        return rgb_c, depth_c, m
+
+    @torch.inference_mode()
+    def crop_maps(self, rgb_crop: np.ndarray, depth_crop: np.ndarray) -> dict:
+        """Network maps of a prepared input crop (``prepare``, or a dataset file's row, which holds
+        the same): uint8 RGB (S, S, 3) and the depth input (S, S)."""
+        x_rgb, x_depth = normalise_inputs(torch.from_numpy(np.ascontiguousarray(rgb_crop)).permute(2, 0, 1)[None].to(self.device),
+                                          torch.from_numpy(np.ascontiguousarray(depth_crop))[None, None].to(self.device))
         x_rgb, x_depth = (x.contiguous(memory_format=self.memory_format) for x in (x_rgb, x_depth))
         with self._autocast():
             out = self.net(x_rgb, x_depth)
         maps = {k: v[0].float().cpu().numpy() for k, v in out.items()}
-        return {k: (v[0] if k != "force" else v) for k, v in maps.items()}, m
+        return {k: (v[0] if k != "force" else v) for k, v in maps.items()}
+
+    def predict_maps(self, rgb: np.ndarray, depth: np.ndarray, center=None):
+        """Network maps for the crop around ``center`` (x, y pixels; default: the image centre) of a
+        full image, and the crop's affine map."""
+        rgb_c, depth_c, m = self.prepare(rgb, depth, center)
+        return self.crop_maps(rgb_c, depth_c), m
 
     def plan(self, rgb: np.ndarray, depth: np.ndarray, n_grasps: int | None = None, center=None) -> list[Grasp]:
         """Top grasps in the input image's pixels; ``force`` is (left, right) in newtons."""
