@@ -16,8 +16,13 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
   mesh objects, randomised looks, Cornell-wide openings), plus the plain bench data; IoU accuracy
   on both halves of the real images.
 - scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
-- finetune: GG-CNN on the development half of the real images alone, and the same after
-  pre-training on the full variant's largest set, both tested on the report half.
+- finetune: GG-CNN fine-tuned on the first 0, 5 and 10 development images, from scratch and from
+  the recipe's simulated pre-training (the same steps and seeds), tested on the report half.
+- recipe: the CPU recipe of the README (primitives with a Cornell camera, structured-light depth
+  and random looks, ``--recipe-scenes`` scenes, GG-CNN on depth for ``--recipe-steps`` steps with
+  the weights' moving average), for each ``--depth-inputs`` (range, height above the table) and
+  ``--seeds``; the last checkpoint on both halves, with the mean and standard deviation over seeds
+  and the wall time of each step.
 
 Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
 benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
@@ -68,6 +73,12 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
                                               opening_beyond_object=(0.01, 0.01))}
 
 
+def recipe_settings(n_scenes: int) -> SimDatasetSettings:
+    """The README's CPU recipe: the full variant without mesh objects (no extra install)."""
+    return SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
+                              depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True))
+
+
 def subset(root: Path, images: list[str], out: Path) -> Path:
     """A Cornell folder of some of ``root``'s images (symbolic links), e.g. the first N scenes."""
     if out.is_dir():
@@ -98,14 +109,16 @@ def sim_images(root: Path, n: int) -> list[str]:
     return stems
 
 
-def h5(root: Path, out: Path, size: int, source: str = "cornell", crop: float | None = None) -> Path:
+def h5(root: Path, out: Path, size: int, source: str = "cornell", crop: float | None = None,
+       depth_input: str = "range") -> Path:
     if not out.is_file():
-        build_grasp_dataset(root, out, BuildSettings(source=source, output_size=size, crop_size=crop), progress=False)
+        build_grasp_dataset(root, out, BuildSettings(source=source, output_size=size, crop_size=crop,
+                                                     depth_input=depth_input), progress=False)
     return out
 
 
 def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_from: str | None = None,
-              val_fraction: float = 0.1) -> str:
+              val_fraction: float = 0.1, seed: int = 0, ema: bool = False) -> str:
     """Train ``model`` on ``data`` for ``steps`` (or reuse the run); the last checkpoint."""
     from hydra import compose, initialize_config_dir
 
@@ -119,6 +132,10 @@ def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_fr
                  "data.test_fraction=0.0", f"data.val_fraction={val_fraction}", "trainer.log_every_n_steps=20"]
     if init_from:
         overrides.append(f"init_from={init_from}")
+    if seed:
+        overrides.append(f"seed={seed}")
+    if ema:
+        overrides.append("callbacks=ema")
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("train", overrides=overrides)
     t0 = time.perf_counter()
@@ -138,7 +155,7 @@ def iou_accuracy(ckpt: str, data: Path) -> tuple[float, int]:
     ds = GraspH5Dataset(data)
     planner = GraspPlanner.from_checkpoint(ckpt, device="cpu", crop_size=ds.output_size)
     rows = [int(r) for r in ds.rows if ds.copy[r] == 0]
-    hits = [evaluate_prediction(planner.predict_maps(ds.file["rgb"][r], ds.file["depth"][r])[0], ds.rectangles(r),
+    hits = [evaluate_prediction(planner.crop_maps(ds.file["rgb"][r], ds.file["depth"][r]), ds.rectangles(r),
                                 width_scale=planner.width_scale)["iou_ok"] for r in rows]
     return 100.0 * float(np.mean(hits)), len(rows)
 
@@ -170,18 +187,25 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1500, help="training steps (batch 8) of the scaling runs")
     ap.add_argument("--ablation-steps", type=int, default=800)
     ap.add_argument("--variants", nargs="+", help="of the ablation (default: all)")
-    ap.add_argument("--finetune-steps", type=int, default=300)
+    ap.add_argument("--finetune-steps", type=int, default=150)
+    ap.add_argument("--finetune-images", type=int, nargs="+", default=[0, 5, 10])
+    ap.add_argument("--finetune-depth-input", default="height", choices=["range", "height"])
+    ap.add_argument("--depth-inputs", nargs="+", default=["range", "height"], choices=["range", "height"],
+                    help="for the recipe section")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="for the recipe section")
+    ap.add_argument("--recipe-scenes", type=int, default=200)
+    ap.add_argument("--recipe-steps", type=int, default=600)
     a = ap.parse_args()
     work = Path(a.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("MUJOCO_GL", "egl")
     library = a.mesh_library
-    if library is None:
+    if library is None and set(a.sections) - {"recipe", "finetune"}:      # the recipe needs no meshes
         from tvgd.sim.assets import build_mesh_library
         library = work / "meshes.json"
         if not library.is_file():
             build_mesh_library(library, progress=False)
-    library = str(Path(library).resolve())
+    library = library and str(Path(library).resolve())
     results = Results(work)
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
@@ -228,28 +252,88 @@ def main() -> None:
         return table(f"The full variant, {a.steps} steps; IoU accuracy (%) on the real development and report "
                      "halves", rows, "model")
 
+    def recipe_data(depth_input: str) -> tuple[Path, float, float]:
+        """The recipe's simulated HDF5 for ``depth_input``, and the seconds it took to simulate and build."""
+        size, n = MODELS["ggcnn"], a.recipe_scenes
+        root = work / "sim" / "recipe"
+        t0 = time.perf_counter()
+        build_sim_grasp_dataset(root, recipe_settings(n), progress=False)
+        simulate_s = results.get(f"recipe/simulate/{n}", lambda: time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        data = h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"recipe_{n}"),
+                  work / f"recipe_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
+        return data, simulate_s, results.get(f"recipe/build/{n}/{depth_input}", lambda: time.perf_counter() - t0)
+
+    def recipe_checkpoint(depth_input: str, seed: int) -> tuple[str, float]:
+        """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""
+        t0 = time.perf_counter()
+        ckpt = train_run(work, f"recipe_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}", "ggcnn",
+                         recipe_data(depth_input)[0], a.recipe_steps, seed=seed, ema=True)
+        return ckpt, time.perf_counter() - t0
+
+    def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
+        """A half of the real images (the first ``k`` of it) at GG-CNN's size, as ``depth_input``."""
+        stems = dev_stems if half == "dev" else report_stems
+        root = dev_root if half == "dev" else report_root
+        if k is not None:
+            root = subset(real, stems[:k], work / f"real_{half}_first{k}")
+        return h5(root, work / f"real_{half}{'' if k is None else f'_first{k}'}_{MODELS['ggcnn']}_{depth_input}.h5",
+                  MODELS["ggcnn"], depth_input=depth_input)
+
+    def mean_std(rows: list[dict], key: str) -> str:
+        v = np.array([r[key] for r in rows])
+        return f"{v.mean():.1f} ± {v.std():.1f}"
+
     def finetune() -> str:
-        size = MODELS["ggcnn"]
-        train_h5, test_h5 = tests[size]["cornell_dev"], tests[size]["cornell_report"]
-        n = max(a.scenes)
-        pre = train_run(work, f"ggcnn_full_{n}_{a.steps}", "ggcnn", sim_data("full", n, size), a.steps)
+        """Fine-tuning on 0, 5 and 10 development images, from scratch and from the recipe's
+        simulated pre-training (same steps, same seeds), tested on the report half."""
+        depth_input, steps = a.finetune_depth_input, a.finetune_steps
+        test = real_data("report", depth_input)
+        rows = []
+        for k in a.finetune_images:
+            for init in ("scratch", "simulation"):
+                def run(seed, k=k, init=init):
+                    pre = recipe_checkpoint(depth_input, seed)[0] if init == "simulation" else None
+                    if k == 0:           # no real image: the pre-trained network as it is (scratch: untrained)
+                        ckpt = pre or train_run(work, f"untrained_ggcnn_{depth_input}_s{seed}", "ggcnn",
+                                                real_data("dev", depth_input, 1), 1, seed=seed)
+                    else:
+                        ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{init}_{steps}_s{seed}", "ggcnn",
+                                         real_data("dev", depth_input, k), steps, init_from=pre, seed=seed,
+                                         val_fraction=0.0)
+                    return {"real_images": k, "start": init, "seed": seed, "cornell_report": iou_accuracy(ckpt, test)[0]}
+                runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{init}/s{seed}", lambda seed=seed: run(seed))
+                        for seed in a.seeds]
+                rows.append({"real_images": k, "start": init, "seeds": len(runs),
+                             "cornell_report": mean_std(runs, "cornell_report"),
+                             "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
+        return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first 0, 5 or 10 development "
+                     f"images, from scratch or from the recipe's simulated pre-training ({a.recipe_scenes} scenes, "
+                     f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
+                     f"mean ± std over seeds", rows, "real_images")
 
-        def finetune_row(label, init):
-            ckpt = train_run(work, f"ggcnn_real{half}_{label}_{a.finetune_steps}", "ggcnn", train_h5,
-                             a.finetune_steps, init)
-            acc, images = iou_accuracy(ckpt, test_h5)
-            return {"training": label, "real_train_images": half, "test_images": images, "steps": a.finetune_steps,
-                    "cornell_report": acc}
-        key = f"finetune/{a.finetune_steps}"
-        rows = [results.get(f"{key}/real_only", lambda: finetune_row("real_only", None)),
-                results.get(f"{key}/sim{n}_then_real", lambda: finetune_row(f"sim{n}_then_real", pre)),
-                results.get(f"finetune/sim{n}_only/{a.steps}", lambda: {"training": f"sim{n}_only", "cornell_report":
-                                                                         iou_accuracy(pre, test_h5)[0]})]
-        return table(f"GG-CNN: the {half} development images (one of them for validation), with and without "
-                     f"simulated pre-training; IoU accuracy (%) on the {len(report_stems)} report images", rows,
-                     "training")
+    def recipe() -> str:
+        rows = []
+        for depth_input in a.depth_inputs:
+            _, simulate_s, build_s = recipe_data(depth_input)
+            real = {half: real_data(half, depth_input) for half in ("dev", "report")}
 
-    sections = {"ablation": ablation, "scaling": scaling, "finetune": finetune}
+            def run(seed):
+                ckpt, seconds = recipe_checkpoint(depth_input, seed)
+                return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
+                        **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
+            runs = [results.get(f"recipe/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}",
+                                lambda seed=seed: run(seed)) for seed in a.seeds]
+            rows += runs
+            rows.append({"depth_input": depth_input, "seed": "mean ± std", "train_s":
+                         f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
+                         f"{np.mean([r['train_s'] for r in runs]):.0f}",
+                         "cornell_dev": mean_std(runs, "cornell_dev"), "cornell_report": mean_std(runs, "cornell_report")})
+        return table(f"The CPU recipe: {a.recipe_scenes} simulated scenes (primitives, Cornell camera, structured-light "
+                     f"depth, random looks), GG-CNN (depth) {a.recipe_steps} steps with weight averaging, last "
+                     f"checkpoint; IoU accuracy (%) on the real development and report halves", rows, "depth_input")
+
+    sections = {"ablation": ablation, "scaling": scaling, "finetune": finetune, "recipe": recipe}
     unknown = set(a.sections) - set(sections)
     if unknown:
         ap.error(f"unknown sections {sorted(unknown)}; choose from {list(sections)}")
