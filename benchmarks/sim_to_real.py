@@ -18,6 +18,9 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
 - scaling: GG-CNN and GR-ConvNet (RGB-D) on the full variant at each ``--scenes`` count.
 - finetune: GG-CNN fine-tuned on the first 0, 5 and 10 development images, from scratch and from
   the recipe's simulated pre-training (the same steps and seeds), tested on the report half.
+- curve: real accuracy on the development half after every epoch of the recipe's training (first
+  seed), with and without the weights' moving average, and how much it varies over the last
+  third of the epochs (a PNG beside the results).
 - recipe: the CPU recipe of the README (primitives with a Cornell camera, structured-light depth
   and random looks, ``--recipe-scenes`` scenes, GG-CNN on depth for ``--recipe-steps`` steps with
   the weights' moving average), for each ``--depth-inputs`` (range, height above the table) and
@@ -118,8 +121,9 @@ def h5(root: Path, out: Path, size: int, source: str = "cornell", crop: float | 
 
 
 def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_from: str | None = None,
-              val_fraction: float = 0.1, seed: int = 0, ema: bool = False) -> str:
-    """Train ``model`` on ``data`` for ``steps`` (or reuse the run); the last checkpoint."""
+              val_fraction: float = 0.1, seed: int = 0, ema: bool = False, every_epoch: bool = False) -> str:
+    """Train ``model`` on ``data`` for ``steps`` (or reuse the run); the last checkpoint.
+    ``every_epoch`` also keeps a checkpoint of every epoch (RUN/checkpoints/everyNNN.ckpt)."""
     from hydra import compose, initialize_config_dir
 
     from tvgd.pipelines.train import train
@@ -136,6 +140,10 @@ def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_fr
         overrides.append(f"seed={seed}")
     if ema:
         overrides.append("callbacks=ema")
+    if every_epoch:
+        # the every-epoch checkpoint: every{epoch}.ckpt, besides last.ckpt
+        overrides += ["callbacks.last_checkpoint.filename='every{epoch:03d}'", "callbacks.last_checkpoint.save_top_k=-1",
+                      "+callbacks.last_checkpoint.save_last=true"]
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("train", overrides=overrides)
     t0 = time.perf_counter()
@@ -200,7 +208,7 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("MUJOCO_GL", "egl")
     library = a.mesh_library
-    if library is None and set(a.sections) - {"recipe", "finetune"}:      # the recipe needs no meshes
+    if library is None and set(a.sections) - {"recipe", "finetune", "curve"}:     # the recipe needs no meshes
         from tvgd.sim.assets import build_mesh_library
         library = work / "meshes.json"
         if not library.is_file():
@@ -333,7 +341,40 @@ def main() -> None:
                      f"depth, random looks), GG-CNN (depth) {a.recipe_steps} steps with weight averaging, last "
                      f"checkpoint; IoU accuracy (%) on the real development and report halves", rows, "depth_input")
 
-    sections = {"ablation": ablation, "scaling": scaling, "finetune": finetune, "recipe": recipe}
+    def curve() -> str:
+        depth_input, seed = a.depth_inputs[0], a.seeds[0]
+        data = recipe_data(depth_input)[0]
+        dev = real_data("dev", depth_input)
+        curves = {}
+        for ema in (True, False):
+            def run(ema=ema):
+                name = f"curve_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_{'ema' if ema else 'plain'}"
+                last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True)
+                epochs = sorted(Path(last).parent.glob("every*.ckpt"))
+                return [iou_accuracy(str(c), dev)[0] for c in epochs]
+            curves[ema] = results.get(f"curve/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/ema{ema}", run)
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        for ema, label in ((True, "weight averaging (EMA)"), (False, "last weights")):
+            ax.plot(np.arange(1, len(curves[ema]) + 1), curves[ema], marker=".", label=label)
+        ax.set(xlabel="epoch", ylabel="IoU accuracy (%), real development half", ylim=(0, 100))
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(work / "curve.png", dpi=120)
+        rows = []
+        for ema in (True, False):
+            c = np.array(curves[ema])
+            tail = c[-max(len(c) // 3, 1):]
+            rows.append({"weights": "EMA" if ema else "last", "epochs": len(c), "last_third_min": float(tail.min()),
+                         "last_third_max": float(tail.max()), "last_third_spread": float(tail.max() - tail.min()),
+                         "per_epoch": " ".join(f"{v:.0f}" for v in c)})
+        return table(f"Real accuracy (IoU %, development half) after every epoch of the recipe's training ({depth_input} "
+                     f"input, seed {seed}), with and without weight averaging; curve in {work.name}/curve.png",
+                     rows, "weights")
+
+    sections = {"curve": curve, "ablation": ablation, "scaling": scaling, "finetune": finetune, "recipe": recipe}
     unknown = set(a.sections) - set(sections)
     if unknown:
         ap.error(f"unknown sections {sorted(unknown)}; choose from {list(sections)}")
