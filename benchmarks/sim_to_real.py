@@ -203,6 +203,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="for the recipe section")
     ap.add_argument("--recipe-scenes", type=int, default=200)
     ap.add_argument("--recipe-steps", type=int, default=600)
+    ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
     a = ap.parse_args()
     work = Path(a.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
@@ -382,7 +383,7 @@ def main() -> None:
     text = "\n".join([f"machine: {machine()}\n", *made.values()])
     write_text_atomic(work / "results.md", text)
     print(text)
-    print("results:", record_results("sim_to_real", made))
+    print("results:", record_results(a.results_name, made))
 
 
 def table(title: str, rows: list[dict], first: str) -> str:

@@ -107,6 +107,7 @@ def config(tmp_path, *overrides):
                                            "trainer.max_steps=1", "trainer.max_epochs=1", *overrides])
 
 
+@pytest.mark.slow          # trains a network: with the end-to-end runs, for make test's margin
 def test_a_height_checkpoint_makes_the_planner_apply_it_and_refuses_range_data(height_data, tmp_path):
     root, height_h5, range_h5 = height_data
     result = train(config(tmp_path / "h", f"data.path={height_h5}"))

@@ -449,6 +449,7 @@ def test_a_compiled_network_trains_with_the_same_first_losses(monkeypatch):
     np.testing.assert_allclose(curves[1], curves[0], rtol=1e-4)
 
 
+@pytest.mark.slow          # trains twice: with the end-to-end runs, for make test's margin
 def test_callbacks_ema_checkpoints_the_moving_average_of_the_weights(tiny_h5, tmp_path):
     runs = {}
     for callbacks in ("default", "ema"):
