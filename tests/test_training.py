@@ -462,3 +462,10 @@ def test_callbacks_ema_checkpoints_the_moving_average_of_the_weights(tiny_h5, tm
     # the same seed and batches: only the averaging differs
     assert any(not torch.equal(plain[k], ema[k]) for k in plain)
     assert GraspPlanner.from_checkpoint(tmp_path / "ema" / "checkpoints" / "last.ckpt", device="cpu").net is not None
+
+
+def test_training_with_no_test_images_skips_the_test(tiny_h5, tmp_path, caplog):
+    result = train(config(tmp_path, "+experiment=ggcnn", f"data.path={tiny_h5}", "trainer.max_steps=1",
+                          "trainer.max_epochs=1", "data.batch_size=2", "data.test_fraction=0", "test=true"))
+    assert Path(result["last_checkpoint"]).is_file() and "metrics" not in result
+    assert "no test images" in caplog.text

@@ -211,7 +211,9 @@ def train(cfg: DictConfig) -> dict:
         result["last_checkpoint"] = last[0].last_model_path or last[0].best_model_path if last else ""
         result["best_checkpoint"] = ckpts[0].best_model_path or result["last_checkpoint"]
         log.info("best checkpoint: %s", result["best_checkpoint"])
-        if cfg.get("test") and result["best_checkpoint"]:
+        if cfg.get("test") and result["best_checkpoint"] and not len(datamodule.split_info.test):
+            log.warning("no test images (data.test_fraction=%s): the test is skipped", cfg.data.get("test_fraction"))
+        elif cfg.get("test") and result["best_checkpoint"]:
             # the same test_step as evaluate.py, on the training devices, once over all processes
             from .evaluate import test_report
             trainer.test(module, datamodule=datamodule, ckpt_path=result["best_checkpoint"], verbose=False)
