@@ -316,7 +316,8 @@ def main() -> None:
                 rows.append({"real_images": k, "start": init, "seeds": len(runs),
                              "cornell_report": mean_std(runs, "cornell_report"),
                              "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
-        return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first 0, 5 or 10 development "
+        counts = ", ".join(map(str, a.finetune_images))
+        return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
                      f"images, from scratch or from the recipe's simulated pre-training ({a.recipe_scenes} scenes, "
                      f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
                      f"mean ± std over seeds", rows, "real_images")
