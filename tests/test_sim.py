@@ -90,6 +90,10 @@ def test_a_try_resumed_at_contact_is_the_same_episode_and_one_ended_at_slip_give
             assert quick.outcome == "slipped" and bench.data.time < end_fresh - 0.3
     with pytest.raises(ValueError, match="force-limited"):
         run_grasp(bench, grasp, close_to=0.01, keep_contact_state=True)
+    with pytest.raises(ValueError, match="kept for a grasp at"):       # another grasp's state
+        run_grasp(bench, WorldGrasp(0.0, 0.005, 0.03, 0.0, 0.04), force=2.0, resume=first.contact_state)
+    with pytest.raises(ValueError, match="contact_state of this bench"):
+        run_grasp(bench, grasp, force=2.0, resume=first.contact_state[:-1])
 
 
 def test_the_force_ramp_and_a_search_started_from_its_guess_against_the_search():

@@ -367,7 +367,13 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
                              slip.phase, tuple(sorted(collision)), grip_pressure, contact_state)
 
     if resume is not None:
+        size = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION)
+        if np.shape(resume) != (size,):
+            raise SettingsError(f"resume is a contact_state of this bench ({size} values), got shape {np.shape(resume)}")
         bench.restore_state(resume)
+        if not np.allclose(d.mocap_pos[bench.mocap], grasp.position, atol=1e-9):
+            raise SettingsError(f"resume: that contact_state was kept for a grasp at {d.mocap_pos[bench.mocap].round(4)}, "
+                                f"not for this one at {grasp.position.round(4)}")
     else:
         # approach: straight down to the grasp point, fingers open; anything touched on the way is a collision
         n = steps(abs(start[2] - grasp.z) / s.approach_speed)
