@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import time
@@ -261,6 +262,7 @@ def main() -> None:
         return table(f"The full variant, {a.steps} steps; IoU accuracy (%) on the real development and report "
                      "halves", rows, "model")
 
+    @functools.cache                 # every run of the recipe and the fine-tuning asks for it: check the folder once
     def recipe_data(depth_input: str) -> tuple[Path, float, float]:
         """The recipe's simulated HDF5 for ``depth_input``, and the seconds it took to simulate and build."""
         size, n = MODELS["ggcnn"], a.recipe_scenes

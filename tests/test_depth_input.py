@@ -60,8 +60,8 @@ def test_a_view_with_no_table_warns_and_falls_back_to_the_depth_below_the_table(
     with pytest.warns(PlaneFitWarning, match="table not found"):
         plane = fit_table_plane(clutter)
     assert not plane.fitted and plane.table_share < 0.3
-    height, _ = depth_input_image(clutter, "range")
-    assert height is clutter                                  # range: the depth as it is
+    unchanged, _ = depth_input_image(clutter, "range")
+    assert unchanged is clutter                               # range: the depth as it is
     with pytest.raises(ValueError, match="depth_input"):
         depth_input_image(clutter, "disparity")
 

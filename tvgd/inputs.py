@@ -101,6 +101,23 @@ def depth_input_image(depth: np.ndarray, depth_input: str = "range") -> tuple[np
         return depth, None
     plane = fit_table_plane(depth)
     return (plane.depth(depth.shape) - depth).astype(np.float32), plane
+
+
+def recorded_depth_input(settings: dict | None) -> str:
+    """The depth input a dataset's settings, or a checkpoint's ``data_settings``, record: ``range``
+    where they record none (files and checkpoints made before there was a choice)."""
+    return (settings or {}).get("depth_input", "range")
+
+
+def check_trained_on(held: str, trained: str, data_path, ckpt_path, use: str) -> None:
+    """Refuse, in one line, to ``use`` (fine-tune, evaluate) a checkpoint on a dataset file that
+    holds another depth input than the one it was trained on."""
+    if held != trained:
+        from .io import DataFormatError
+        raise DataFormatError(ckpt_path, f"it was trained on depth_input={trained} and cannot be {use} on "
+                                         f"{data_path}, which holds depth_input={held}")
+
+
 def normalise_inputs(rgb: torch.Tensor, depth: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """uint8 RGB ``(B, 3, H, W)`` and depth in metres ``(B, 1, H, W)`` -> float32 network inputs:
     RGB scaled to [0, 1] minus its per-image mean; depth minus its per-image mean, clipped to

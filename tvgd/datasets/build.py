@@ -68,6 +68,8 @@ ROW_KEYS = ("rgb", "depth", "q", "cos2", "sin2", "width", "force", "force_mask",
             "image_index", "copy", "object_id", "name")
 RECT_KEYS = ("rects", "rect_volts")
 CHUNK_IMAGES = 8          # images per chunk file: what a killed build can lose at most
+# per-chunk counts, kept in each chunk file's attributes and summed when the chunks are joined
+COUNTS = ("nan_groups_skipped", "plane_fit_failures")
 POOL_MIN_IMAGES = 32      # worker start-up (~1 s each) only pays off on more than a few dozen images
 
 
@@ -234,12 +236,13 @@ def _write_images(f: h5py.File, results: list) -> None:
             f["rects"][a:b], f["rect_volts"][a:b] = s["rects"], s["volts"]
 
 
-def _join(chunks: list[Path], f: h5py.File) -> int:
-    """Copy the chunk files, in order, into the empty layout of ``f``; returns NaN groups skipped.
+def _join(chunks: list[Path], f: h5py.File) -> dict:
+    """Copy the chunk files, in order, into the empty layout of ``f``; returns the ``COUNTS``
+    summed over the chunks (a resumed build's chunks included).
 
     Image-sized datasets are stored one sample per HDF5 chunk in both files, so their rows are
     copied as the stored (compressed) bytes, without decoding and re-encoding them."""
-    nan_skipped = 0
+    counts = dict.fromkeys(COUNTS, 0)
     for path in chunks:
         with h5py.File(path, "r") as c:
             rows, rects = len(c["rgb"]), len(c["rects"])
@@ -256,22 +259,23 @@ def _join(chunks: list[Path], f: h5py.File) -> int:
             f["rect_offsets"][n0 + 1:] = r0 + c["rect_offsets"][1:]
             for key in RECT_KEYS:
                 f[key][r0:] = c[key][:]
-            nan_skipped += int(c.attrs["nan_groups_skipped"])
-    return nan_skipped
+            for key in COUNTS:
+                counts[key] += int(c.attrs[key])
+    return counts
 
 
-def _write_chunk(path: Path, settings: BuildSettings, results: list, nan_skipped: int) -> None:
+def _write_chunk(path: Path, settings: BuildSettings, results: list, counts: dict) -> None:
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             _create_layout(f, settings.output_size)
             _write_images(f, results)
-            f.attrs["nan_groups_skipped"] = nan_skipped
+            f.attrs.update(counts)
 
 
 def _readable_chunk(path: Path) -> bool:
     try:
         with h5py.File(path, "r") as f:
-            return all(key in f for key in ROW_KEYS) and "nan_groups_skipped" in f.attrs
+            return all(key in f for key in ROW_KEYS) and all(key in f.attrs for key in COUNTS)
     except OSError:
         return False
 
@@ -312,20 +316,20 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
         log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))
     tasks = [(i, samples[indices[i]], loader, settings) for k in todo for i in chunk_of[k]]
     pending: dict[int, list] = {}
-    skipped: dict[int, int] = {}
+    counts: dict[int, dict] = {}
     results = ordered_map(_process_image, tasks, workers if len(tasks) >= POOL_MIN_IMAGES else 1,
                           desc=f"build {out.name}", unit="img", progress=progress, total=len(indices),
                           done=len(indices) - len(tasks))
-    plane_failures = 0
     for image_index, name, nan_skipped, messages, samples_out, plane_failed in results:
         for m in messages:
             log.warning(m)
-        plane_failures += plane_failed
         k = image_index // CHUNK_IMAGES
         pending.setdefault(k, []).append((image_index, name, int(object_ids[indices[image_index]]), samples_out))
-        skipped[k] = skipped.get(k, 0) + nan_skipped
+        chunk_counts = counts.setdefault(k, dict.fromkeys(COUNTS, 0))
+        chunk_counts["nan_groups_skipped"] += nan_skipped
+        chunk_counts["plane_fit_failures"] += plane_failed
         if len(pending[k]) == len(chunk_of[k]):
-            _write_chunk(chunk_files[k], settings, pending.pop(k), skipped.pop(k))
+            _write_chunk(chunk_files[k], settings, pending.pop(k), counts.pop(k))
     # joined inside .parts (a killed join leaves its temporary there, cleaned on the next run),
     # then moved onto OUT in one rename
     joined = parts / "joined.h5"
@@ -337,12 +341,13 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
             if simulated.is_file():      # a simulated source: its settings go with the data (families, seed stream)
                 f.attrs["simulation"] = simulated.read_text()
             _create_layout(f, settings.output_size)
-            f.attrs["nan_groups_skipped"] = _join(chunk_files, f)
-            if settings.depth_input == "height":     # images whose table plane was not found (this run's share)
-                f.attrs["plane_fit_failures"] = plane_failures
-                if plane_failures:
-                    log.warning("%s: the table plane was not found in %d of %d images (see the warnings above)",
-                                out, plane_failures, len(tasks))
+            totals = _join(chunk_files, f)
+            f.attrs["nan_groups_skipped"] = totals["nan_groups_skipped"]
+            if settings.depth_input == "height":     # images where the table was not found in a crop
+                f.attrs["plane_fit_failures"] = totals["plane_fit_failures"]
+                if totals["plane_fit_failures"]:
+                    log.warning("%s: the table was not found in %d of %d images (see the warnings)",
+                                out, totals["plane_fit_failures"], len(indices))
     os.replace(joined, out)
     shutil.rmtree(parts)
     log.info("wrote %s: %d images (%s)", out, len(indices), object_note)

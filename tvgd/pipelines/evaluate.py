@@ -21,11 +21,11 @@ from ..datasets import GraspDataModule
 from ..io import atomic_path, write_text_atomic
 from ..io.figures import save_figure
 from ..lit import GraspDetectionModule
-from ..inputs import normalise_inputs
+from ..inputs import check_trained_on, normalise_inputs, recorded_depth_input
 from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
-from ..errors import DataFormatError, SettingsError
+from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ def module_from_checkpoint(ckpt: dict, path) -> GraspDetectionModule:
 def timings(module: GraspDetectionModule, test, n_images: int, precision: str, device) -> dict:
     """Forward and end-to-end planning time (ms, median) on the first test images: raw uint8 RGB
     and metres in, grasps with newtons out, one image at a time, as a robot would call it."""
-    depth_input = (module.hparams.get("data_settings") or {}).get("depth_input", "range")
+    depth_input = recorded_depth_input(module.hparams.get("data_settings"))
     planner = GraspPlanner(module.net, output_size=test.output_size, crop_size=test.output_size,
                            width_scale=module.hparams.width_scale, fsr=module.fsr, precision=precision,
                            device=str(device), depth_input=depth_input)
@@ -155,13 +155,10 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
         # one image at a time is faster on a CPU than the training batch (UG-Net at 336 px:
         # 60 s against 72 s for 101 images, benchmarks/README.md)
         dm_hp["batch_size"] = 1
-    from ..datasets import open_grasp_file
-    with open_grasp_file(dm_hp["path"]) as f:
-        held = json.loads(f.attrs["settings"]).get("depth_input", "range")
-    trained = (ckpt["hyper_parameters"].get("data_settings") or {}).get("depth_input", "range")
-    if held != trained:
-        raise DataFormatError(dm_hp["path"], f"it holds depth_input={held}, but {ckpt_path} was trained on "
-                                             f"depth_input={trained}")
+    from .train import dataset_settings
+    check_trained_on(recorded_depth_input(dataset_settings(dm_hp["path"])),
+                     recorded_depth_input(ckpt["hyper_parameters"].get("data_settings")), dm_hp["path"], ckpt_path,
+                     "evaluated")
     dm = GraspDataModule(**dm_hp)
     dm.setup("test")
     if len(dm.datasets["test"]) == 0:

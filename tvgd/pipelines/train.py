@@ -17,6 +17,7 @@ from ..models.precision import device_type, resolve
 from ..models.registry import check_network_spec, network_display_name
 from .default_data import default_grasp_dataset
 from ..errors import SettingsError
+from ..inputs import check_trained_on, recorded_depth_input
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +59,7 @@ def build_module(cfg: DictConfig, settings: dict, training_data: dict | None = N
     module_cls = hydra.utils.get_class(kwargs.pop("_target_"))
     return module_cls(net=net, net_config=net_config, width_scale=settings["width_scale"], fsr=settings["fsr"],
                       data_settings={**{k: settings[k] for k in ("source", "output_size", "crop_size", "width_scale")},
-                                     "depth_input": settings.get("depth_input", "range")},
+                                     "depth_input": recorded_depth_input(settings)},
                       training_data=training_data, **kwargs)
 
 
@@ -78,16 +79,14 @@ def check_depth_input(cfg: DictConfig, path, settings: dict, start: dict | None,
     """The dataset's depth input (``tvgd.inputs``), which ``data.depth_input`` (when set) and a
     checkpoint to fine-tune from must both match: a network never sees the other kind of depth."""
     from ..io import DataFormatError
-    held = settings.get("depth_input", "range")
+    held = recorded_depth_input(settings)
     wanted = cfg.data.get("depth_input")
     if wanted and wanted != held:
         raise DataFormatError(path, f"it was built with depth_input={held}, but data.depth_input={wanted}; "
                                     f"build it again with python data_tools/build_grasp_dataset.py ... depth_input={wanted}")
     if start is not None:
-        trained = (start["hyper_parameters"].get("data_settings") or {}).get("depth_input", "range")
-        if trained != held:
-            raise DataFormatError(start_path, f"it was trained on depth_input={trained} and cannot be fine-tuned "
-                                              f"on {path}, which holds depth_input={held}")
+        check_trained_on(held, recorded_depth_input(start["hyper_parameters"].get("data_settings")), path, start_path,
+                         "fine-tuned")
     return held
 
 

@@ -19,7 +19,7 @@ from ..grasp import Grasp, GraspRectangles, detect_grasps
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
-from ..inputs import DEPTH_INPUTS, depth_input_image, normalise_inputs
+from ..inputs import DEPTH_INPUTS, depth_input_image, normalise_inputs, recorded_depth_input
 from ..models.precision import resolve
 from ..tactile import FSRModel
 from ..errors import SettingsError
@@ -30,7 +30,7 @@ def _planner_settings(meta: dict) -> dict:
     data = meta.get("data_settings") or {}
     return dict(output_size=data.get("output_size", 336), crop_size=data.get("crop_size"),
                 width_scale=meta.get("width_scale", 150.0), fsr=FSRModel(**(meta.get("fsr") or {})),
-                depth_input=data.get("depth_input", "range"))
+                depth_input=recorded_depth_input(data))
 
 
 class GraspPlanner:

@@ -437,9 +437,7 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         # lift, then settle; from here on the object must not move in the hand
         slip.start()
         n_lift = steps(s.lift_time)
-        lifted_pos = grasp.position + [0, 0, s.lift_height]
-        path = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
-                               np.repeat(lifted_pos[None], n_settle, 0)])
+        path, lifted_pos = lift_path(s, dt, grasp.position)
         object_z0 = bench.object_pose(obj)[0][2]
         forces = []                        # the pads' forces while the lifted object hangs still
 
@@ -471,6 +469,15 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
         return episode("slipped", True)
 
 
+def lift_path(s: EpisodeSettings, dt: float, grasp_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lift's hand positions, one per physics step (up by ``lift_height`` in ``lift_time``,
+    then still for ``settle_time``), and the lifted position."""
+    n_lift, n_settle = (max(int(round(t / dt)), 1) for t in (s.lift_time, s.settle_time))
+    lifted_pos = grasp_pos + [0, 0, s.lift_height]
+    return np.concatenate([grasp_pos + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
+                           np.repeat(lifted_pos[None], n_settle, 0)]), lifted_pos
+
+
 def shake_path(s: EpisodeSettings, dt: float, lifted_pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The shake's hand poses, one per physics step: windowed sinusoids of translation and
     rotation in the hand frame, about the lifted pose."""
@@ -489,8 +496,9 @@ class _SlippedEarly(Exception):
 
 
 class _SlipWatch:
-    """How far the object has moved in the hand since ``start()`` (the grip closed), and in which
-    phase it first moved further than the slip thresholds."""
+    """How far the object has moved in the hand since ``start()`` (the grip closed; the force ramp
+    restarts it every shake cycle), and in which phase it first moved further than the slip
+    thresholds."""
 
     def __init__(self, bench: Bench, obj: int, s: EpisodeSettings):
         self.bench, self.obj, self.s = bench, obj, s
@@ -499,6 +507,7 @@ class _SlipWatch:
 
     def start(self) -> None:
         self.reference = _relative_pose(self.bench, self.obj)
+        self.distance, self.angle, self.phase = 0.0, 0.0, None
 
     def check(self, phase: int) -> None:
         if self.reference is None:
@@ -544,12 +553,12 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
     hi = bench.config.gripper.max_force if high is None else float(high)
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
 
-    state = [resume]
-
     def holds(f):
+        nonlocal resume
         r = run_grasp(bench, grasp, force=f, settings=settings, record=False, object_index=obj,
-                      resume=state[0], keep_contact_state=state[0] is None, until_slip=True)
-        state[0] = r.contact_state if state[0] is None else state[0]
+                      resume=resume, keep_contact_state=resume is None, until_slip=True)
+        if resume is None:
+            resume = r.contact_state
         return r.outcome == "held"
 
     lo = static_holding_force(bench, obj)
@@ -612,7 +621,7 @@ class RampMeasurement:
 
 def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate: float = 0.15,
                        settings: EpisodeSettings | None = None, object_index: int | None = None,
-                       resume: np.ndarray | None = None, floor: float = 0.0) -> RampMeasurement | None:
+                       resume: np.ndarray | None = None, floor: float = 1e-3) -> RampMeasurement | None:
     """The minimal holding force in one episode, as grip-force studies measure it: lift at a secure
     ``start_force``, then repeat the episode's shake while the force limit falls by ``rate`` per
     cycle (geometrically), until the object slips.
@@ -623,7 +632,7 @@ def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate
     f / sqrt(1 + rate): the force at the slip onset corrected for the ramp rate.
 
     ``None`` when the object is not lifted or slips at ``start_force`` already (it is not a secure
-    force), or when it still holds at ``floor``. ``resume`` is a contact state from ``run_grasp``
+    force), or when it still holds at ``floor`` (N). ``resume`` is a contact state from ``run_grasp``
     (``keep_contact_state=True``) to start from instead of approaching again."""
     if not 0 < rate < 1:
         raise SettingsError(f"rate is the force's relative fall per shake cycle, in (0, 1), got {rate!r}")
@@ -636,26 +645,21 @@ def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate
     if touch.outcome != "touched":
         return None
     quat = yaw_quat(grasp.yaw)
-    hold_target = -start_force / g.finger_kp         # past closed: the servo saturates at the (falling) limit
-    steps = lambda duration: max(int(round(duration / dt)), 1)
-    n_lift, n_settle = steps(s.lift_time), steps(s.settle_time)
-    lifted_pos = grasp.position + [0, 0, s.lift_height]
+    d.ctrl[:2] = -start_force / g.finger_kp          # past closed: the servo saturates at the (falling) limit
     object_z0 = bench.object_pose(obj)[0][2]
     t0 = d.time
+    watch = _SlipWatch(bench, obj, s)
 
-    def moved_beyond(reference) -> bool:
-        p, q = _relative_pose(bench, obj)
-        return (np.linalg.norm(p - reference[0]) > s.slip_distance or _angle_between(q, reference[1]) > s.slip_angle
-                or not bench.contacts_with_pads(obj).all())
+    def slipped(phase: int) -> bool:
+        watch.check(phase)
+        return watch.phase is not None or not bench.contacts_with_pads(obj).all()
 
-    d.ctrl[:2] = hold_target
-    reference = _relative_pose(bench, obj)
-    lift = np.concatenate([grasp.position + np.outer(_smooth(n_lift), [0, 0, s.lift_height]),
-                           np.repeat(lifted_pos[None], n_settle, 0)])
+    watch.start()
+    lift, lifted_pos = lift_path(s, dt, grasp.position)
     for k, pos in enumerate(lift):
         d.mocap_pos[bench.mocap] = pos
         mujoco.mj_step(m, d)
-        if k % s.check_every == 0 and moved_beyond(reference):
+        if k % s.check_every == 0 and slipped(2):
             return None
     if bench.object_pose(obj)[0][2] - object_z0 < 0.5 * s.lift_height:
         return None
@@ -666,14 +670,14 @@ def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate
     cycle = 0
     while force > floor:
         cycle += 1
-        reference = _relative_pose(bench, obj)
+        watch.start()
         for k in range(n):
             force = start_force * np.exp(-fall * ((cycle - 1) * n + k + 1))
             bench.set_force_limit(force)
             d.mocap_pos[bench.mocap] = shake_pos[k]
             d.mocap_quat[bench.mocap] = shake_quat[k]
             mujoco.mj_step(m, d)
-            if k % s.check_every == 0 and moved_beyond(reference):
+            if k % s.check_every == 0 and slipped(3):
                 if cycle == 1:
                     return None                  # it slips at the start force: not a secure force
                 cycle_start = start_force * np.exp(-fall * (cycle - 1) * n)
