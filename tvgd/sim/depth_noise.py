@@ -39,23 +39,31 @@ class DepthNoise:
     edge_jump: float = 0.01             # m
     dark_dropout: float = 0.0           # chance that a pixel of a dark surface (grey level < 0.12) is lost
     transparent_dropout: float = 0.0    # share of a clear object's pixels lost (the rest see the table)
+    transparent_seen: float = 0.0       # share of a clear object's pixels that read its surface (needs ``surface``)
     inpaint: bool = False               # fill the holes (as Cornell's preprocessing did); else they are 0
 
     def __post_init__(self):
-        probabilities = (self.edge_dropout, self.dark_dropout, self.transparent_dropout)
+        probabilities = (self.edge_dropout, self.dark_dropout, self.transparent_dropout, self.transparent_seen)
         checks = [(self.sigma >= 0 and self.sigma_quadratic >= 0, "sigma / sigma_quadratic", "0 or more"),
                   (self.baseline >= 0 and self.edge_jump > 0, "baseline / edge_jump", "baseline >= 0, edge_jump > 0"),
                   (self.disparity_step >= 0 and (self.disparity_step == 0 or self.baseline > 0), "disparity_step",
                    "0 or more, and only with a baseline"),
-                  (all(0 <= p <= 1 for p in probabilities), "edge / dark / transparent dropout", "in [0, 1]")]
+                  (all(0 <= p <= 1 for p in probabilities), "edge / dark / transparent dropout, transparent_seen",
+                   "in [0, 1]")]
         check_settings(self, checks)
 
     def apply(self, z_depth: np.ndarray, focal: float, rng: np.random.Generator, rgb: np.ndarray | None = None,
-              transparent: np.ndarray | None = None) -> np.ndarray:
+              transparent: np.ndarray | None = None, surface: np.ndarray | None = None) -> np.ndarray:
         """The camera's reading of an exact z-depth image (metres): noisy, quantised, with holes
         (0) or holes inpainted. ``focal`` in pixels; ``rgb`` (uint8) for the dark-surface dropout;
-        ``transparent`` the mask of clear objects' pixels."""
+        ``transparent`` the mask of clear objects' pixels; ``surface`` the depth with the clear
+        objects in it, which ``transparent_seen`` of their pixels read (``SceneRenderer.render_clear``)."""
         z = np.asarray(z_depth, dtype=np.float64)
+        if self.transparent_seen > 0 and surface is not None and transparent is not None and transparent.any():
+            # the pattern comes back from a clear surface in patches: where smoothed noise is highest
+            field = cv2.GaussianBlur(rng.random(z.shape), (0, 0), 3)
+            cut = np.quantile(field[transparent], 1 - self.transparent_seen)
+            z = np.where(transparent & (field > cut), np.asarray(surface, dtype=np.float64), z)
         lost = np.zeros(z.shape, dtype=bool)
         if self.baseline > 0:
             lost |= projector_shadow(z, focal * self.baseline)

@@ -142,19 +142,33 @@ class SceneRenderer:
     def render(self, bench: Bench, transparent_mask: bool = False):
         """(RGB, z-depth); with ``transparent_mask``, also the (H, W) mask of the pixels where a
         clear object is in front of what the depth image shows."""
+        rgb, depth, surface = self.render_clear(bench)
+        if transparent_mask:
+            return rgb, depth, depth - surface > 1e-4
+        return rgb, depth
+
+    def render_clear(self, bench: Bench):
+        """(RGB, z-depth through clear objects, z-depth of every surface, clear ones included): the
+        two depths differ where a clear object is in front (``DepthNoise.transparent_seen`` mixes them)."""
         rows, cols = bench.config.camera.image_size
         if (rows, cols) != self.image_size:
             raise SettingsError(f"the bench's camera is {rows}x{cols}, this renderer {self.image_size}")
         mujoco.mj_forward(bench.model, bench.data)
         camera = bench.model.camera("top").id
-        rgb, depth = self.backend.render(bench.model, bench.data, camera)
-        mask = np.zeros(depth.shape, dtype=bool)
+        rgb, surface = self.backend.render(bench.model, bench.data, camera)
+        depth = surface
         if any(p.obj.transparent for p in bench.scene.objects):
             # a depth camera sees through clear objects: depth from a pass without them
-            seen = depth
             _, depth = self.backend.render(bench.model, bench.data, camera, hidden_group=TRANSPARENT_GROUP)
-            mask = depth - seen > 1e-4
-        return (rgb, depth, mask) if transparent_mask else (rgb, depth)
+            # OpenGL writes no depth for see-through colours: their surface comes from an opaque pass
+            clear = bench.model.geom_group == TRANSPARENT_GROUP
+            alpha = bench.model.geom_rgba[clear, 3].copy()
+            bench.model.geom_rgba[clear, 3] = 1.0
+            try:
+                _, surface = self.backend.render(bench.model, bench.data, camera)
+            finally:
+                bench.model.geom_rgba[clear, 3] = alpha
+        return rgb, depth, surface
 
     def close(self) -> None:
         self.backend.close()
