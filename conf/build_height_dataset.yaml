@@ -1,4 +1,5 @@
 # python data_tools/build_height_dataset.py out=FILE.h5
+# python data_tools/build_height_dataset.py data@_global_=height_vae_bench out=VAE.h5   (the VAE's patches)
 # Simulates top-down grasps at 5 heights around the depth heuristic's z_i; keeps every outcome,
 # both pads' contact areas, the grasp patch and the best height's correction.
 defaults:

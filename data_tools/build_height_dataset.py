@@ -3,6 +3,8 @@
     python data_tools/build_height_dataset.py out=data/height.h5
     python data_tools/build_height_dataset.py out=data/height.h5 n_scenes=1000 candidates_per_scene=4
     python data_tools/build_height_dataset.py out=data/height.h5 shard=0/4     (one of 4 machines)
+    python data_tools/build_height_dataset.py data@_global_=height_vae_bench out=data/height_vae.h5
+                                                      (the patch VAE's patches: other objects, no grasps)
     python data_tools/build_height_dataset.py --help
 
 An interrupted run resumes: run the same command again. With shards, the run that finds every
@@ -15,8 +17,10 @@ import json
 from pathlib import Path
 
 import hydra
+import numpy as np
 from omegaconf import DictConfig
 
+from tvgd.height.calibration import corrections
 from tvgd.height.dataset import build_height_dataset, load_height_dataset
 from tvgd.height.validation import confusion, grasp_table
 from tvgd.parallel import check_output_file, cluster
@@ -36,13 +40,14 @@ def main(cfg: DictConfig) -> None:
         print("this shard is done; the dataset is joined once every shard has run")
         return
     data = load_height_dataset(out)
-    offsets = data.settings["offsets"]
-    usable = data.best >= 0
-    per_object = {name: {"grasps": int((data.object == name).sum()),
-                         "best_offset_cm": {f"{100 * o:+.0f}": int(((data.object == name) & (data.best == k)).sum())
-                                            for k, o in enumerate(offsets)}} for name in sorted(set(data.object))}
-    print(json.dumps({"grasps": len(data), "no_contact_at_any_height": int((~usable).sum()),
-                      "objects": per_object, "epsilon_vs_kept": confusion(grasp_table(data))}, indent=1))
+    if not settings.sweep:                          # the VAE's patches: nothing was grasped
+        print(json.dumps({"grasps": len(data), "patches_only": True, "objects": sorted(set(data.object)),
+                          "seed": settings.seed}, indent=1))
+    else:
+        per_object = corrections(data)
+        print(json.dumps({"grasps": len(data), "label": settings.label,
+                          "no_label": int((~np.isfinite(data.target)).sum()), **per_object,
+                          "epsilon_vs_kept": confusion(grasp_table(data))}, indent=1))
     print(f"dataset: {Path(out).resolve()}")
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tvgd.sim.episodes import OUTCOMES
 from tvgd.height.patches import HEIGHT_UNIT, ImageGrasp, grasp_patch, initial_height, strip_heights
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,6 +117,31 @@ def test_best_height_is_the_largest_combined_contact():
     assert best_height(np.zeros((5, 2))) == -1
 
 
+HELD, SLIPPED, DROPPED, COLLIDED = (OUTCOMES.index(o) for o in ("held", "slipped", "dropped", "collided"))
+
+
+def test_the_label_ignores_heights_that_dropped():
+    from tvgd.height.dataset import height_label
+    offsets = (0.02, 0.01, 0.0, -0.01, -0.02)
+    outcome = np.array([DROPPED, HELD, HELD, DROPPED, COLLIDED])
+    eps = np.array([[0, 0], [300, 300], [100, 100], [900, 900], [0, 0]])   # the largest epsilon dropped
+    assert height_label(offsets, outcome, eps, "held") == (1, pytest.approx(0.01))
+    assert height_label(offsets, outcome, eps, "argmax") == (3, pytest.approx(-0.01))   # the paper's rule
+    # a toss-up between two held heights: their epsilon-weighted mean; a far weaker neighbour is left out
+    outcome = np.array([DROPPED, HELD, HELD, HELD, SLIPPED])
+    eps = np.array([[0, 0], [100, 100], [500, 500], [480, 480], [990, 990]])
+    best, label = height_label(offsets, outcome, eps, "held")
+    assert best == 2 and label == pytest.approx((0.0 * 1000 - 0.01 * 960) / 1960)
+    # no height held: no label; held without any ellipse: the held heights alike
+    assert height_label(offsets, np.full(5, DROPPED), eps, "held")[0] == -1
+    assert np.isnan(height_label(offsets, np.full(5, DROPPED), eps, "held")[1])
+    zero = np.zeros((5, 2))
+    assert height_label(offsets, np.array([DROPPED, HELD, HELD, DROPPED, DROPPED]), zero, "held")[1] == \
+        pytest.approx(0.005)
+    with pytest.raises(ValueError, match="label must be one of"):
+        height_label(offsets, outcome, eps, "mean")
+
+
 def small_settings(**kw):
     from tvgd.height.dataset import HeightDatasetSettings
     base = dict(objects=("brick", "fruit"), n_scenes=4, candidates_per_scene=1, image_size=(96, 96), pad_grid=(8, 8))
@@ -133,10 +159,17 @@ def test_dataset_build_is_deterministic_and_refuses_other_settings(tmp_path):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
     assert list(a.object) == ["brick", "fruit", "brick", "fruit"]
     np.testing.assert_allclose(a.heights - a.z_initial[:, None], np.tile(s.offsets, (4, 1)), atol=1e-6)
-    for k in range(len(a)):            # the target is the offset of the best height
+    from tvgd.height.dataset import height_label
+    for k in range(len(a)):            # the label of the heights that held, by default
+        assert (a.best[k], a.target[k]) == pytest.approx(height_label(s.offsets, a.outcome[k], a.epsilon[k]),
+                                                         nan_ok=True)
         if a.best[k] >= 0:
-            assert a.target[k] == pytest.approx(s.offsets[a.best[k]])
-            assert a.epsilon[k, a.best[k]].sum() == a.epsilon[k].sum(axis=1).max()
+            assert a.outcome[k, a.best[k]] == HELD
+    argmax = load_height_dataset(tmp_path / "a.h5", label="argmax")   # relabelled from the stored sweeps
+    for k in range(len(a)):            # the paper's label: the offset of the largest epsilon
+        if argmax.best[k] >= 0:
+            assert argmax.target[k] == pytest.approx(s.offsets[argmax.best[k]])
+            assert argmax.epsilon[k, argmax.best[k]].sum() == argmax.epsilon[k].sum(axis=1).max()
     with pytest.raises(DataFormatError, match="other settings"):
         build_height_dataset(tmp_path / "a.h5", small_settings(grip_force=7.0))
     with pytest.raises(ValueError, match="contact_area must map ContactArea parameters"):
@@ -190,9 +223,21 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
             f"hydra.run.dir={tmp_path / 'build'}")
     assert r.returncode == 0, r.stderr
     assert '"grasps": 8' in r.stdout
-    r = run("train.py", "+experiment=height_vae", f"data.path={data}", "trainer.max_epochs=2", "vae.latent=4",
+    # the VAE's own patches: other objects, another seed, no grasps
+    vae_data = tmp_path / "v.h5"
+    r = run("data_tools/build_height_dataset.py", f"out={vae_data}", "objects=[card,toy]", "sweep=false", "seed=2000",
+            *[c.removeprefix("data.") for c in common[1:]], f"hydra.run.dir={tmp_path / 'build_vae'}")
+    assert r.returncode == 0, r.stderr
+    r = run("train.py", "+experiment=height_vae", f"data.path={vae_data}", "trainer.max_epochs=2", "vae.latent=4",
             "vae.width=8", "trainer.enable_progress_bar=false", f"hydra.run.dir={tmp_path / 'vae'}")
     assert r.returncode == 0, r.stderr
+    # a VAE of the study's own scenes is refused
+    r = run("train.py", "+experiment=height_vae", f"data.path={data}", "trainer.max_epochs=1", "vae.latent=4",
+            "vae.width=8", "trainer.enable_progress_bar=false", f"hydra.run.dir={tmp_path / 'vae_same'}")
+    assert r.returncode == 0, r.stderr
+    same = run("train.py", "+experiment=height_regressor", f"data.path={data}",
+               f"vae_path={tmp_path / 'vae_same' / 'vae.safetensors'}", f"hydra.run.dir={tmp_path / 'reg_same'}")
+    assert same.returncode == 2 and "trained on objects of this study" in same.stdout + same.stderr
     vae = tmp_path / "vae" / "vae.safetensors"
     assert vae.is_file() and list((tmp_path / "vae" / "tensorboard").glob("events.*"))
     r = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"vae_path={vae}",
@@ -207,19 +252,21 @@ def test_the_experiments_run_end_to_end_on_a_tiny_dataset(tmp_path):
         assert len(per_fold) == 4 and metrics["regressors"][name]["mae_m_mean"] == pytest.approx(np.mean(per_fold))
         # the file holds metres, the table shows cm
         assert f"| {name} | " + " | ".join(f"{100 * v:.3f}" for v in per_fold) in (out / "regressors.md").read_text()
-    assert metrics["grasps"] + metrics["no_contact_at_any_height"] == 8
+    assert metrics["grasps"] + metrics["no_label"] == 8 and metrics["label"] == "held"
+    assert (out / "corrections.md").is_file() and "calibrated_grasp_depth_m" in metrics["heuristic_calibration"]
     # known answer, from the dataset file alone: the constant baseline's error per scene-grouped
     # fold is the test targets' mean distance from the training targets' median, in metres
     from tvgd.height.dataset import load_height_dataset
     from tvgd.height.regression import outer_folds
     d = load_height_dataset(data)
-    usable = d.best >= 0
+    usable = np.isfinite(d.target)
     target, scene = d.target[usable], d.scene[usable]
     expected = [float(np.abs(target[te] - np.median(target[tr])).mean()) for tr, te in outer_folds(scene, 4, 0)]
     np.testing.assert_allclose(metrics["baseline_mae_m"]["folds"], expected, rtol=1e-6)
     evaluation = json.loads((out / "evaluation.json").read_text())
     assert [g["object"] for g in evaluation["grasps"]] == ["brick", "thin_plate"]
-    assert set(evaluation["groups"]) == {"seen", "difficult"}
+    assert set(evaluation["groups"]) == {"ordinary", "difficult"}
+    assert all(g["oracle"] in OUTCOMES for g in evaluation["grasps"])
     for name in ("epsilon_boxplot.png", "regressor_folds.png", "height_corrector.skops", "epsilon_validation.md"):
         assert (out / name).is_file(), name
     bad = run("train.py", "+experiment=height_regressor", f"data.path={data}", f"vae_path={tmp_path / 'none'}",
@@ -250,3 +297,92 @@ def test_the_height_corrector_is_an_sklearn_estimator_that_saves_and_cross_valid
     scores = cross_val_score(make_height_corrector(vae, make_regressor("linear", inner_folds=2)), patches, target,
                              groups=np.repeat(np.arange(6), 4), cv=GroupKFold(3), scoring="neg_mean_absolute_error")
     assert len(scores) == 3 and np.all(np.isfinite(scores))
+
+
+def one_object_view(name, seed=0, size=(128, 128), **kw):
+    """A bench with one random ``name`` at the table's centre, the height settings' camera view
+    of it and one ground-truth candidate with its heuristic height."""
+    from tvgd.height.dataset import candidate_grasps, heuristic_and_patch, observe
+    from tvgd.height.objects import height_object
+    from tvgd.sim.bench import Bench, PlacedObject, Scene
+    s = small_settings(objects=(name,), image_size=size, **kw)
+    rng = np.random.default_rng(seed)
+    bench = Bench(Scene((PlacedObject(height_object(rng, name), (0.0, 0.0)),)), s.bench_config())
+    rgb, hmap = observe(bench, s, rng)
+    grasp = candidate_grasps(bench, rng, 1)[0]
+    z_i, _ = heuristic_and_patch(bench, rgb, hmap, grasp, s)
+    return s, bench, hmap, z_i
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_each_difficult_preset_defeats_the_heuristic_as_stated(seed):
+    from tvgd.sim.render import process_renderer
+    pad_half = small_settings().bench_config().gripper.pad_size[0] / 2
+    # thin: the heuristic grasps too high, its fingertips above the plate's top (the floor holds them up)
+    s, bench, _, z_i = one_object_view("thin_plate", seed)
+    assert z_i == pytest.approx(s.lowest()) and z_i - pad_half > bench.object_top(0)
+    # the ball: curved all round, the heuristic's grasp centre is above its widest part
+    s, bench, _, z_i = one_object_view("ball", seed)
+    radius = bench.scene.objects[0].obj.size[0]
+    assert z_i > radius + 0.005
+    # transparent: about half of the clear object's pixels read it, the others the table through it
+    s, bench, hmap, _ = one_object_view("clear_box", seed)
+    _, through, surface = process_renderer(s.image_size).render_clear(bench)
+    clear = through - surface > 1e-4
+    reads_object = np.abs(hmap - (bench.config.camera.height - surface)) < 0.004
+    reads_table = np.abs(hmap) < 0.004
+    assert clear.sum() > 100
+    assert 0.35 < reads_object[clear].mean() < 0.65 and reads_object[clear].mean() + reads_table[clear].mean() > 0.97
+    # the capped tin: the strip's top is its lid, which overhangs the body under it
+    s, bench, hmap, z_i = one_object_view("capped_tin", seed)
+    tin = bench.scene.objects[0].obj
+    body, lid = (np.abs(np.asarray(p)).max(axis=0) for p in tin.parts)
+    assert np.all(lid[:2] - body[:2] >= 0.008) and z_i + s.grasp_depth == pytest.approx(bench.object_top(0), abs=0.004)
+
+
+def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
+    from tvgd.height.calibration import corrections, heuristic_calibration, markdown
+    from tvgd.height.dataset import HeightDataset
+    offsets = [0.02, 0.01, 0.0, -0.01, -0.02]
+    n = 8
+    target = np.array([-0.01, -0.012, -0.008, np.nan, -0.01, 0.004, -0.03, -0.03], dtype=np.float32)
+    outcome = np.zeros((n, 5), np.int8)
+    data = HeightDataset(patch=np.zeros((n, 7, 4, 4), np.float32), z_initial=np.array([0.04] * 6 + [0.024] * 2),
+                         heights=np.zeros((n, 5)), outcome=outcome, epsilon=np.zeros((n, 5, 2)),
+                         best=np.where(np.isnan(target), -1, 1), target=target,
+                         object=np.array(["box"] * 4 + ["can"] * 2 + ["plate"] * 2), scene=np.arange(n),
+                         settings={"grasp_depth": 0.01, "offsets": offsets})
+    c = heuristic_calibration(data, ["box", "can"])           # the plate's z_i is the floor: left out
+    assert c["grasps"] == 5 and c["median_correction_m"] == pytest.approx(-0.01)
+    assert c["calibrated_grasp_depth_m"] == pytest.approx(0.02)
+    per = corrections(data)
+    assert per["objects"]["box"]["no_held_height"] == 1 and per["objects"]["plate"]["floor_rate"] == 1.0
+    assert per["objects"]["box"]["heuristic_held_rate"] == 1.0
+    assert per["spread_of_medians_m"] == pytest.approx(0.03 - 0.003, abs=1e-6)
+    assert "| plate | difficult |" in markdown(per, {"plate"})
+    with pytest.raises(ValueError, match="no labelled candidate"):
+        heuristic_calibration(data, ["plate"])
+
+
+def test_the_vae_must_be_trained_apart_from_the_study(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from tvgd.models.patch_vae import PatchVAE, patch_vae_training_data, save_patch_vae
+    from tvgd.pipelines.height import check_vae_apart
+    vae = PatchVAE(latent=2, width=4)
+    apart = save_patch_vae(vae, tmp_path / "apart.safetensors", {"seed": 2000, "objects": ["card", "toy"]})
+    assert patch_vae_training_data(apart) == {"seed": 2000, "objects": ["card", "toy"]}
+    check_vae_apart(apart, {"brick", "can"}, {0, 1000})
+    with pytest.raises(ValueError, match="objects of this study \\(card\\)"):
+        check_vae_apart(apart, {"card", "can"}, {0, 1000})
+    with pytest.raises(ValueError, match="seed 2000"):
+        check_vae_apart(apart, {"brick"}, {2000})
+    with pytest.raises(ValueError, match="does not record what it was trained on"):
+        check_vae_apart(save_patch_vae(vae, tmp_path / "old.safetensors"), {"brick"}, {0})
+    # the shipped configs: the VAE's scenes and objects are none of the study's or its evaluation's
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        v = compose("train", overrides=["+experiment=height_vae"])
+        r = compose("train", overrides=["+experiment=height_regressor", "vae_path=x"])
+    study = set(r.data.objects) | set(r.evaluation.seen) | set(r.evaluation.difficult)
+    assert not set(v.data.objects) & study and not v.data.sweep and r.data.sweep
+    assert v.data.seed not in {r.data.seed, r.evaluation.seed}

@@ -48,13 +48,14 @@ def test_the_closed_loop_counts_held_grasps():
 
 def test_the_height_evaluation_counts_kept_and_held_grasps():
     from tvgd.height.evaluation import summarise
-    rows = [{"object": "egg", "without": o, "with": "held", "constant": "dropped", "correction": -0.01}
-            for o in ("held", "slipped", "dropped", "collided")]
+    rows = [{"object": "egg", "without": o, "with": "held", "constant": "dropped", "oracle": "slipped",
+             "correction": -0.01, "label": -0.005} for o in ("held", "slipped", "dropped", "collided")]
     summary = summarise(rows, difficult=())
     _check_words(summary)
     egg = summary["objects"]["egg"]
     assert egg["kept_rate_without"] == 0.5 and egg["held_rate_without"] == 0.25
     assert egg["kept_rate_with"] == 1.0 and egg["kept_rate_constant"] == 0.0
+    assert egg["kept_rate_oracle"] == 1.0 and egg["held_rate_oracle"] == 0.0 and egg["mean_label_m"] == -0.005
 
 
 def test_the_height_validation_counts_kept_grasps():

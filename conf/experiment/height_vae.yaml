@@ -3,7 +3,7 @@
 #   python train.py +experiment=height_vae                           (bench dataset, built once)
 #   python train.py +experiment=height_vae data.path=data/height.h5 trainer.max_epochs=100
 defaults:
-  - override /data: height_bench
+  - override /data: height_vae_bench
   - override /model: null
   - override /callbacks: null
 

@@ -1,7 +1,8 @@
 """The best-height dataset, simulated on the MuJoCo bench.
 
 Each scene holds one object (``tvgd.height.objects``) at a random pose under a random light. The
-camera's RGB-D image is rendered (depth with sensor noise; clear objects leave the table in it),
+camera's RGB-D image is rendered (depth with sensor noise; a clear object is read in patches,
+``transparent_seen`` of its pixels, and the camera sees the table through the rest),
 and top-down grasp candidates (x, y, theta) come from the bench's ground truth: across the
 object's narrowest horizontal side, at offsets along it, with angle noise. For each candidate:
 
@@ -9,9 +10,12 @@ object's narrowest horizontal side, at offsets along it, with angle noise. For e
 2. the grasp is executed at the 5 heights z_i + ``offsets`` (+2 ... -2 cm): close with the fixed
    grip force, read both pads' optical tactile images once the grip has closed, lift, shake;
 3. the contact area epsilon of each pad (``tvgd.tactile.ContactArea``: the fitted ellipse's area,
-   0 without one); the best height is the one with the largest combined epsilon of both pads
-   (none when no height touched: such candidates are kept, with ``best = -1``, but not learnt from);
+   0 without one); the label (``height_label``): by default the epsilon-weighted best of the
+   heights that held, ``label="argmax"`` the paper's largest epsilon whatever the outcome
+   (candidates without one are kept, with ``best = -1`` and a NaN target, but not learnt from);
 4. the grasp's 7-channel image patch (``patches.grasp_patch``) and the target z_c - z_i.
+
+With ``sweep=False`` no grasp is tried: the file holds the patches only (the patch VAE's data).
 
 Every height's outcome is kept, so the same file serves the epsilon validation study. Scenes are
 simulated in chunks, one process per core, resumable and shardable (``tvgd.parallel.build_in_chunks``);
@@ -32,40 +36,44 @@ from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..parallel import build_in_chunks
 from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig
 from ..sim.depth_noise import DepthNoise
-from ..sim.episodes import OUTCOMES, WorldGrasp, height_sweep
+from ..sim.episodes import OUTCOMES, Outcome, WorldGrasp, height_sweep
 from ..sim.grasp_sampling import narrowest_side, support_width
 from ..sim.render import process_renderer
 from ..sim.scenes import random_scene
 from ..tactile.contact import CONTACT_AREA_VERSION, ContactArea
 from ..tactile.optical import background_image
-from .objects import HEIGHT_OBJECTS, TRAINING_OBJECTS, height_object
+from .objects import ALL_OBJECTS, DIFFICULT_OBJECTS, TRAINING_OBJECTS, height_object
 from .patches import PATCH_CHANNELS, ImageGrasp, grasp_patch, initial_height
 
 CHUNK = 4             # scenes per task and per file in OUT.parts/
+NOT_TRIED = -1        # the outcome of a height that a patches-only dataset did not grasp at
 TACTILE_SIZE = (240, 320)
 
 
 @dataclass(frozen=True)
 class HeightDatasetSettings:
-    objects: tuple = tuple(TRAINING_OBJECTS)
+    objects: tuple = tuple(TRAINING_OBJECTS) + tuple(DIFFICULT_OBJECTS)
     n_scenes: int = 200
     candidates_per_scene: int = 4
     offsets: tuple = (0.02, 0.01, 0.0, -0.01, -0.02)   # heights tried around z_i (m)
     grip_force: float = 5.0            # N per finger, the gripper's fixed force
-    grasp_depth: float = 0.01          # heuristic: the pads' centre this far below the strip's highest point
+    grasp_depth: float = 0.02          # heuristic: the pads' centre this far below the strip's highest point (calibrated)
     clearance: float = 0.012           # heuristic: the fingertips at least this far above the table
     depth_noise: float = 0.0008        # std of the depth camera's noise (m)
+    transparent_seen: float = 0.5      # share of a clear object's pixels the depth camera reads (the rest: the table)
     image_size: tuple = (336, 336)
     patch_size: int = 32               # patch pixels per side
     patch_metres: float = 0.08         # the patch's side on the table (m)
     pad_grid: tuple = (16, 16)         # taxels of each pad: the optical image is made from them
     contact_area: dict = field(default_factory=lambda: {"relative": 0.15})  # ContactArea parameters
+    label: str = "held"                # the best height: "held" (heights that held) or "argmax" (height_label)
+    sweep: bool = True                 # False: patches only, no grasps (the patch VAE's training data)
     seed: int = 0
 
     def __post_init__(self):
-        unknown = [o for o in self.objects if o not in HEIGHT_OBJECTS]
+        unknown = [o for o in self.objects if o not in ALL_OBJECTS]
         if unknown or not self.objects:
-            raise SettingsError(f"objects must be among {sorted(HEIGHT_OBJECTS)}, got {list(self.objects)}")
+            raise SettingsError(f"objects must be among {sorted(ALL_OBJECTS)}, got {list(self.objects)}")
         checks = [(self.n_scenes >= 1, "n_scenes", "at least 1"),
                   (self.candidates_per_scene >= 1, "candidates_per_scene", "at least 1"),
                   (len(self.offsets) >= 2, "offsets", "at least two heights"),
@@ -75,7 +83,9 @@ class HeightDatasetSettings:
                    f"in (0, {GripperConfig().max_force:g}] N"),
                   (self.clearance >= 0, "clearance", "0 or more"),
                   (self.depth_noise >= 0, "depth_noise", "0 or more (metres)"),
-                  (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)")]
+                  (0 <= self.transparent_seen <= 1, "transparent_seen", "a share in [0, 1]"),
+                  (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)"),
+                  (self.label in LABELS, "label", f"one of {LABELS}")]
         check_settings(self, checks)
         allowed = set(inspect.signature(ContactArea).parameters) - {"base", "strict"}
         if not isinstance(self.contact_area, dict) or set(self.contact_area) - allowed:
@@ -150,10 +160,51 @@ def best_height(epsilon: np.ndarray) -> int:
     return int(np.argmax(total)) if total.max() > 0 else -1
 
 
+LABELS = ("held", "argmax")
+NEAR_BEST = 0.9        # "held" label: heights whose epsilon is within 10% of the best one's share the label
+
+
+def height_label(offsets, outcome, epsilon, method: str = "held") -> tuple[int, float]:
+    """(index of the best height, the correction z_c - z_i in m) of one swept candidate; (-1, NaN)
+    when it has none.
+
+    ``argmax`` (the source paper's): the height with the largest combined epsilon, whatever its
+    outcome. ``held``: only heights whose grasp held the object through the lift and the shake
+    count. The best of them is the one with the largest epsilon, and the label is the
+    epsilon-weighted mean of the run of held heights around it whose epsilon is within 10% of the
+    best's. A pad flat on a face gives about the same epsilon over a range of heights, and a
+    parabola through such a flat top has next to no curvature, so its peak lands anywhere; the
+    weighted mean moves smoothly with the epsilons, turns a toss-up between two heights into their
+    midpoint and never leaves the heights that held. Held heights without any ellipse weigh alike."""
+    if method not in LABELS:
+        raise SettingsError(f"label must be one of {LABELS}, got {method!r}")
+    offsets, total = np.asarray(offsets, dtype=np.float64), np.asarray(epsilon, dtype=np.float64).sum(axis=-1)
+    if method == "argmax":
+        best = best_height(epsilon)
+        return best, (float(offsets[best]) if best >= 0 else float("nan"))
+    ok = np.asarray(outcome) == OUTCOMES.index(Outcome.HELD)
+    if not ok.any():
+        return -1, float("nan")
+    order = np.argsort(-offsets)                       # the heights from the highest down
+    ok, score = ok[order], total[order]
+    best = int(np.argmax(np.where(ok, score, -1.0)))
+    near = lambda k: ok[k] and score[k] >= NEAR_BEST * score[best]   # noqa: E731
+    lo = hi = best
+    while lo > 0 and near(lo - 1):
+        lo -= 1
+    while hi < len(ok) - 1 and near(hi + 1):
+        hi += 1
+    run = slice(lo, hi + 1)
+    weights = score[run] if score[best] > 0 else np.ones(hi - lo + 1)
+    return int(order[best]), float(np.average(offsets[order][run], weights=weights))
+
+
 def observe(bench: Bench, s: HeightDatasetSettings, rng: np.random.Generator):
-    """The camera's view: RGB and the height map (with depth noise)."""
-    rgb, depth = process_renderer(s.image_size).render(bench)
-    depth = DepthNoise(sigma=s.depth_noise).apply(depth, bench.config.camera.intrinsics[0, 0], rng)
+    """The camera's view: RGB and the height map (with depth noise; clear objects read in patches)."""
+    rgb, depth, surface = process_renderer(s.image_size).render_clear(bench)
+    camera = DepthNoise(sigma=s.depth_noise, transparent_seen=s.transparent_seen)
+    clear = depth - surface > 1e-4
+    depth = camera.apply(depth, bench.config.camera.intrinsics[0, 0], rng, transparent=clear, surface=surface)
     return rgb, height_map(depth, bench.config.camera)
 
 
@@ -178,10 +229,14 @@ def simulate_scene(s: HeightDatasetSettings, index: int) -> list[dict]:
     for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         heights = z_i + np.asarray(s.offsets)
-        swept = try_heights(bench, grasp, heights, s, area)
-        best = best_height(swept["epsilon"])
+        if s.sweep:
+            swept = try_heights(bench, grasp, heights, s, area)
+        else:                              # patches only (the VAE's data): no height is tried
+            swept = {"outcome": np.full(len(heights), NOT_TRIED, np.int8),
+                     "epsilon": np.zeros((len(heights), 2), np.float32)}
+        best, target = height_label(s.offsets, swept["outcome"], swept["epsilon"], s.label)
         rows.append({"patch": patch.astype(np.float16), "z_initial": z_i, "heights": heights.astype(np.float32),
-                     **swept, "best": best, "target": np.float32(s.offsets[best]) if best >= 0 else np.float32(np.nan),
+                     **swept, "best": best, "target": np.float32(target),
                      "object": name, "scene": index, "grasp": np.array([grasp.x, grasp.y, grasp.yaw, grasp.opening],
                                                                         dtype=np.float32),
                      "object_top": top})
@@ -254,8 +309,10 @@ class HeightDataset:
         return len(self.best)
 
 
-def load_height_dataset(path) -> HeightDataset:
-    """Read a file written by ``build_height_dataset``; a file of another kind is refused by name."""
+def load_height_dataset(path, label: str | None = None) -> HeightDataset:
+    """Read a file written by ``build_height_dataset``; a file of another kind is refused by name.
+    With ``label`` ("held" or "argmax"), ``best`` and ``target`` are recomputed from the stored
+    outcomes and epsilons by that rule (``height_label``), whichever rule the file was built with."""
     import h5py
     path = Path(path)
     if not path.is_file():
@@ -270,6 +327,14 @@ def load_height_dataset(path) -> HeightDataset:
         d = {k: f[k][()] for k in _FIELDS}
         names = np.array([o.decode() if isinstance(o, bytes) else str(o) for o in f["object"][()]])
         settings = json.loads(f.attrs.get("settings", "{}"))
+    if label is not None and label != settings.get("label", "argmax"):
+        if label not in LABELS:
+            raise SettingsError(f"label must be one of {LABELS}, got {label!r}")
+        offsets = settings.get("offsets") or (d["heights"][0] - d["z_initial"][0]).tolist()
+        labelled = [height_label(offsets, o, e, label) for o, e in zip(d["outcome"], d["epsilon"])]
+        d["best"] = np.array([b for b, _ in labelled], dtype=d["best"].dtype)
+        d["target"] = np.array([t for _, t in labelled], dtype=np.float32)
+        settings = {**settings, "label": label}
     return HeightDataset(patch=d["patch"].astype(np.float32), z_initial=d["z_initial"], heights=d["heights"],
                          outcome=d["outcome"], epsilon=d["epsilon"], best=d["best"], target=d["target"], object=names,
                          scene=d["scene"], settings=settings)

@@ -1,17 +1,29 @@
 """The objects of the grasp-height experiments.
 
-The training objects are everyday shapes, several of them round (fruit, lying bottles), where a
-grasp near the top squeezes the object out of the fingers. The difficult test objects are kept
-out of training, as in the source paper: a flat plate a few millimetres high (the fingertips must
-nearly touch the table), a ball (curved all round), and clear plastic objects, which a depth
-camera does not see (it reads the table behind them).
+The ordinary objects are everyday shapes, several of them round (fruit, lying bottles), where a
+grasp near the top squeezes the object out of the fingers. The difficult objects each defeat the
+depth heuristic in their own way, so that no one constant correction fixes them all:
+
+- ``thin_plate``, 6-10 mm high: the fingertips must nearly touch the table, below the heuristic's
+  safety clearance (it grasps too high);
+- ``ball``, a smooth plastic ball: curved all round, its top is the wrong place to grasp; above
+  the equator the pads' edges squeeze it out of the hand (it needs lower, by its radius);
+- ``clear_box`` and ``clear_bottle``: clear plastic, which the depth camera reads only in patches
+  (``HeightDatasetSettings.transparent_seen``), the rest of their pixels seeing the table;
+- ``capped_tin``, a tin under a thin lid that overhangs it: the heuristic's grasp lands on the
+  lid's edge.
+
+``VAE_OBJECTS`` are other objects again, for the patch VAE, which is trained on scenes of objects
+that the height study never uses.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
-from ..sim.objects import MATERIALS, Material, SimObject, random_object
+import numpy as np
+
+from ..sim.objects import MATERIALS, Material, SimObject, compound_volume, random_object, with_random_physics
 from ..errors import SettingsError
 
 # name -> (material, shape, transparent)
@@ -26,24 +38,60 @@ TRAINING_OBJECTS: dict[str, tuple[Material, str, bool]] = {
 }
 DIFFICULT_OBJECTS: dict[str, tuple[Material, str, bool]] = {
     "thin_plate": (Material("thin_plate", 2700, 0.5, 1e6, (0.7, 0.72, 0.75, 1), ("box",), (0.03, 0.045)), "box", False),
-    "ball": (MATERIALS["tennis_ball"], "sphere", False),
+    "ball": (Material("smooth_ball", 700, 0.3, 2e5, (0.85, 0.2, 0.6, 1), ("sphere",), (0.03, 0.042)), "sphere", False),
     "clear_box": (Material("clear_box", 400, 0.45, 2e5, (0.8, 0.9, 0.95, 1), ("box",), (0.025, 0.04)), "box", True),
     "clear_bottle": (Material("clear_bottle", 400, 0.4, 6e4, (0.8, 0.9, 0.95, 1), ("cylinder",), (0.025, 0.035)),
                      "cylinder", True),
+    "capped_tin": (Material("capped_tin", 1200, 0.4, 5e5, (0.75, 0.6, 0.3, 1), ("mesh",), (0.02, 0.03)), "mesh", False),
+}
+# the patch VAE's objects: none of them is in the height study
+VAE_OBJECTS: dict[str, tuple[Material, str, bool]] = {
+    "toy": (MATERIALS["rubber_toy"], "mesh", False),
+    "metal_part": (MATERIALS["metal_part"], "box", False),
+    "long_block": (MATERIALS["long_block"], "box", False),
+    "tennis_ball": (MATERIALS["tennis_ball"], "sphere", False),
+    "standing_bottle": (MATERIALS["plastic_bottle"], "cylinder", False),
+    "card": (Material("card", 1200, 0.5, 1e6, (0.9, 0.85, 0.7, 1), ("box",), (0.035, 0.05)), "box", False),
+    "clear_cup": (Material("clear_cup", 300, 0.4, 1e5, (0.85, 0.9, 0.95, 1), ("cylinder",), (0.03, 0.04)),
+                  "cylinder", True),
+    "lidded_box": (Material("lidded_box", 500, 0.5, 2e5, (0.4, 0.3, 0.7, 1), ("mesh",), (0.025, 0.035)), "mesh", False),
 }
 HEIGHT_OBJECTS = {**TRAINING_OBJECTS, **DIFFICULT_OBJECTS}
+ALL_OBJECTS = {**HEIGHT_OBJECTS, **VAE_OBJECTS}
 PLATE_THICKNESS = (0.003, 0.005)    # half-heights of the thin plate (m): 6-10 mm high
+CARD_THICKNESS = (0.002, 0.004)     # the VAE's thin card
+LID = {"half_thickness": (0.002, 0.0035), "overhang": (0.008, 0.012)}   # a capped object's lid (m)
+
+
+def _box_vertices(lo, hi) -> np.ndarray:
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+def capped(rng, material: Material) -> SimObject:
+    """A box-shaped body under a thin lid that overhangs it on every side, as two convex parts;
+    the bounding box is centred on the origin (it rests on its -z face)."""
+    r = rng.uniform(*material.size_range)
+    body = np.array([r, r * rng.uniform(0.6, 1.0), r * rng.uniform(0.8, 1.3)])      # half-sizes
+    lid_half, over = rng.uniform(*LID["half_thickness"]), rng.uniform(*LID["overhang"])
+    top = body[2] + lid_half                   # half the object's height
+    parts = (_box_vertices([-body[0], -body[1], -top], [body[0], body[1], top - 2 * lid_half]),
+             _box_vertices([-body[0] - over, -body[1] - over, top - 2 * lid_half], [body[0] + over, body[1] + over, top]))
+    vertices = np.concatenate(parts)
+    return with_random_physics(rng, material, "mesh", tuple(np.abs(vertices).max(axis=0)), compound_volume(parts),
+                               vertices, parts)
 
 
 def height_object(rng, name: str) -> SimObject:
-    """A random instance of one of ``HEIGHT_OBJECTS``."""
-    if name not in HEIGHT_OBJECTS:
-        raise SettingsError(f"unknown object {name!r}; the height objects are {sorted(HEIGHT_OBJECTS)}")
-    material, shape, transparent = HEIGHT_OBJECTS[name]
-    obj = random_object(rng, material, shape)
+    """A random instance of one of ``HEIGHT_OBJECTS`` or ``VAE_OBJECTS``."""
+    if name not in ALL_OBJECTS:
+        raise SettingsError(f"unknown object {name!r}; the height objects are {sorted(HEIGHT_OBJECTS)} and the "
+                            f"VAE's {sorted(VAE_OBJECTS)}")
+    material, shape, transparent = ALL_OBJECTS[name]
+    obj = capped(rng, material) if name in ("capped_tin", "lidded_box") else random_object(rng, material, shape)
     changes = {"material": name, "transparent": transparent}
-    if name == "thin_plate":
-        half_height = float(rng.uniform(*PLATE_THICKNESS))
+    thin = {"thin_plate": PLATE_THICKNESS, "card": CARD_THICKNESS}.get(name)
+    if thin:
+        half_height = float(rng.uniform(*thin))
         size = (obj.size[0], obj.size[1], half_height)
         changes.update(size=size, com_offset=(0.0, 0.0, 0.0),
                        mass=float(material.density * 8 * size[0] * size[1] * size[2]))

@@ -48,16 +48,29 @@ class PatchVAE(nn.Module):
         return self.decode(z), mean, log_var
 
 
-def save_patch_vae(vae: PatchVAE, path) -> Path:
-    """Weights as ``.safetensors`` with the architecture as plain JSON in its metadata."""
+def save_patch_vae(vae: PatchVAE, path, training_data: dict | None = None) -> Path:
+    """Weights as ``.safetensors`` with the architecture as plain JSON in its metadata, and what
+    it was trained on (``training_data``: the dataset's seed and object names), so that a study
+    can check that the VAE never saw its scenes (``patch_vae_training_data``)."""
     from safetensors.torch import save_file
 
     from ..io.atomic import atomic_path
     path = Path(path)
     state = {k: v.detach().cpu().contiguous() for k, v in vae.state_dict().items()}
+    metadata = {"patch_vae": json.dumps(vae.config)}
+    if training_data is not None:
+        metadata["training_data"] = json.dumps(training_data)
     with atomic_path(path, suffix=".safetensors") as tmp:
-        save_file(state, str(tmp), metadata={"patch_vae": json.dumps(vae.config)})
+        save_file(state, str(tmp), metadata=metadata)
     return path
+
+
+def patch_vae_training_data(path) -> dict | None:
+    """The ``training_data`` a VAE file records (None when it records none)."""
+    from safetensors import safe_open
+    with safe_open(str(path), "pt") as f:
+        meta = f.metadata() or {}
+    return json.loads(meta["training_data"]) if "training_data" in meta else None
 
 
 def load_patch_vae(path) -> PatchVAE:

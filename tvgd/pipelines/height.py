@@ -45,6 +45,8 @@ def height_data_settings(d: DictConfig):
                                  image_size=setting(d, "image_size", (tuple, int)),
                                  patch_size=setting(d, "patch_size", int), patch_metres=setting(d, "patch_metres", float),
                                  pad_grid=setting(d, "pad_grid", (tuple, int)), contact_area=area,
+                                 transparent_seen=setting(d, "transparent_seen", float),
+                                 label=str(d.get("label", "held")), sweep=bool(d.get("sweep", True)),
                                  seed=setting(d, "seed", int))
 
 
@@ -54,21 +56,24 @@ def default_dataset_path(cache_dir, s) -> Path:
     import hashlib
 
     from ..sim.bench import PHYSICS_VERSION
-    digest = hashlib.sha1(json.dumps(asdict(s), sort_keys=True, default=list).encode()).hexdigest()[:10]
+    # the label is computed from the stored outcomes on loading: files of either label are the same
+    recorded = {k: v for k, v in asdict(s).items() if k != "label"}
+    digest = hashlib.sha1(json.dumps(recorded, sort_keys=True, default=list).encode()).hexdigest()[:10]
     return Path(cache_dir) / f"height_{s.n_scenes}x{s.candidates_per_scene}_{digest}_p{PHYSICS_VERSION}.h5"
 
 
 def load_dataset(cfg: DictConfig):
     from ..height.dataset import build_height_dataset, load_height_dataset
     d = cfg.data
+    label = str(d.get("label", "held"))
     if d.get("path"):
-        return load_height_dataset(d.path)
+        return load_height_dataset(d.path, label=label)
     s = height_data_settings(d)
     path = default_dataset_path(cfg.paths.cache_dir, s)
     if not path.is_file():
         log.info("simulating the height dataset (%d scenes) into %s; this happens once", s.n_scenes, path)
     build_height_dataset(path, s, workers=cfg.get("workers"), progress=cfg.get("progress", True))
-    return load_height_dataset(path)
+    return load_height_dataset(path, label=label)
 
 
 def scene_split(scenes: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -114,12 +119,35 @@ def run_height_vae(cfg: DictConfig) -> dict:
     if best:
         state = torch.load(best, map_location="cpu", weights_only=True)["state_dict"]
         module.load_state_dict(state)
-    path = save_patch_vae(module.vae, out_dir / "vae.safetensors")
+    path = save_patch_vae(module.vae, out_dir / "vae.safetensors", training_data=vae_training_data(data))
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     summary = {"vae": str(path), "best_checkpoint": best or None, "train_patches": len(train_rows),
                "val_patches": len(val_rows), "metrics": metrics}
     write_text_atomic(out_dir / "metrics.json", json.dumps(summary, indent=1))
     return {"output_dir": str(out_dir), **summary}
+
+
+def vae_training_data(data) -> dict:
+    """What a VAE records of its training data: the dataset's seed and its objects."""
+    return {"seed": data.settings.get("seed"), "objects": sorted(set(data.object.tolist())),
+            "scenes": int(len(np.unique(data.scene)))}
+
+
+def check_vae_apart(vae_path, study_objects, study_seeds) -> None:
+    """Refuse a VAE that was trained on any of the study's objects or on its seed streams (the
+    scenes of a seed are the same for every run): the study's patches must be new to the VAE."""
+    from ..models.patch_vae import patch_vae_training_data
+    trained = patch_vae_training_data(vae_path)
+    if trained is None:
+        raise SettingsError(f"{vae_path}: the VAE does not record what it was trained on, so it cannot be shown to be "
+                            "apart from the study's scenes; train it again with python train.py +experiment=height_vae")
+    shared = sorted(set(trained.get("objects", [])) & set(study_objects))
+    if shared:
+        raise SettingsError(f"{vae_path}: the VAE was trained on objects of this study ({', '.join(shared)}); train it on "
+                            "other objects (data/height_vae_bench)")
+    if trained.get("seed") is not None and trained["seed"] in set(study_seeds):
+        raise SettingsError(f"{vae_path}: the VAE was trained on seed {trained['seed']}, one of this study's seed "
+                            f"streams {sorted(set(study_seeds))}; give its data another seed")
 
 
 def check_config_vae(cfg: DictConfig) -> None:
@@ -133,7 +161,7 @@ def check_config_vae(cfg: DictConfig) -> None:
 def run_height_regressor(cfg: DictConfig) -> dict:
     from ..height import evaluation, regression, validation
     from ..height.dataset import settings_from_dict
-    from ..height.objects import HEIGHT_OBJECTS
+    from ..height.objects import ALL_OBJECTS
     from ..models.patch_vae import load_patch_vae
     from ..parallel import ordered_map
     from ..height.corrector import encode, make_height_corrector, save_height_corrector
@@ -146,14 +174,29 @@ def run_height_regressor(cfg: DictConfig) -> dict:
         raise SettingsError(f"final_regressor must be 'best' or one of {list(names)}, got {final!r}")
     ev = cfg.evaluation
     for name in list(ev.seen) + list(ev.difficult):
-        if name not in HEIGHT_OBJECTS:
+        if name not in ALL_OBJECTS:
             raise SettingsError(f"evaluation object {name!r} is unknown; the height objects are "
-                                f"{sorted(HEIGHT_OBJECTS)}")
+                                f"{sorted(ALL_OBJECTS)}")
     vae = load_patch_vae(cfg.vae_path)
     data = load_dataset(cfg)
+    if not data.settings.get("sweep", True):
+        raise SettingsError("the height dataset holds patches only (sweep=false: the VAE's data); the regressor study "
+                            "needs a dataset whose candidates were grasped at every height")
+    eval_objects = list(ev.seen) + list(ev.difficult)
+    check_vae_apart(cfg.vae_path, set(data.object.tolist()) | set(eval_objects),
+                    {data.settings.get("seed"), setting(ev, "seed", int)} - {None})
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     progress, workers, seed = cfg.get("progress", True), cfg.get("workers"), int(cfg.seed)
+    difficult = set(ev.difficult)
+
+    # how far the heuristic is from the labels, per object, and the grasp depth that removes its bias
+    from ..height import calibration
+    per_object = calibration.corrections(data)
+    ordinary = [n for n in dict.fromkeys(data.object.tolist()) if n not in difficult]
+    calibrated = calibration.heuristic_calibration(data, ordinary) if ordinary else None
+    write_text_atomic(out_dir / "corrections.md", calibration.markdown(per_object, difficult))
+    write_text_atomic(out_dir / "corrections.json", json.dumps({**per_object, "calibration": calibrated}, indent=1))
 
     # Tables I, II and Figure 10: does the contact area predict whether a grasp keeps the object?
     t = validation.grasp_table(data)
@@ -163,7 +206,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     validation.epsilon_boxplot(t, out_dir / "epsilon_boxplot.png")
 
     # Figure 11: the regressors on the VAE's latent means, target in cm
-    usable = data.best >= 0
+    usable = np.isfinite(data.target)                  # candidates with no held height are not regressed on
     x = encode(vae, data.patch[usable])
     y = data.target[usable]                                           # m
     study = regression.regressor_study(x, y, data.scene[usable], names, setting(cfg, "folds", int), seed, workers,
@@ -184,20 +227,20 @@ def run_height_regressor(cfg: DictConfig) -> dict:
                                                            if r["regressor"] == n]} for n in names},
                "baseline_mae_m": {"folds": study["baseline"]["folds"],
                                   "mean": study["baseline"]["mean"]}, "grasps": int(usable.sum()),
-               "no_contact_at_any_height": int((~usable).sum()), "final_regressor": chosen,
-               "epsilon_confusion": conf}
+               "label": data.settings.get("label", "argmax"), "no_label": int((~usable).sum()),
+               "final_regressor": chosen, "epsilon_confusion": conf, "heuristic_calibration": calibrated,
+               "correction_spread_m": per_object["spread_of_medians_m"]}
 
     # Table III: with vs without the correction, on new scenes
     result = {"output_dir": str(out_dir), "table": table, "epsilon": validation.markdown(conf, objects),
-              "model": str(model_path)}
+              "corrections": calibration.markdown(per_object, difficult), "model": str(model_path)}
     n_eval = setting(ev, "scenes_per_object", int)
     if n_eval > 0:
         s = settings_from_dict({**data.settings, "candidates_per_scene": setting(ev, "candidates_per_scene", int)})
-        tasks = evaluation.evaluation_tasks(s, list(ev.seen) + list(ev.difficult), n_eval, setting(ev, "seed", int),
+        tasks = evaluation.evaluation_tasks(s, eval_objects, n_eval, setting(ev, "seed", int),
                                             model_path.resolve(), float(np.median(y)))
         rows = [r for scene in ordered_map(evaluation.evaluate_scene, tasks, workers, desc="with / without correction",
                                            unit="scene", progress=progress) for r in scene]
-        difficult = set(ev.difficult)
         summary = evaluation.summarise(rows, difficult)
         result["evaluation"] = evaluation.markdown(summary, difficult)
         write_text_atomic(out_dir / "evaluation.md", result["evaluation"])
