@@ -386,3 +386,50 @@ def test_the_vae_must_be_trained_apart_from_the_study(tmp_path):
     study = set(r.data.objects) | set(r.evaluation.seen) | set(r.evaluation.difficult)
     assert not set(v.data.objects) & study and not v.data.sweep and r.data.sweep
     assert v.data.seed not in {r.data.seed, r.evaluation.seed}
+
+
+def test_an_image_grasp_goes_to_the_table_and_back():
+    from tvgd.grasp import Grasp
+    from tvgd.height.dataset import image_grasp, world_grasp
+    from tvgd.sim.bench import Bench, PlacedObject, Scene
+    from tvgd.height.objects import height_object
+    s = small_settings(image_size=(128, 128))
+    bench = Bench(Scene((PlacedObject(height_object(np.random.default_rng(0), "brick"), (0.0, 0.0)),)),
+                  s.bench_config())
+    g = Grasp((70.0, 50.0), np.deg2rad(30), 30.0, 10.0)
+    w = world_grasp(bench, g)
+    back = image_grasp(bench, w)
+    assert back.center == pytest.approx(g.center, abs=1e-6) and back.opening == pytest.approx(30.0, rel=1e-6)
+    # the image's angles run from +x towards the rows below, a Grasp's towards the rows above
+    assert np.cos(2 * (back.angle + g.angle)) == pytest.approx(1.0)
+
+
+def test_candidates_can_come_from_a_trained_grasp_network(tmp_path):
+    import torch
+
+    from tvgd.height.dataset import make_scene, observe, planner_candidates, scene_candidates
+    from tvgd.models import GGCNN
+    from tvgd.planning import GraspPlanner
+    from tvgd.sim.bench import Bench
+    torch.manual_seed(0)
+    state = {f"net.{k}": v for k, v in GGCNN(inputs="rgbd").state_dict().items()}
+    state["net.heads.q.bias"] += 1.0          # an untrained network whose quality clears the detection threshold
+    ckpt = tmp_path / "ggcnn.ckpt"
+    torch.save({"state_dict": state, "hyper_parameters": {"net_config": {"name": "ggcnn", "inputs": "rgbd"},
+                                                          "data_settings": {"output_size": 96}}}, ckpt)
+    s = small_settings(objects=("brick",), candidates="planner", ckpt_path=str(ckpt), candidates_per_scene=2)
+    scene, rng, _ = make_scene(s, 0)
+    bench = Bench(scene, s.bench_config())
+    rgb, hmap = observe(bench, s, rng)
+    grasps = scene_candidates(bench, rng, rgb, hmap, s)
+    planned = GraspPlanner.from_checkpoint(ckpt, device="cpu").plan(
+        rgb, (bench.config.camera.height - hmap).astype(np.float32), n_grasps=2)
+    assert len(grasps) == len(planned) >= 1
+    assert grasps == planner_candidates(bench, rgb, hmap, str(ckpt), 2)
+    from tvgd.height.dataset import image_grasp
+    for g, p in zip(grasps, planned):         # the network's own grasps, on the table
+        assert image_grasp(bench, g).center == pytest.approx(p.center, abs=1e-4)
+    with pytest.raises(ValueError, match="ckpt_path"):
+        small_settings(candidates="planner")
+    with pytest.raises(ValueError, match="no such checkpoint"):
+        small_settings(candidates="planner", ckpt_path=str(tmp_path / "none.ckpt"))

@@ -7,7 +7,7 @@ n_scenes: 300            # one object per scene, each object equally often
 candidates_per_scene: 4  # ground-truth top-down grasps (x, y, theta) per scene
 offsets: [0.02, 0.01, 0.0, -0.01, -0.02]   # heights tried around the heuristic z_i (m)
 grip_force: 5.0          # N per finger
-grasp_depth: 0.02        # heuristic: the pads' centre this far below the highest point in the strip (m), calibrated
+grasp_depth: 0.025       # heuristic: the pads' centre this far below the highest point in the strip (m), calibrated
 clearance: 0.012         # heuristic: the fingertips at least this far above the table (m)
 depth_noise: 0.0008      # m, std of the depth camera's noise
 transparent_seen: 0.5    # share of a clear object's pixels the depth camera reads (the others see the table)
@@ -18,5 +18,7 @@ pad_grid: [16, 16]       # taxels per pad, from which the optical tactile images
 contact_area:            # tvgd.tactile.ContactArea parameters for the bench's synthesised images
   relative: 0.15
 label: held              # the best height: held (epsilon-weighted, heights that held only) or argmax (the paper's)
+candidates: ground_truth # or planner: the grasp network's best grasps (ckpt_path=... its checkpoint), as the paper's GR-ConvNet
+ckpt_path: null
 sweep: true              # false: patches only, no grasps (the VAE's data, data/height_vae_bench)
 seed: 0

@@ -46,6 +46,7 @@ from .objects import ALL_OBJECTS, DIFFICULT_OBJECTS, TRAINING_OBJECTS, height_ob
 from .patches import PATCH_CHANNELS, ImageGrasp, grasp_patch, initial_height
 
 CHUNK = 4             # scenes per task and per file in OUT.parts/
+CANDIDATES = ("ground_truth", "planner")
 NOT_TRIED = -1        # the outcome of a height that a patches-only dataset did not grasp at
 TACTILE_SIZE = (240, 320)
 
@@ -57,7 +58,7 @@ class HeightDatasetSettings:
     candidates_per_scene: int = 4
     offsets: tuple = (0.02, 0.01, 0.0, -0.01, -0.02)   # heights tried around z_i (m)
     grip_force: float = 5.0            # N per finger, the gripper's fixed force
-    grasp_depth: float = 0.02          # heuristic: the pads' centre this far below the strip's highest point (calibrated)
+    grasp_depth: float = 0.025         # heuristic: the pads' centre this far below the strip's highest point (calibrated)
     clearance: float = 0.012           # heuristic: the fingertips at least this far above the table
     depth_noise: float = 0.0008        # std of the depth camera's noise (m)
     transparent_seen: float = 0.5      # share of a clear object's pixels the depth camera reads (the rest: the table)
@@ -68,6 +69,8 @@ class HeightDatasetSettings:
     contact_area: dict = field(default_factory=lambda: {"relative": 0.15})  # ContactArea parameters
     label: str = "held"                # the best height: "held" (heights that held) or "argmax" (height_label)
     sweep: bool = True                 # False: patches only, no grasps (the patch VAE's training data)
+    candidates: str = "ground_truth"   # or "planner": the best grasps of the trained network at ckpt_path
+    ckpt_path: str | None = None       # a grasp network's checkpoint, for candidates="planner"
     seed: int = 0
 
     def __post_init__(self):
@@ -85,8 +88,14 @@ class HeightDatasetSettings:
                   (self.depth_noise >= 0, "depth_noise", "0 or more (metres)"),
                   (0 <= self.transparent_seen <= 1, "transparent_seen", "a share in [0, 1]"),
                   (self.patch_size >= 8 and self.patch_metres > 0, "patch_size", "at least 8 (and patch_metres > 0)"),
-                  (self.label in LABELS, "label", f"one of {LABELS}")]
+                  (self.label in LABELS, "label", f"one of {LABELS}"),
+                  (self.candidates in CANDIDATES, "candidates", f"one of {CANDIDATES}"),
+                  (self.candidates != "planner" or bool(self.ckpt_path), "ckpt_path",
+                   "a grasp network's checkpoint when candidates is 'planner'")]
         check_settings(self, checks)
+        if self.candidates == "planner" and not Path(self.ckpt_path).is_file():
+            raise SettingsError(f"ckpt_path {self.ckpt_path}: no such checkpoint (train a grasp network with "
+                                "python train.py +experiment=ggcnn)")
         allowed = set(inspect.signature(ContactArea).parameters) - {"base", "strict"}
         if not isinstance(self.contact_area, dict) or set(self.contact_area) - allowed:
             raise SettingsError(f"contact_area must map ContactArea parameters ({', '.join(sorted(allowed))}) to "
@@ -130,6 +139,45 @@ def candidate_grasps(bench: Bench, rng: np.random.Generator, n: int) -> list[Wor
         opening = float(min(support_width(bench, 0, direction) + 0.01, g.widest_grasp_opening))
         out.append(WorldGrasp(float(xy[0]), float(xy[1]), 0.0, float(np.arctan2(direction[1], direction[0])), opening))
     return out
+
+
+def world_grasp(bench: Bench, grasp) -> WorldGrasp:
+    """An image grasp (``tvgd.grasp.Grasp``: centre, angle, opening in pixels) on the table plane:
+    its centre and the ends of its opening back-projected to z = 0 (the heuristic sets z)."""
+    cam = bench.config.camera
+    pose, k_inv = cam.camera_to_world, np.linalg.inv(cam.intrinsics)
+    u, v = grasp.center
+    half = np.array([np.cos(grasp.angle), -np.sin(grasp.angle)]) * grasp.opening / 2   # (column, row)
+    points = []
+    for uv in (np.array([u, v]), np.array([u, v]) - half, np.array([u, v]) + half):
+        ray = pose[:3, :3] @ (k_inv @ np.array([uv[0], uv[1], 1.0]))
+        points.append(pose[:3, 3] - pose[2, 3] / ray[2] * ray)
+    centre, a, b = points
+    opening = float(np.clip(np.linalg.norm(b - a), 0.01, bench.config.gripper.widest_grasp_opening))
+    return WorldGrasp(float(centre[0]), float(centre[1]), 0.0, float(np.arctan2(b[1] - a[1], b[0] - a[0])), opening)
+
+
+_PLANNERS: dict = {}
+
+
+def planner_candidates(bench: Bench, rgb: np.ndarray, height_map: np.ndarray, ckpt_path: str, n: int) -> list[WorldGrasp]:
+    """The trained network's ``n`` best grasps in the camera's image, as world grasps (one
+    planner per process and checkpoint)."""
+    import torch
+
+    from ..planning import GraspPlanner
+    if ckpt_path not in _PLANNERS:
+        torch.set_num_threads(1)
+        _PLANNERS[ckpt_path] = GraspPlanner.from_checkpoint(ckpt_path, device="cpu")
+    depth = (bench.config.camera.height - np.asarray(height_map, dtype=np.float64)).astype(np.float32)
+    return [world_grasp(bench, g) for g in _PLANNERS[ckpt_path].plan(rgb, depth, n_grasps=n)]
+
+
+def scene_candidates(bench: Bench, rng: np.random.Generator, rgb, height_map, s: HeightDatasetSettings):
+    """The scene's top-down candidates: the bench's ground truth or the trained network's."""
+    if s.candidates == "planner":
+        return planner_candidates(bench, rgb, height_map, str(s.ckpt_path), s.candidates_per_scene)
+    return candidate_grasps(bench, rng, s.candidates_per_scene)
 
 
 def make_scene(s: HeightDatasetSettings, index: int):
@@ -226,7 +274,7 @@ def simulate_scene(s: HeightDatasetSettings, index: int) -> list[dict]:
     area = ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
     top = bench.object_top(0)             # of the settled object, before any grasp moves it
     rows = []
-    for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
+    for grasp in scene_candidates(bench, rng, rgb, hmap, s):
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         heights = z_i + np.asarray(s.offsets)
         if s.sweep:

@@ -22,8 +22,8 @@ from ..sim.episodes import WorldGrasp, held, kept, run_grasp
 from .corrector import load_height_corrector
 from ..tactile.contact import ContactArea
 from ..tactile.optical import background_image
-from .dataset import (TACTILE_SIZE, HeightDatasetSettings, candidate_grasps, height_label, heuristic_and_patch,
-                      make_scene, observe, settings_from_dict, try_heights)
+from .dataset import (TACTILE_SIZE, HeightDatasetSettings, height_label, heuristic_and_patch, make_scene, observe,
+                      scene_candidates, settings_from_dict, try_heights)
 
 COLUMNS = ("without", "with", "constant", "oracle")
 
@@ -49,7 +49,7 @@ def evaluate_scene(task) -> list[dict]:
     rgb, hmap = observe(bench, s, rng)
     area = ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
     rows = []
-    for grasp in candidate_grasps(bench, rng, s.candidates_per_scene):
+    for grasp in scene_candidates(bench, rng, rgb, hmap, s):
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         # clipped to the heights the dataset tried
         correction = float(np.clip(corrector.predict(patch[None])[0], min(s.offsets), max(s.offsets)))

@@ -47,6 +47,8 @@ def height_data_settings(d: DictConfig):
                                  pad_grid=setting(d, "pad_grid", (tuple, int)), contact_area=area,
                                  transparent_seen=setting(d, "transparent_seen", float),
                                  label=str(d.get("label", "held")), sweep=bool(d.get("sweep", True)),
+                                 candidates=str(d.get("candidates", "ground_truth")),
+                                 ckpt_path=str(d.ckpt_path) if d.get("ckpt_path") else None,
                                  seed=setting(d, "seed", int))
 
 
