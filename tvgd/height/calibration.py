@@ -58,12 +58,14 @@ def corrections(data: HeightDataset) -> dict:
         out[name] = row
     medians = [o["median_m"] for o in out.values() if "median_m" in o]
     spread = float(max(medians) - min(medians)) if medians else None
-    return {"objects": out, "spread_of_medians_m": spread}
+    return {"objects": out, "spread_of_medians_m": spread, "label": data.settings.get("label", "argmax")}
 
 
 def markdown(result: dict, difficult=()) -> str:
-    lines = ["Best-height correction z_c - z_i per object (cm; the label of the heights that held) and how often the "
-             "heuristic's own height held", "",
+    rule = {"held": "the label of the heights that held", "argmax": "the largest epsilon's height"}.get(
+        result.get("label"), "the file's label")
+    lines = [f"Best-height correction z_c - z_i per object (cm; {rule}) and how often the heuristic's own height held",
+             "",
              "| object | kind | grasps | z_i held (%) | z_i on the floor (%) | no height held | median | 25-75% |",
              "|---|---|---|---|---|---|---|---|"]
     for name, o in result["objects"].items():

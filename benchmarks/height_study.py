@@ -1,0 +1,109 @@
+"""The grasp-height study end to end on the bench, with the commands a user runs, and its targets.
+
+    python benchmarks/height_study.py --work data/height_study
+    python benchmarks/height_study.py --work data/height_study --scenes 1000
+
+Steps (each a documented command; a finished dataset or VAE in ``--work`` is reused):
+0. the heuristic's calibration check: the ordinary objects swept in 5 mm steps (84 scenes, seed 7,
+   a stream of its own), whose median label above the floor the calibrated grasp depth should zero;
+1. the study's dataset (``build_height_dataset.py``, ``data/height_bench``: ordinary and difficult objects);
+2. the VAE's patches (``data@_global_=height_vae_bench``: other objects, another seed, no grasps);
+3. the patch VAE (``train.py +experiment=height_vae``);
+4. the regressor study, the corrections per object and Table III (``+experiment=height_regressor``).
+
+Prints and records (``benchmarks/results/height_study.json``): the corrections per object, the
+regressors' MAE, Table III with its control and oracle columns, the targets and the step times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import machine, record_results  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+ORDINARY = "carton,brick,can,bottle_lying,fruit,egg,part"
+FINE_OFFSETS = "0.02,0.015,0.01,0.005,0.0,-0.005,-0.01,-0.015,-0.02"
+
+
+def step(name: str, args: list[str], timings: dict, skip: bool = False) -> None:
+    if skip:
+        timings[name] = "reused"
+        return
+    start = time.perf_counter()
+    r = subprocess.run([sys.executable, *args], cwd=REPO, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"{name} failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    timings[name] = f"{time.perf_counter() - start:.0f} s"
+
+
+def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
+    d, o = evaluation["groups"]["difficult"], evaluation["groups"]["ordinary"]
+    best = min(metrics["regressors"], key=lambda n: metrics["regressors"][n]["mae_m_mean"])
+    mae, base = metrics["regressors"][best]["mae_m_mean"], metrics["baseline_mae_m"]["mean"]
+    rows = [("difficult: learnt − heuristic (kept, points)", "≥ +10", 100 * (d["kept_rate_with"] - d["kept_rate_without"]),
+             d["kept_rate_with"] - d["kept_rate_without"] >= 0.10),
+            ("difficult: learnt − constant (kept, points)", "≥ +5", 100 * (d["kept_rate_with"] - d["kept_rate_constant"]),
+             d["kept_rate_with"] - d["kept_rate_constant"] >= 0.05),
+            ("ordinary: learnt − heuristic (kept, points)", "≥ 0", 100 * (o["kept_rate_with"] - o["kept_rate_without"]),
+             o["kept_rate_with"] >= o["kept_rate_without"]),
+            (f"best regressor ({best}) MAE below the median baseline (%)", "≥ 20", 100 * (1 - mae / base),
+             mae <= 0.8 * base),
+            ("ordinary objects' median label above the floor, 5 mm sweep (mm)", "within ±2",
+             1000 * calibration["median_correction_m"], abs(calibration["median_correction_m"]) <= 0.002)]
+    lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
+    lines += [f"| {name} | {want} | {value:+.1f} | {'yes' if ok else 'no'} |" for name, want, value, ok in rows]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--work", type=Path, default=Path("data/height_study"))
+    ap.add_argument("--scenes", type=int, default=300, help="scenes of the study's dataset")
+    ap.add_argument("--vae-scenes", type=int, default=600, help="scenes of the VAE's patches")
+    ap.add_argument("--workers", type=int, default=None)
+    args = ap.parse_args()
+    work = args.work.resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    workers = [] if args.workers is None else [f"workers={args.workers}"]
+    study, patches, vae = work / "height.h5", work / "vae_patches.h5", work / "vae" / "vae.safetensors"
+    sweep = work / "calibration_sweep.h5"
+    timings: dict = {}
+    step("calibration sweep (5 mm)", ["data_tools/build_height_dataset.py", f"out={sweep}", f"objects=[{ORDINARY}]",
+                                      "n_scenes=84", f"offsets=[{FINE_OFFSETS}]", "seed=7", "progress=false",
+                                      f"hydra.run.dir={work / 'build_sweep'}", *workers], timings, sweep.is_file())
+    step("study dataset", ["data_tools/build_height_dataset.py", f"out={study}", f"n_scenes={args.scenes}",
+                           "progress=false", f"hydra.run.dir={work / 'build'}", *workers], timings, study.is_file())
+    step("VAE patches", ["data_tools/build_height_dataset.py", "data@_global_=height_vae_bench", f"out={patches}",
+                         f"n_scenes={args.vae_scenes}", "progress=false", f"hydra.run.dir={work / 'build_vae'}",
+                         *workers], timings, patches.is_file())
+    step("VAE", ["train.py", "+experiment=height_vae", f"data.path={patches}", "trainer.enable_progress_bar=false",
+                 f"hydra.run.dir={work / 'vae'}"], timings, vae.is_file())
+    step("regressors + Table III", ["train.py", "+experiment=height_regressor", f"data.path={study}", f"vae_path={vae}",
+                                    "progress=false", f"hydra.run.dir={work / 'reg'}", *workers], timings)
+    reg = work / "reg"
+    metrics = json.loads((reg / "metrics.json").read_text())
+    evaluation = json.loads((reg / "evaluation.json").read_text())
+    sys.path.insert(0, str(REPO))
+    from tvgd.height.calibration import heuristic_calibration
+    from tvgd.height.dataset import load_height_dataset
+    calibration = heuristic_calibration(load_height_dataset(sweep), ORDINARY.split(","))
+    steps = "| step | time |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in timings.items())
+    tables = {"corrections": (reg / "corrections.md").read_text(), "regressors": (reg / "regressors.md").read_text(),
+              "table3": (reg / "evaluation.md").read_text(),
+              "targets": targets_table(metrics, evaluation, calibration), "steps": steps}
+    print(f"{machine()}\n")
+    for name, table in tables.items():
+        print(f"## {name}\n\n{table}")
+    print(f"calibration: {json.dumps(calibration)}")
+    print(record_results("height_study", tables))
+
+
+if __name__ == "__main__":
+    main()
