@@ -196,7 +196,11 @@ def run_height_regressor(cfg: DictConfig) -> dict:
     from ..height import calibration
     per_object = calibration.corrections(data)
     ordinary = [n for n in dict.fromkeys(data.object.tolist()) if n not in difficult]
-    calibrated = calibration.heuristic_calibration(data, ordinary) if ordinary else None
+    try:
+        calibrated = calibration.heuristic_calibration(data, ordinary) if ordinary else None
+    except SettingsError as e:                   # every candidate on the floor: nothing to calibrate on
+        log.warning("no heuristic calibration: %s", e)
+        calibrated = None
     write_text_atomic(out_dir / "corrections.md", calibration.markdown(per_object, difficult))
     write_text_atomic(out_dir / "corrections.json", json.dumps({**per_object, "calibration": calibrated}, indent=1))
 
