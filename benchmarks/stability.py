@@ -71,9 +71,10 @@ def decision_section(table, n: int) -> str:
     run_grasp(bench, grasp, force=2.0, object_index=0, record=False)
     rows = []
     with threadpool_limits(1):
-        candidates = [("scikit-learn predict_proba", sklearn_p), ("compiled predictor (the loop's)", fast)]
-        candidates += [(f"onnxruntime, {name}" + (" (the whole ensemble)" if name == "ensemble" else " member only"),
-                        runtime) for name, runtime in runtimes.items()]
+        candidates = [("scikit-learn predict_proba", sklearn_p),
+                      ("compiled predictor (reads private attributes; the reference)", fast)]
+        candidates += [(f"onnxruntime, {name}" + (" (the whole ensemble: the loop's)" if name == "ensemble"
+                                                  else " member only"), runtime) for name, runtime in runtimes.items()]
         for name, predict in candidates:
             times = []
             for _ in range(n):

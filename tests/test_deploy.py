@@ -5,7 +5,8 @@ import warnings
 import numpy as np
 import pytest
 
-from tvgd.stability.deploy import TOLERANCE, DeploymentWarning, OnnxPredictor, export_onnx, onnx_predictor
+from tvgd.stability.deploy import (TOLERANCE, DeployedModel, DeploymentWarning, OnnxPredictor, export_onnx,
+                                   onnx_predictor)
 from tvgd.stability.models import PAPER_MODELS, TUNED_MODELS, make_model
 from tvgd.stability.table import read_tactile_table
 
@@ -26,7 +27,7 @@ def test_every_exported_model_gives_predict_probas_probabilities(name):
     with warnings.catch_warnings():
         warnings.simplefilter("error", DeploymentWarning)    # nothing falls back
         predict = onnx_predictor(model, x[:80])
-    assert isinstance(predict, OnnxPredictor)
+    assert isinstance(predict, DeployedModel) and predict.on_runtime == (1, 1)     # the whole model on onnxruntime
     expected = model.predict_proba(x[80:])[:, 1]
     np.testing.assert_allclose(predict.proba(x[80:]), expected, atol=TOLERANCE)
     assert predict(x[80]) == pytest.approx(expected[0], abs=TOLERANCE)
@@ -68,3 +69,31 @@ def test_the_real_biotac_ensemble_exports_exactly(shared_data, tmp_path):
     assert why == ""
     np.testing.assert_allclose(OnnxPredictor.load(saved).proba(t.features[1000:]),
                                model.predict_proba(t.features[1000:])[:, 1], atol=TOLERANCE)
+
+
+def test_the_nearest_neighbours_run_as_one_broadcast_and_the_deployed_model_pickles():
+    import pickle
+
+    import onnx
+
+    from tvgd.stability.deploy import to_onnx_bytes
+    x, y, _ = table(n=200)
+    model = make_model("ensemble").fit(x[:150], y[:150])
+    knn = model.named_steps["model"].estimators_[1]
+    ops = [n.op_type for n in onnx.load_from_string(to_onnx_bytes(knn, x.shape[1])).graph.node]
+    assert "Scan" not in ops and {"Sub", "Abs", "ReduceSum", "TopK"} <= set(ops)
+    predict = DeployedModel(model, x[:150])
+    again = pickle.loads(pickle.dumps(predict))          # as the closed loop's workers get it
+    expected = model.predict_proba(x[150:])[:, 1]
+    np.testing.assert_allclose(again.proba(x[150:]), expected, atol=TOLERANCE)
+    np.testing.assert_allclose(predict.proba(x[150:]), expected, atol=TOLERANCE)
+
+
+def test_the_closed_loop_runs_the_model_on_onnxruntime():
+    import tvgd.stability.closed_loop as cl
+    x, y, _ = table()
+    model = make_model("ensemble").fit(x, y)
+    assert isinstance(cl.deployed(model, x[:50]), DeployedModel)
+    with pytest.raises(ValueError, match="pass check=features"):
+        cl.deployed(model, None)
+    assert not hasattr(cl, "compile_predictor")       # the predictor that reads private attributes is not used

@@ -256,6 +256,8 @@ def test_stability_experiment_on_the_bench_runs_the_closed_loop(tmp_path):
         above = [p > 0.5 for p in c["p_stable"]]
         assert not any(above[:-1]) and (above[-1] or c["force"] == 40.0)
     assert loop["all"]["decision_ms"]["p99"] > 0
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["closed_loop_runtime"]["onnxruntime_parts"] == metrics["closed_loop_runtime"]["parts"] >= 1
     for f in ("closed_loop.md", "closed_loop.png", "dataset_preview.png", "closed_loop_thresholds.png"):
         assert (tmp_path / "run" / f).is_file()
     # a fixed threshold: the sweep is shown (on the validation trials), nothing is chosen

@@ -123,7 +123,7 @@ def run_stability(cfg: DictConfig) -> dict:
     final = make_model(final_name, scale=s.scale, random_state=s.seed, groups=table.groups).fit(table.features,
                                                                                               table.stable)
     model_path = save_model(final, out_dir / "model.skops")
-    from ..stability.deploy import export_onnx
+    from ..stability.deploy import DeployedModel, export_onnx
     onnx_path, why = export_onnx(final, table.features[:256], out_dir / "model.onnx")
     if onnx_path is None:
         log.warning("model.onnx not written: %s", why)
@@ -135,8 +135,10 @@ def run_stability(cfg: DictConfig) -> dict:
     if bench_settings is not None and trials > 0:
         from ..stability import closed_loop as cl
         loop = dataclasses.replace(loop, objects=tuple(bench_settings.objects))
+        runtime = DeployedModel(final, table.features[:256])     # the loop's p(stable), on onnxruntime
+        metrics["closed_loop_runtime"] = {"onnxruntime_parts": runtime.on_runtime[0], "parts": runtime.on_runtime[1]}
         if loop.thresholds:
-            _, sweep = cl.threshold_sweep(final, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
+            _, sweep = cl.threshold_sweep(runtime, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
             chosen = cl.choose_threshold(sweep) if loop.threshold is None else None
             write_text_atomic(out_dir / "closed_loop_thresholds.md", cl.sweep_table(sweep, chosen))
             write_text_atomic(out_dir / "closed_loop_thresholds.json",
@@ -147,7 +149,7 @@ def run_stability(cfg: DictConfig) -> dict:
             if chosen is not None:
                 log.info("closed loop: threshold %.2f chosen on %d validation trials", chosen, sweep[0]["trials"])
                 loop = dataclasses.replace(loop, threshold=chosen)
-        trial_rows = cl.closed_loop_study(final, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
+        trial_rows = cl.closed_loop_study(runtime, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))
         loop_summary = cl.summarise_closed_loop(trial_rows)
         write_text_atomic(out_dir / "closed_loop.md", cl.closed_loop_table(loop_summary))
         write_text_atomic(out_dir / "closed_loop.json", json.dumps({"summary": loop_summary, "trials": trial_rows}))

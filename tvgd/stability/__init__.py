@@ -7,5 +7,6 @@ Prediction Based on Flexible Tactile Sensor Array", Machines 2021).
 - ``studies``: image-wise and object-wise cross-validation, the training-ratio study, Tables 1-2;
 - ``dataset``: the stability dataset simulated on the MuJoCo bench;
 - ``closed_loop``: a grip controller that tightens until the model says stable, and its study;
-- ``fast``: one-row p(stable) for the control loop; ``figures``: the PNGs.
+- ``deploy``: the models on onnxruntime (the closed loop's p(stable)); ``fast``: the same from the
+  fitted parameters, the benchmark's reference; ``figures``: the PNGs.
 """

@@ -30,7 +30,7 @@ from ..sim.bench import Bench
 from ..sim.episodes import held, minimal_holding_force, run_grasp
 from .dataset import (LOCATIONS, STABILITY_OBJECTS, StabilityDatasetSettings, taxel_readings, trial_bench,
                       trial_grasp)
-from .fast import compile_predictor
+from .deploy import DeployedModel
 
 
 def tactile_features(bench: Bench, rng: np.random.Generator | None = None, noise: float = 0.0) -> np.ndarray:
@@ -103,7 +103,7 @@ class ClosedLoopSettings:
 def _trial(task) -> dict:
     """One trial: the loop at each threshold (the first is the study's), and with ``baselines``
     the fixed force and the force limit on the same grasp; the grasp's minimal holding force."""
-    model, settings, data_settings, name, k, seed, thresholds, baselines = task
+    predict, settings, data_settings, name, k, seed, thresholds, baselines = task
     s, d = ClosedLoopSettings(**settings), StabilityDatasetSettings(**data_settings)
     index = list(STABILITY_OBJECTS).index(name)
     rng = np.random.default_rng([seed, index, k])
@@ -112,7 +112,6 @@ def _trial(task) -> dict:
     while grasp is None:
         bench = trial_bench(rng, STABILITY_OBJECTS[name], config)
         grasp = trial_grasp(bench, k % len(LOCATIONS), rng)
-    predict = compile_predictor(model)
     loops = []
     for threshold in thresholds:
         # the same sensor noise at every threshold: the thresholds differ only where they decide
@@ -136,12 +135,24 @@ def _trial(task) -> dict:
     return out
 
 
+def deployed(model, check) -> DeployedModel:
+    """The model as the loop runs it: on onnxruntime (``DeployedModel``, checked on ``check``)."""
+    if model is None or isinstance(model, DeployedModel):
+        return model
+    if check is None:
+        raise SettingsError("the loop runs the model on onnxruntime, checked against predict_proba on some of its "
+                            "training rows: pass check=features, or a DeployedModel")
+    return DeployedModel(model, check)
+
+
 def threshold_sweep(model, settings: ClosedLoopSettings, data_settings: StabilityDatasetSettings,
-                    workers: int | None = None, progress: bool = True) -> tuple[list[dict], list[dict]]:
+                    workers: int | None = None, progress: bool = True, check=None) -> tuple[list[dict], list[dict]]:
     """The loop at every candidate threshold on the validation trials (``validation_seed``):
-    the trials, and per threshold its ``held_rate`` and median force over the minimal holding force."""
+    the trials, and per threshold its ``held_rate`` and median force over the minimal holding force.
+    ``model``: a ``DeployedModel``, or a fitted model and ``check`` rows to deploy it with."""
     thresholds = tuple(float(t) for t in settings.thresholds)
-    tasks = [(model, asdict(settings), asdict(data_settings), name, k, settings.validation_seed, thresholds, False)
+    predict = deployed(model, check)
+    tasks = [(predict, asdict(settings), asdict(data_settings), name, k, settings.validation_seed, thresholds, False)
              for name in settings.objects for k in range(settings.validation_trials_per_object)]
     trials = list(ordered_map(_trial, tasks, workers, desc="threshold sweep (validation trials)", unit="trial",
                               progress=progress))
@@ -190,12 +201,13 @@ METHODS = ("closed_loop", "fixed_force", "force_limit")
 
 def closed_loop_study(model, settings: ClosedLoopSettings = ClosedLoopSettings(),
                       data_settings: StabilityDatasetSettings = StabilityDatasetSettings(),
-                      workers: int | None = None, progress: bool = True) -> list[dict]:
+                      workers: int | None = None, progress: bool = True, check=None) -> list[dict]:
     """Every test trial (``seed``) of every object, with the loop at ``settings.threshold``, the
-    two baselines and the grasp's minimal holding force."""
+    two baselines and the grasp's minimal holding force (``model`` as for ``threshold_sweep``)."""
     if settings.threshold is None:
         raise SettingsError("closed_loop.threshold: choose it first (threshold_sweep, choose_threshold)")
-    tasks = [(model, asdict(settings), asdict(data_settings), name, k, settings.seed, (settings.threshold,), True)
+    predict = deployed(model, check)
+    tasks = [(predict, asdict(settings), asdict(data_settings), name, k, settings.seed, (settings.threshold,), True)
              for name in settings.objects for k in range(settings.trials_per_object)]
     return list(ordered_map(_trial, tasks, workers, desc="closed loop", unit="trial", progress=progress))
 

@@ -6,11 +6,11 @@ VotingClassifier and the calibration wrapper on every call (about 2 ms for the p
 ensemble). An ONNX graph of the same model, run by onnxruntime on one thread, computes the same
 probabilities without that overhead, and reads no private scikit-learn attribute.
 
-``onnx_predictor(model, check=X)`` exports the model in float64 and checks it on the rows
-``check``: its probabilities must equal ``predict_proba``'s within ``TOLERANCE``. A soft-voting
-ensemble whose whole graph cannot be exported is exported member by member; a member that
-cannot be exported exactly (a converter missing, or probabilities off) is named in a warning
-and answered by its own ``predict_proba``. ``export_onnx`` writes the graph to a file
+``DeployedModel(model, check=X)`` (or ``onnx_predictor``) exports the model in float64 and
+checks it on the rows ``check``: its probabilities must equal ``predict_proba``'s within
+``TOLERANCE``. A soft-voting ensemble whose whole graph cannot be exported is exported member by
+member; a member that cannot be exported exactly (a converter missing, or probabilities off) is
+named in a warning and answered by its own ``predict_proba``. The closed loop runs it. ``export_onnx`` writes the graph to a file
 (``model.onnx`` beside ``model.skops`` in the stability experiment), and ``OnnxPredictor`` runs a
 saved one.
 """
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from sklearn.ensemble import VotingClassifier
@@ -37,17 +36,73 @@ class DeploymentWarning(UserWarning):
     """A model, or an ensemble member, runs through ``predict_proba`` instead of onnxruntime."""
 
 
+def _vectorised_knn(scope, operator, container) -> None:
+    """k-nearest neighbours (uniform weights, or one neighbour; Manhattan or Euclidean distance) as one broadcast:
+    the distances from each row to every stored one in a single Sub / Abs (or square) / ReduceSum,
+    then TopK, the neighbours' classes and their share per class. skl2onnx's own converter runs a
+    ``Scan`` over the stored rows, one small step each (4.7 ms for 1,800 rows on one core); its
+    ``CDist`` variant has no Manhattan kernel in onnxruntime. Anything else goes to skl2onnx's."""
+    from onnx import TensorProto
+    from skl2onnx.operator_converters.nearest_neighbours import convert_nearest_neighbors_classifier
+    op = operator.raw_operator
+    metric, params = op.effective_metric_, op.effective_metric_params_ or {}
+    p = {"manhattan": 1, "euclidean": 2}.get(metric, params.get("p") if metric == "minkowski" else None)
+    # with one neighbour, weighting by distance gives it the whole vote, as uniform weights do
+    if (op.weights != "uniform" and op.n_neighbors != 1) or p not in (1, 2) or operator.inputs[0].type.to_onnx_type().tensor_type.elem_type \
+            != TensorProto.DOUBLE or not np.issubdtype(np.asarray(op.classes_).dtype, np.integer):
+        return convert_nearest_neighbors_classifier(scope, operator, container)
+    name = scope.get_unique_variable_name
+    # the stored rows and their class indices are read here, at export; the export is then
+    # checked against predict_proba, so a change in scikit-learn's storage cannot pass unseen
+    stored = np.asarray(op._fit_X, dtype=np.float64)
+    labels = np.asarray(op._y, dtype=np.int64)
+    classes = np.asarray(op.classes_, dtype=np.int64)
+
+    def constant(base, array, kind=TensorProto.INT64):
+        n = name(base)
+        container.add_initializer(n, kind, list(np.shape(array)), np.ravel(array).tolist())
+        return n
+
+    def node(kind, inputs, **attrs):
+        out = name(kind.lower())
+        container.add_node(kind, inputs, [out], name=scope.get_unique_operator_name(kind), **attrs)
+        return out
+
+    rows = node("Unsqueeze", [operator.inputs[0].full_name, constant("axis1", [1])])           # (N, 1, D)
+    diff = node("Sub", [rows, constant("stored", stored, TensorProto.DOUBLE)])                  # (N, M, D)
+    size = node("Abs", [diff]) if p == 1 else node("Mul", [diff, diff])
+    dist = node("ReduceSum", [size, constant("axis2", [2])], keepdims=0)                        # (N, M)
+    topk = [name("top_dist"), name("top_index")]
+    container.add_node("TopK", [dist, constant("k", [op.n_neighbors])], topk, largest=0, sorted=1,
+                       name=scope.get_unique_operator_name("TopK"))
+    neighbour = node("Gather", [constant("labels", labels), topk[1]])                          # (N, k)
+    same = node("Equal", [node("Unsqueeze", [neighbour, constant("axis2b", [2])]),
+                          constant("class_index", np.arange(len(classes)))])                   # (N, k, C)
+    container.add_node("ReduceMean", [node("Cast", [same], to=TensorProto.DOUBLE)], [operator.outputs[1].full_name],
+                       axes=[1], keepdims=0, name=scope.get_unique_operator_name("ReduceMean"))
+    best = node("ArgMax", [operator.outputs[1].full_name], axis=1, keepdims=0)
+    container.add_node("Gather", [constant("classes", classes), best], [operator.outputs[0].full_name],
+                       name=scope.get_unique_operator_name("Gather"))
+
+
 def _register_converters() -> None:
-    """``PlattSVC`` is a ``CalibratedClassifierCV``: convert it with that class's converter."""
+    """``PlattSVC`` is a ``CalibratedClassifierCV``: convert it with that class's converter; the
+    k-nearest neighbours with ``_vectorised_knn``."""
     global _REGISTERED
     if _REGISTERED:
         return
     from skl2onnx import update_registered_converter
     from skl2onnx.operator_converters.calibrated_classifier_cv import convert_sklearn_calibrated_classifier_cv
     from skl2onnx.shape_calculators.linear_classifier import calculate_linear_classifier_output_shapes
+    from sklearn.neighbors import KNeighborsClassifier
     update_registered_converter(PlattSVC, "TvgdPlattSVC", calculate_linear_classifier_output_shapes,
                                 convert_sklearn_calibrated_classifier_cv,
                                 options={"zipmap": [True, False, "columns"], "nocl": [True, False]})
+    update_registered_converter(KNeighborsClassifier, "SklearnKNeighborsClassifier",
+                                calculate_linear_classifier_output_shapes, _vectorised_knn,
+                                options={"zipmap": [True, False, "columns"], "nocl": [True, False],
+                                         "raw_scores": [True, False], "output_class_labels": [False, True],
+                                         "optim": [None, "cdist"]})
     _REGISTERED = True
 
 
@@ -87,10 +142,13 @@ class OnnxPredictor:
         self._input = self.session.get_inputs()[0].name
         self._output = self.session.get_outputs()[1].name
 
-    def proba(self, x: np.ndarray) -> np.ndarray:
-        """p(stable) of each row of ``x`` (N, features)."""
+    def proba(self, x: np.ndarray, batch: int = 32) -> np.ndarray:
+        """p(stable) of each row of ``x`` (N, features), ``batch`` rows at a time (the nearest
+        neighbours' graph holds rows x stored rows x features at once)."""
         x = np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64)
-        return self.session.run([self._output], {self._input: x})[0][:, self.column]
+        parts = [self.session.run([self._output], {self._input: x[a:a + batch]})[0][:, self.column]
+                 for a in range(0, len(x), batch)]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def __call__(self, features: np.ndarray) -> float:
         return float(self.proba(features)[0])
@@ -124,37 +182,70 @@ def _members(model):
     return None, None
 
 
-def onnx_predictor(model, check: np.ndarray) -> Callable[[np.ndarray], float]:
-    """``features -> p(stable)`` for one row, on onnxruntime wherever the export is exact on the
-    rows ``check`` (some of the model's training rows, say), else through ``predict_proba``
-    with a ``DeploymentWarning`` naming what could not be exported."""
-    check = np.asarray(check, dtype=np.float64)
-    runtime, why = _exact(model, check)
-    if runtime is not None:
-        return runtime
-    front, voting = _members(model)
-    if voting is None or voting.voting != "soft" or voting.weights is not None:
-        warnings.warn(f"{type(model).__name__}: {why}; p(stable) comes from predict_proba", DeploymentWarning)
-        column = stable_column(model)
-        return lambda x: float(model.predict_proba(np.atleast_2d(x))[0, column])
-    inner = check if front is None else front.transform(check)
-    parts = []
-    for name, member in zip([n for n, _ in voting.estimators], voting.estimators_):
-        member_runtime, member_why = _exact(member, inner)
-        if member_runtime is None:
-            warnings.warn(f"ensemble member {name!r}: {member_why}; it answers through predict_proba",
-                          DeploymentWarning)
-            column = stable_column(member)
-            parts.append(lambda x, m=member, c=column: float(m.predict_proba(x)[0, c]))
-        else:
-            parts.append(member_runtime)
+class DeployedModel:
+    """``features -> p(stable)`` for one row: the model's ONNX graph on onnxruntime, checked on
+    construction to give ``predict_proba``'s probabilities on the rows ``check``. A soft-voting
+    ensemble whose whole graph does not is deployed member by member, and a member that cannot be
+    exported exactly is named in a ``DeploymentWarning`` and answered by its own
+    ``predict_proba``. It pickles (the graphs as bytes), so worker processes can run it: each
+    process opens its onnxruntime sessions on the first call."""
 
-    def predict(x):                      # soft voting: the members' mean p(stable)
-        row = np.atleast_2d(np.asarray(x, dtype=np.float64))
-        if front is not None:
-            row = front.transform(row)
-        return float(np.mean([part(row) for part in parts]))
-    return predict
+    def __init__(self, model, check: np.ndarray):
+        check = np.asarray(check, dtype=np.float64)
+        self.front = None                        # the ensemble's scaler, when deployed member by member
+        runtime, why = _exact(model, check)
+        if runtime is not None:
+            self.parts = [(runtime.graph, tuple(model.classes_), None)]
+        else:
+            front, voting = _members(model)
+            if voting is None or voting.voting != "soft" or voting.weights is not None:
+                warnings.warn(f"{type(model).__name__}: {why}; p(stable) comes from predict_proba", DeploymentWarning)
+                self.parts = [(None, None, model)]
+            else:
+                self.front = front
+                inner = check if front is None else front.transform(check)
+                self.parts = []
+                for name, member in zip([n for n, _ in voting.estimators], voting.estimators_):
+                    member_runtime, member_why = _exact(member, inner)
+                    if member_runtime is None:
+                        warnings.warn(f"ensemble member {name!r}: {member_why}; it answers through predict_proba",
+                                      DeploymentWarning)
+                        self.parts.append((None, None, member))
+                    else:
+                        self.parts.append((member_runtime.graph, tuple(member.classes_), None))
+        self._runtimes = None
+
+    @property
+    def on_runtime(self) -> tuple[int, int]:
+        """(parts on onnxruntime, parts in all)."""
+        return sum(graph is not None for graph, _, _ in self.parts), len(self.parts)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_runtimes"] = None                # sessions do not pickle: opened again where it runs
+        return state
+
+    def _open(self) -> list:
+        if self._runtimes is None:
+            self._runtimes = [OnnxPredictor(graph, classes) if graph is not None else
+                              (lambda x, m=model, c=stable_column(model): float(m.predict_proba(x)[0, c]))
+                              for graph, classes, model in self.parts]
+        return self._runtimes
+
+    def __call__(self, features: np.ndarray) -> float:
+        row = np.atleast_2d(np.asarray(features, dtype=np.float64))
+        if self.front is not None:
+            row = self.front.transform(row)
+        return float(np.mean([part(row) for part in self._open()]))    # soft voting: the members' mean
+
+    def proba(self, x: np.ndarray) -> np.ndarray:
+        """p(stable) of each row of ``x`` (N, features)."""
+        return np.array([self(row) for row in np.atleast_2d(x)])
+
+
+def onnx_predictor(model, check: np.ndarray) -> DeployedModel:
+    """``features -> p(stable)`` for one row on onnxruntime (``DeployedModel``)."""
+    return DeployedModel(model, check)
 
 
 def export_onnx(model, check: np.ndarray, path) -> tuple[Path | None, str]:

@@ -1,4 +1,7 @@
-"""p(stable) of a fitted stability model for one grasp at a time, fast enough for a control loop.
+"""p(stable) of a fitted stability model for one grasp at a time, from its fitted parameters: the
+reference the decision benchmark compares onnxruntime with. The closed loop does not use it
+(it runs ``tvgd.stability.deploy.DeployedModel``): it reads private scikit-learn attributes,
+which a minor scikit-learn release may rename.
 
 scikit-learn's ``predict_proba`` checks its input and dispatches through the Pipeline, the
 VotingClassifier and the calibration wrapper at every call: ~1.5 ms for the paper's ensemble on
