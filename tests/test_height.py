@@ -338,6 +338,12 @@ def test_each_difficult_preset_defeats_the_heuristic_as_stated(seed):
     tin = bench.scene.objects[0].obj
     body, lid = (np.abs(np.asarray(p)).max(axis=0) for p in tin.parts)
     assert np.all(lid[:2] - body[:2] >= 0.008) and z_i + s.grasp_depth == pytest.approx(bench.object_top(0), abs=0.004)
+    # the bowl: its top is the rim, and the wall flares out from the base up to it
+    s, bench, hmap, z_i = one_object_view("bowl", seed)
+    base, *walls = bench.scene.objects[0].obj.parts
+    rim = max(np.hypot(*np.asarray(w)[:, :2].T).max() for w in walls)
+    assert rim > 1.5 * np.hypot(*np.asarray(base)[:, :2].T).max()
+    assert z_i == pytest.approx(max(bench.object_top(0) - s.grasp_depth, s.lowest()), abs=0.004)
 
 
 def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():

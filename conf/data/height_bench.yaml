@@ -2,7 +2,7 @@
 # the height experiments build it into the cache once when path is null).
 path: null               # an HDF5 file from build_height_dataset.py; null = the cached default
 # ordinary objects, then the difficult ones (tvgd.height.objects); new instances of each are tested
-objects: [carton, brick, can, bottle_lying, fruit, egg, part, thin_plate, ball, clear_box, clear_bottle, capped_tin]
+objects: [carton, brick, can, bottle_lying, fruit, egg, part, thin_plate, ball, clear_box, clear_bottle, capped_tin, bowl]
 n_scenes: 300            # one object per scene, each object equally often
 candidates_per_scene: 4  # ground-truth top-down grasps (x, y, theta) per scene
 offsets: [0.02, 0.01, 0.0, -0.01, -0.02]   # heights tried around the heuristic z_i (m)

@@ -23,4 +23,4 @@ evaluation:              # grasping with vs without the correction (0 scenes: sk
   candidates_per_scene: 2
   seed: 1000             # scenes drawn apart from the training data's
   seen: [carton, brick, can, bottle_lying, fruit, egg, part]   # ordinary objects: new instances, new poses
-  difficult: [thin_plate, ball, clear_box, clear_bottle, capped_tin]
+  difficult: [thin_plate, ball, clear_box, clear_bottle, capped_tin, bowl]

@@ -10,8 +10,9 @@ depth heuristic in their own way, so that no one constant correction fixes them 
   the equator the pads' edges squeeze it out of the hand (it needs lower, by its radius);
 - ``clear_box`` and ``clear_bottle``: clear plastic, which the depth camera reads only in patches
   (``HeightDatasetSettings.transparent_seen``), the rest of their pixels seeing the table;
-- ``capped_tin``, a tin under a thin lid that overhangs it: the heuristic's grasp lands on the
-  lid's edge.
+- ``capped_tin``, a tin under a thin lid that overhangs it: the strip's top is the lid;
+- ``bowl``, open, its wall flaring from a flat base to the rim: its top is a thin rim, and the
+  flared wall below it slopes away from the pads.
 
 ``VAE_OBJECTS`` are other objects again, for the patch VAE, which is trained on scenes of objects
 that the height study never uses.
@@ -43,6 +44,7 @@ DIFFICULT_OBJECTS: dict[str, tuple[Material, str, bool]] = {
     "clear_bottle": (Material("clear_bottle", 400, 0.4, 6e4, (0.8, 0.9, 0.95, 1), ("cylinder",), (0.025, 0.035)),
                      "cylinder", True),
     "capped_tin": (Material("capped_tin", 1200, 0.4, 5e5, (0.75, 0.6, 0.3, 1), ("mesh",), (0.02, 0.03)), "mesh", False),
+    "bowl": (Material("bowl", 1100, 0.45, 5e5, (0.9, 0.85, 0.8, 1), ("mesh",), (0.035, 0.045)), "mesh", False),
 }
 # the patch VAE's objects: none of them is in the height study
 VAE_OBJECTS: dict[str, tuple[Material, str, bool]] = {
@@ -81,13 +83,38 @@ def capped(rng, material: Material) -> SimObject:
                                vertices, parts)
 
 
+BOWL = {"height": (0.03, 0.045), "base": (0.5, 0.6), "wall": 0.003, "segments": 12}   # a bowl's proportions
+
+
+def bowl(rng, material: Material) -> SimObject:
+    """An open bowl whose wall flares from a flat base to the rim: the base and ``segments``
+    wall pieces, each a convex part; the bounding box is centred on the origin."""
+    rim = rng.uniform(*material.size_range)
+    height, base, wall, n = rng.uniform(*BOWL["height"]), rim * rng.uniform(*BOWL["base"]), BOWL["wall"], BOWL["segments"]
+    low, high = -height / 2, height / 2
+    angles = np.linspace(0, 2 * np.pi, n + 1)
+    ring = lambda r, a, z: [r * np.cos(a), r * np.sin(a), z]                       # noqa: E731
+    parts = [np.array([ring(base, a, z) for a in angles[:-1] for z in (low, low + wall)])]
+    for a0, a1 in zip(angles[:-1], angles[1:] + 1e-3):     # neighbouring pieces overlap a little: no gaps
+        parts.append(np.array([ring(r, a, z) for a in (a0, a1) for r, z in
+                               ((base, low), (base - wall, low + wall), (rim, high), (rim - wall, high))]))
+    vertices = np.concatenate(parts)
+    return with_random_physics(rng, material, "mesh", tuple(np.abs(vertices).max(axis=0)), compound_volume(parts),
+                               vertices, parts)
+
+
 def height_object(rng, name: str) -> SimObject:
     """A random instance of one of ``HEIGHT_OBJECTS`` or ``VAE_OBJECTS``."""
     if name not in ALL_OBJECTS:
         raise SettingsError(f"unknown object {name!r}; the height objects are {sorted(HEIGHT_OBJECTS)} and the "
                             f"VAE's {sorted(VAE_OBJECTS)}")
     material, shape, transparent = ALL_OBJECTS[name]
-    obj = capped(rng, material) if name in ("capped_tin", "lidded_box") else random_object(rng, material, shape)
+    if name in ("capped_tin", "lidded_box"):
+        obj = capped(rng, material)
+    elif name == "bowl":
+        obj = bowl(rng, material)
+    else:
+        obj = random_object(rng, material, shape)
     changes = {"material": name, "transparent": transparent}
     thin = {"thin_plate": PLATE_THICKNESS, "card": CARD_THICKNESS}.get(name)
     if thin:
