@@ -1,9 +1,12 @@
 """Grasp height from an optical tactile sensor (after "Learning height for top-down grasps with the
 DIGIT sensor", ICRA 2023).
 
-- ``objects``: the training objects and the difficult test objects (thin, round, transparent);
+- ``objects``: the ordinary and the difficult objects (thin, round, clear, overhanging, a bowl),
+  and the patch VAE's own objects;
 - ``patches``: the depth heuristic's grasp height and the 7-channel oriented grasp patch;
-- ``dataset``: the best-of-5-heights dataset, simulated on the bench (HDF5, resumable, sharded);
+- ``dataset``: the best-of-5-heights dataset, simulated on the bench (HDF5, resumable, sharded),
+  and its labels (the heights that held, or the paper's argmax);
+- ``calibration``: the heuristic's bias per object and the grasp depth that removes it;
 - ``validation``: the contact area epsilon as a success predictor (Tables I, II, Figure 10);
 - ``regression``: the six grid-searched regressors and their k-fold study (Figure 11);
 - ``evaluation``: grasping with vs without the learnt correction (Table III).
