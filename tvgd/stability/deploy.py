@@ -37,19 +37,21 @@ class DeploymentWarning(UserWarning):
 
 
 def _vectorised_knn(scope, operator, container) -> None:
-    """k-nearest neighbours (uniform weights, or one neighbour; Manhattan or Euclidean distance) as one broadcast:
-    the distances from each row to every stored one in a single Sub / Abs (or square) / ReduceSum,
-    then TopK, the neighbours' classes and their share per class. skl2onnx's own converter runs a
-    ``Scan`` over the stored rows, one small step each (4.7 ms for 1,800 rows on one core); its
-    ``CDist`` variant has no Manhattan kernel in onnxruntime. Anything else goes to skl2onnx's."""
+    """k-nearest neighbours (uniform weights, or one neighbour; Manhattan or Euclidean distance)
+    as one broadcast: the distances from each row to every stored one in a single Sub / Abs (or
+    square) / ReduceSum, then TopK, the neighbours' classes and their share per class.
+    skl2onnx's own converter runs a ``Scan`` over the stored rows, one small step each (4.7 ms
+    for 1,800 rows on one core); its ``CDist`` variant has no Manhattan kernel in onnxruntime.
+    Anything else goes to skl2onnx's converter."""
     from onnx import TensorProto
     from skl2onnx.operator_converters.nearest_neighbours import convert_nearest_neighbors_classifier
     op = operator.raw_operator
     metric, params = op.effective_metric_, op.effective_metric_params_ or {}
     p = {"manhattan": 1, "euclidean": 2}.get(metric, params.get("p") if metric == "minkowski" else None)
+    double_input = operator.inputs[0].type.to_onnx_type().tensor_type.elem_type == TensorProto.DOUBLE
     # with one neighbour, weighting by distance gives it the whole vote, as uniform weights do
-    if (op.weights != "uniform" and op.n_neighbors != 1) or p not in (1, 2) or operator.inputs[0].type.to_onnx_type().tensor_type.elem_type \
-            != TensorProto.DOUBLE or not np.issubdtype(np.asarray(op.classes_).dtype, np.integer):
+    one_vote_each = op.weights == "uniform" or op.n_neighbors == 1
+    if not (one_vote_each and p in (1, 2) and double_input and np.issubdtype(np.asarray(op.classes_).dtype, np.integer)):
         return convert_nearest_neighbors_classifier(scope, operator, container)
     name = scope.get_unique_variable_name
     # the stored rows and their class indices are read here, at export; the export is then
