@@ -17,14 +17,16 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..sim.episodes import OUTCOMES, Outcome
-from .dataset import HeightDataset
+from .dataset import HeightDataset, HeightDatasetSettings
 
 HELD = OUTCOMES.index(Outcome.HELD)
 
 
 def on_the_floor(data: HeightDataset) -> np.ndarray:
-    """Candidates whose z_i is the heuristic's floor (the fingertips at the clearance)."""
-    return data.z_initial <= np.min(data.z_initial) + 1e-6 if len(data) else np.zeros(0, bool)
+    """Candidates whose z_i is the heuristic's floor (the fingertips at the file's clearance)."""
+    clearance = data.settings.get("clearance", HeightDatasetSettings.clearance)
+    floor = HeightDatasetSettings(clearance=clearance).lowest()
+    return np.asarray(data.z_initial) <= floor + 1e-6
 
 
 def heuristic_calibration(data: HeightDataset, objects) -> dict:

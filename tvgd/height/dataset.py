@@ -38,7 +38,7 @@ from ..sim.bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, Gripp
 from ..sim.depth_noise import DepthNoise
 from ..sim.episodes import OUTCOMES, Outcome, WorldGrasp, height_sweep
 from ..sim.grasp_sampling import narrowest_side, support_width
-from ..sim.render import process_renderer
+from ..sim.render import clear_mask, process_renderer
 from ..sim.scenes import random_scene
 from ..tactile.contact import CONTACT_AREA_VERSION, ContactArea
 from ..tactile.optical import background_image
@@ -187,6 +187,11 @@ def make_scene(s: HeightDatasetSettings, index: int):
     return random_scene(rng, objects=[height_object(rng, name)]), rng, name
 
 
+def contact_area(s: HeightDatasetSettings) -> ContactArea:
+    """The contact-area measurement of the bench's synthesised tactile images, with the settings'."""
+    return ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
+
+
 def contact_areas(bench: Bench, pressure: np.ndarray | None, area: ContactArea) -> np.ndarray:
     """Epsilon of each pad: the contact ellipse's area in tactile-image pixels, 0 without one."""
     if pressure is None:
@@ -251,8 +256,8 @@ def observe(bench: Bench, s: HeightDatasetSettings, rng: np.random.Generator):
     """The camera's view: RGB and the height map (with depth noise; clear objects read in patches)."""
     rgb, depth, surface = process_renderer(s.image_size).render_clear(bench)
     camera = DepthNoise(sigma=s.depth_noise, transparent_seen=s.transparent_seen)
-    clear = depth - surface > 1e-4
-    depth = camera.apply(depth, bench.config.camera.intrinsics[0, 0], rng, transparent=clear, surface=surface)
+    depth = camera.apply(depth, bench.config.camera.intrinsics[0, 0], rng, transparent=clear_mask(depth, surface),
+                         surface=surface)
     return rgb, height_map(depth, bench.config.camera)
 
 
@@ -271,7 +276,7 @@ def simulate_scene(s: HeightDatasetSettings, index: int) -> list[dict]:
     scene, rng, name = make_scene(s, index)
     bench = Bench(scene, s.bench_config())
     rgb, hmap = observe(bench, s, rng)
-    area = ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
+    area = contact_area(s)
     top = bench.object_top(0)             # of the settled object, before any grasp moves it
     rows = []
     for grasp in scene_candidates(bench, rng, rgb, hmap, s):
@@ -376,8 +381,6 @@ def load_height_dataset(path, label: str | None = None) -> HeightDataset:
         names = np.array([o.decode() if isinstance(o, bytes) else str(o) for o in f["object"][()]])
         settings = json.loads(f.attrs.get("settings", "{}"))
     if label is not None and label != settings.get("label", "argmax"):
-        if label not in LABELS:
-            raise SettingsError(f"label must be one of {LABELS}, got {label!r}")
         offsets = settings.get("offsets") or (d["heights"][0] - d["z_initial"][0]).tolist()
         labelled = [height_label(offsets, o, e, label) for o, e in zip(d["outcome"], d["epsilon"])]
         d["best"] = np.array([b for b, _ in labelled], dtype=d["best"].dtype)

@@ -20,9 +20,7 @@ import torch
 from ..sim.bench import Bench
 from ..sim.episodes import WorldGrasp, held, kept, run_grasp
 from .corrector import load_height_corrector
-from ..tactile.contact import ContactArea
-from ..tactile.optical import background_image
-from .dataset import (TACTILE_SIZE, HeightDatasetSettings, height_label, heuristic_and_patch, make_scene, observe,
+from .dataset import (HeightDatasetSettings, contact_area, height_label, heuristic_and_patch, make_scene, observe,
                       scene_candidates, settings_from_dict, try_heights)
 
 COLUMNS = ("without", "with", "constant", "oracle")
@@ -47,7 +45,7 @@ def evaluate_scene(task) -> list[dict]:
     scene, rng, name = make_scene(s, index)
     bench = Bench(scene, s.bench_config())
     rgb, hmap = observe(bench, s, rng)
-    area = ContactArea((background_image(TACTILE_SIZE) * 255).astype(np.uint8), **s.contact_area)
+    area = contact_area(s)
     rows = []
     for grasp in scene_candidates(bench, rng, rgb, hmap, s):
         z_i, patch = heuristic_and_patch(bench, rgb, hmap, grasp, s)

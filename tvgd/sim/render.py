@@ -111,6 +111,12 @@ class _RayCastBackend:
         pass
 
 
+def clear_mask(depth: np.ndarray, surface: np.ndarray) -> np.ndarray:
+    """The pixels where a clear object is in front: its surface nearer than what is seen through it
+    (``SceneRenderer.render_clear``'s two depths)."""
+    return depth - surface > 1e-4
+
+
 class SceneRenderer:
     """Renders a bench's camera as (RGB uint8 (H, W, 3), z-depth float32 metres (H, W)).
 
@@ -144,7 +150,7 @@ class SceneRenderer:
         clear object is in front of what the depth image shows."""
         rgb, depth, surface = self.render_clear(bench)
         if transparent_mask:
-            return rgb, depth, depth - surface > 1e-4
+            return rgb, depth, clear_mask(depth, surface)
         return rgb, depth
 
     def render_clear(self, bench: Bench):
