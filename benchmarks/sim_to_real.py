@@ -23,9 +23,10 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
   third of the epochs (a PNG beside the results).
 - recipe: the CPU recipe of the README (primitives with a Cornell camera, structured-light depth
   and random looks, ``--recipe-scenes`` scenes, GG-CNN on depth for ``--recipe-steps`` steps with
-  the weights' moving average), for each ``--depth-inputs`` (range, height above the table) and
-  ``--seeds``; the last checkpoint on both halves, with the mean and standard deviation over seeds
-  and the wall time of each step.
+  the weights' moving average), for each ``--recipe-variants`` (the recipe's data, or the same
+  without its long objects, its Cornell-wide label jaw, or both: an ablation), ``--depth-inputs``
+  (range, height above the table) and ``--seeds``; the last checkpoint on both halves, with the
+  mean and standard deviation over seeds and the wall time of each step.
 
 Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
 benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
@@ -77,10 +78,22 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
                                               opening_beyond_object=(0.01, 0.01))}
 
 
-def recipe_settings(n_scenes: int) -> SimDatasetSettings:
-    """The README's CPU recipe: the full variant without mesh objects (no extra install)."""
-    return SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
-                              depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True))
+def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
+    """The README's CPU recipe (``cornell_like``): primitives (no extra install) with the Cornell
+    camera, its depth model and random looks, half the objects long and low and the rectangles
+    drawn 5.5 cm across, as Cornell's are (both measured on the development half: the median
+    label is 4.6 cm across at the crop's range, the pads' 2 cm footprint 1.6 cm). The other
+    variants leave one of the two out; ``compact`` leaves out both (the recipe before them)."""
+    cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
+                                      depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
+                                      long_objects=0.5, label_jaw=0.055)
+    return {"cornell_like": cornell_like,
+            "pad_jaw": dataclasses.replace(cornell_like, label_jaw=None),
+            "no_long_objects": dataclasses.replace(cornell_like, long_objects=0.0),
+            "compact": dataclasses.replace(cornell_like, long_objects=0.0, label_jaw=None)}[variant]
+
+
+RECIPE_VARIANTS = ("cornell_like", "pad_jaw", "no_long_objects", "compact")
 
 
 def subset(root: Path, images: list[str], out: Path) -> Path:
@@ -204,6 +217,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="for the recipe section")
     ap.add_argument("--recipe-scenes", type=int, default=200)
     ap.add_argument("--recipe-steps", type=int, default=600)
+    ap.add_argument("--recipe-variants", nargs="+", default=["cornell_like"], choices=RECIPE_VARIANTS,
+                    help="the simulated data of the recipe section (finetune and curve: the first)")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
     a = ap.parse_args()
     work = Path(a.work).resolve()
@@ -263,23 +278,24 @@ def main() -> None:
                      "halves", rows, "model")
 
     @functools.cache                 # every run of the recipe and the fine-tuning asks for it: check the folder once
-    def recipe_data(depth_input: str) -> tuple[Path, float, float]:
-        """The recipe's simulated HDF5 for ``depth_input``, and the seconds it took to simulate and build."""
+    def recipe_data(v: str, depth_input: str) -> tuple[Path, float, float]:
+        """The simulated HDF5 of recipe variant ``v`` for ``depth_input``, and the seconds it took to simulate and build."""
         size, n = MODELS["ggcnn"], a.recipe_scenes
-        root = work / "sim" / "recipe"
+        root = work / "sim" / f"recipe_{v}"
         t0 = time.perf_counter()
-        build_sim_grasp_dataset(root, recipe_settings(n), progress=False)
-        simulate_s = results.get(f"recipe/simulate/{n}", lambda: time.perf_counter() - t0)
+        build_sim_grasp_dataset(root, recipe_settings(n, v), progress=False)
+        simulate_s = results.get(f"recipe/{v}/simulate/{n}", lambda: time.perf_counter() - t0)
         t0 = time.perf_counter()
-        data = h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"recipe_{n}"),
-                  work / f"recipe_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
-        return data, simulate_s, results.get(f"recipe/build/{n}/{depth_input}", lambda: time.perf_counter() - t0)
+        data = h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"recipe_{v}_{n}"),
+                  work / f"recipe_{v}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
+        return data, simulate_s, results.get(f"recipe/{v}/build/{n}/{depth_input}", lambda: time.perf_counter() - t0)
 
-    def recipe_checkpoint(depth_input: str, seed: int) -> tuple[str, float]:
+    def recipe_checkpoint(v: str, depth_input: str, seed: int) -> tuple[str, float]:
         """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""
         t0 = time.perf_counter()
-        ckpt = train_run(work, f"recipe_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}", "ggcnn",
-                         recipe_data(depth_input)[0], a.recipe_steps, seed=seed, ema=True)
+        ckpt = train_run(work, f"recipe_{v}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
+                         "ggcnn",
+                         recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True)
         return ckpt, time.perf_counter() - t0
 
     def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
@@ -298,65 +314,73 @@ def main() -> None:
     def finetune() -> str:
         """Fine-tuning on 0, 5 and 10 development images, from scratch and from the recipe's
         simulated pre-training (same steps, same seeds), tested on the report half."""
-        depth_input, steps = a.finetune_depth_input, a.finetune_steps
+        depth_input, steps, variant = a.finetune_depth_input, a.finetune_steps, a.recipe_variants[0]
         test = real_data("report", depth_input)
         rows = []
         for k in a.finetune_images:
             for init in ("scratch", "simulation"):
+                # from scratch does not depend on the simulated data: those runs are shared by the variants
+                start = init if init == "scratch" else f"simulation_{variant}"
                 def run(seed, k=k, init=init):
-                    pre = recipe_checkpoint(depth_input, seed)[0] if init == "simulation" else None
+                    pre = recipe_checkpoint(variant, depth_input, seed)[0] if init == "simulation" else None
                     if k == 0:           # no real image: the pre-trained network as it is (scratch: untrained)
                         ckpt = pre or train_run(work, f"untrained_ggcnn_{depth_input}_s{seed}", "ggcnn",
                                                 real_data("dev", depth_input, 1), 1, seed=seed)
                     else:
-                        ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{init}_{steps}_s{seed}", "ggcnn",
+                        ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{start}_{steps}_s{seed}", "ggcnn",
                                          real_data("dev", depth_input, k), steps, init_from=pre, seed=seed,
                                          val_fraction=0.0)
                     return {"real_images": k, "start": init, "seed": seed, "cornell_report": iou_accuracy(ckpt, test)[0]}
-                runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{init}/s{seed}", lambda seed=seed: run(seed))
+                runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{start}/s{seed}", lambda seed=seed: run(seed))
                         for seed in a.seeds]
                 rows.append({"real_images": k, "start": init, "seeds": len(runs),
                              "cornell_report": mean_std(runs, "cornell_report"),
                              "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
         counts = ", ".join(map(str, a.finetune_images))
         return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
-                     f"images, from scratch or from the recipe's simulated pre-training ({a.recipe_scenes} scenes, "
+                     f"images, from scratch or from the recipe's simulated pre-training ({variant}, {a.recipe_scenes} scenes, "
                      f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
                      f"mean ± std over seeds", rows, "real_images")
 
     def recipe() -> str:
         rows = []
-        for depth_input in a.depth_inputs:
-            _, simulate_s, build_s = recipe_data(depth_input)
-            real = {half: real_data(half, depth_input) for half in ("dev", "report")}
+        for v in a.recipe_variants:
+            for depth_input in a.depth_inputs:
+                _, simulate_s, build_s = recipe_data(v, depth_input)
+                real = {half: real_data(half, depth_input) for half in ("dev", "report")}
 
-            def run(seed):
-                ckpt, seconds = recipe_checkpoint(depth_input, seed)
-                return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
-                        **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
-            runs = [results.get(f"recipe/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}",
-                                lambda seed=seed: run(seed)) for seed in a.seeds]
-            rows += runs
-            rows.append({"depth_input": depth_input, "seed": "mean ± std", "train_s":
-                         f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
-                         f"{np.mean([r['train_s'] for r in runs]):.0f}",
-                         "cornell_dev": mean_std(runs, "cornell_dev"), "cornell_report": mean_std(runs, "cornell_report")})
+                def run(seed, v=v, depth_input=depth_input, real=real):
+                    ckpt, seconds = recipe_checkpoint(v, depth_input, seed)
+                    return {"variant": v, "depth_input": depth_input, "seed": seed, "train_s": round(seconds),
+                            **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
+                runs = [{"variant": v, **results.get(f"recipe/{v}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}",
+                                                     lambda seed=seed: run(seed))} for seed in a.seeds]
+                rows += runs
+                if len(runs) > 1:
+                    rows.append({"variant": v, "depth_input": depth_input, "seed": "mean ± std", "train_s":
+                                 f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
+                                 f"{np.mean([r['train_s'] for r in runs]):.0f}",
+                                 "cornell_dev": mean_std(runs, "cornell_dev"),
+                                 "cornell_report": mean_std(runs, "cornell_report")})
         return table(f"The CPU recipe: {a.recipe_scenes} simulated scenes (primitives, Cornell camera, structured-light "
-                     f"depth, random looks), GG-CNN (depth) {a.recipe_steps} steps with weight averaging, last "
-                     f"checkpoint; IoU accuracy (%) on the real development and report halves", rows, "depth_input")
+                     f"depth, random looks; variant: see recipe_settings), GG-CNN (depth) {a.recipe_steps} steps with "
+                     f"weight averaging, last checkpoint; IoU accuracy (%) on the real development and report halves",
+                     rows, "variant")
 
     def curve() -> str:
-        depth_input, seed = a.depth_inputs[0], a.seeds[0]
-        data = recipe_data(depth_input)[0]
+        depth_input, seed, variant = a.depth_inputs[0], a.seeds[0], a.recipe_variants[0]
+        data = recipe_data(variant, depth_input)[0]
         dev = real_data("dev", depth_input)
         curves = {}
         for ema in (True, False):
             def run(ema=ema):
-                name = f"curve_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_{'ema' if ema else 'plain'}"
+                name = (f"curve_{variant}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
+                        f"{'ema' if ema else 'plain'}")
                 last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True)
                 epochs = sorted(Path(last).parent.glob("every*.ckpt"))
                 return [iou_accuracy(str(c), dev)[0] for c in epochs]
-            curves[ema] = results.get(f"curve/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/ema{ema}", run)
+            curves[ema] = results.get(f"curve/{variant}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"
+                                      f"ema{ema}", run)
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -374,8 +398,8 @@ def main() -> None:
             rows.append({"weights": "EMA" if ema else "last", "epochs": len(c), "last_third_min": float(tail.min()),
                          "last_third_max": float(tail.max()), "last_third_spread": float(tail.max() - tail.min()),
                          "per_epoch": " ".join(f"{v:.0f}" for v in c)})
-        return table(f"Real accuracy (IoU %, development half) after every epoch of the recipe's training ({depth_input} "
-                     f"input, seed {seed}), with and without weight averaging; curve in {work.name}/curve.png",
+        return table(f"Real accuracy (IoU %, development half) after every epoch of the recipe's training ({variant}, "
+                     f"{depth_input} input, seed {seed}), with and without weight averaging; curve in {work.name}/curve.png",
                      rows, "weights")
 
     sections = {"curve": curve, "ablation": ablation, "scaling": scaling, "finetune": finetune, "recipe": recipe}

@@ -13,6 +13,7 @@ candidates_per_object: 6 # executed grasps per object and scene (every one that 
 test_force: 20.0         # N, force limit of each candidate's first try
 label:
   safety_factor: 1.5     # label = voltages measured at (minimal holding force) x this (people grip at 1.2-2x the slip force)
+  jaw: null              # m, the rectangles' size across the opening; null = the pads' width (Cornell's labels: ~0.055)
 force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
 opening_beyond_object: [0.02, 0.06]  # m, how much wider than the object the gripper opens (Cornell's labels: ~2x the width)
@@ -38,6 +39,7 @@ exclude_families: []     # material families never drawn (tvgd.sim.families); th
 stream: train            # seed stream: train, or force_test (the force-control test's objects; never train on it)
 mesh_library: null       # a mesh library from data_tools/convert_mesh_assets.py
 mesh_objects: 0.0        # share of objects drawn from mesh_library (with a material family's look and physics)
+long_objects: 0.0        # share of objects made long and low (10-19 cm long, 1.4-4 cm tall), as most of Cornell's are
 workers: null            # processes; null = all cores
 executor: null           # a Dask scheduler (tcp://host:8786) or local:N to run the work on a cluster; null = local processes
 shard: null              # "i/n": simulate only the i-th of n contiguous parts of the scenes

@@ -44,6 +44,8 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
         safety_factor=setting(cfg, "label.safety_factor", float), stream=str(cfg.stream),
         exclude_families=tuple(cfg.exclude_families or ()), mesh_objects=setting(cfg, "mesh_objects", float),
+        long_objects=setting(cfg, "long_objects", float),
+        label_jaw=None if cfg.label.jaw is None else setting(cfg, "label.jaw", float),
         mesh_library=None if cfg.mesh_library is None else str(Path(cfg.mesh_library).resolve()))
 
 

@@ -168,6 +168,68 @@ def test_a_randomised_look_changes_the_image_but_no_grasp_outcome():
         AppearanceRandomisation(exposure=(1.2, 0.8))
 
 
+def test_the_table_fills_every_cornell_crop_around_the_objects():
+    """The top of a 300 px crop centred on an object, under the jittered Cornell camera, meets the
+    table plane inside the smallest table drawn (beyond it a crop would hold the floor, 0.75 m down,
+    which no real Cornell crop does)."""
+    from tvgd.sim.appearance import jitter_camera
+    from tvgd.sim.scenes import WORKSPACE
+    r = AppearanceRandomisation(enabled=True)
+    rng = np.random.default_rng(0)
+    halves, reach = [], []
+    for _ in range(300):
+        look = random_appearance(rng, box_scene().objects, r)
+        halves.append(look.table_half)
+        assert look.backdrop_distance >= look.table_half                  # the wall stands beyond the table
+        camera = jitter_camera(rng, CAMERA_PRESETS["cornell"], r)
+        xy = rng.uniform(-WORKSPACE, WORKSPACE, 2)
+        col, row = camera.project([[*xy, 0.0]])[0]
+        pose, k = camera.camera_to_world, camera.intrinsics
+        for du, dv in ((-150, -150), (150, -150), (-150, 150), (150, 150)):   # the crop's corners
+            ray = pose[:3, :3] @ np.array([(col + du - k[0, 2]) / k[0, 0], (row + dv - k[1, 2]) / k[1, 1], 1.0])
+            assert ray[2] < 0                                               # looking down: the ray meets the table
+            hit = pose[:3, 3] - ray * pose[2, 3] / ray[2]
+            reach.append(np.abs(hit[:2]).max())
+    assert max(reach) < min(halves)
+
+
+def test_long_objects_lie_low_and_can_be_held_and_labels_take_their_own_jaw():
+    from tvgd.sim.families import FAMILIES, long_family_object
+    from tvgd.sim.grasp_dataset import SimDatasetSettings, grasp_rectangle, make_scene
+    rng = np.random.default_rng(1)
+    for family in ("wood", "thin_plastic"):             # a box family and a capsule family
+        for _ in range(10):
+            obj = long_family_object(rng, family)
+            assert obj.shape in ("box", "capsule") and obj.material == family
+            length = obj.size[0] if obj.shape == "box" else obj.size[1] + obj.size[0]
+            width = obj.size[1] if obj.shape == "box" else obj.size[0]
+            height = obj.size[2] if obj.shape == "box" else obj.size[0]
+            assert 0.05 <= length <= 0.095 and width <= 0.03 and height <= 0.02 and length >= 1.6 * width
+    assert long_family_object(rng, "felt").shape == "sphere"            # a tennis ball stays one
+    assert set(FAMILIES["felt"].shapes) == {"sphere"}
+    # a long printed-plastic box (16 x 4 x 2 cm) lies on the table and is held across its middle
+    obj = dataclasses.replace(long_family_object(np.random.default_rng(3), "abs_plastic"), size=(0.08, 0.02, 0.01),
+                              com_offset=(0.0, 0.0, 0.0))
+    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0), tuple(yaw_quat(0.0))),)), BenchConfig(mesh_sdf=False))
+    assert bench.object_top(0) == pytest.approx(0.02, abs=0.002)
+    grasp = WorldGrasp(0.0, 0.0, 0.016, np.pi / 2, 0.07)               # opening across the 4 cm width
+    assert run_grasp(bench, grasp, force=15.0, object_index=0, record=False).kept
+    # the share of long objects is seeded with the scene; 0 keeps the objects every earlier build drew
+    long_scene = [p.obj for p in make_scene(SimDatasetSettings(long_objects=1.0, seed=5), 0)[0].objects]
+    plain = [p.obj for p in make_scene(SimDatasetSettings(seed=5), 0)[0].objects]
+    assert long_scene == [p.obj for p in make_scene(SimDatasetSettings(long_objects=1.0, seed=5), 0)[0].objects]
+    assert long_scene != plain
+    # the label's jaw: the pads' width by default, or the one asked for (here 5 cm, top down from 0.5 m)
+    assert grasp_rectangle(bench, grasp)[3] == pytest.approx(bench.config.camera.metres_to_pixels(0.02, 0.016))
+    assert grasp_rectangle(bench, grasp, jaw=0.05)[3] == pytest.approx(bench.config.camera.metres_to_pixels(0.05, 0.016))
+    wide, footprint = grasp_rectangle(bench, grasp, jaw=0.05), grasp_rectangle(bench, grasp)
+    assert np.allclose(wide[0], footprint[0]) and wide[1:3] == pytest.approx(footprint[1:3])
+    with pytest.raises(ValueError, match="label.jaw"):
+        SimDatasetSettings(label_jaw=0.5)
+    with pytest.raises(ValueError, match="long_objects"):
+        SimDatasetSettings(long_objects=1.5)
+
+
 # ---- mesh assets -------------------------------------------------------------------------------
 
 def write_l_shaped_asset(folder: Path) -> Path:

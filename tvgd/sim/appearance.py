@@ -194,9 +194,13 @@ def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRan
                                               (*_colour(rng), 1.0)))
                 circles.append((xy, float(np.hypot(*size[:2]))))
                 break
-    # the table fills an oblique camera's crops around the objects, as Cornell's board does
-    return Appearance(table=random_table(rng), table_half=float(rng.uniform(0.6, 1.0)), floor=random_texture(rng),
-                      backdrop=random_texture(rng), backdrop_distance=float(rng.uniform(1.0, 1.6)), objects=objects,
+    # the table fills an oblique camera's crops around the objects, as Cornell's board does: a 300 px
+    # crop under the Cornell camera, every jitter at its extreme and the object 0.11 m off centre,
+    # meets the table at most 1.33 m from its centre; the far edge and the wall may show in the whole image
+    table_half = float(rng.uniform(1.35, 1.8))
+    return Appearance(table=random_table(rng), table_half=table_half, floor=random_texture(rng),
+                      backdrop=random_texture(rng), backdrop_distance=table_half + float(rng.uniform(0.0, 0.6)),
+                      objects=objects,
                       lights=lights, distractors=tuple(distractors), shadows=bool(rng.random() < 0.7))
 
 

@@ -212,6 +212,24 @@ def family_object(rng: np.random.Generator, family: str | MaterialFamily, shape:
                      parts=None if parts is None else tuple(tuple(map(tuple, p)) for p in parts))
 
 
+def long_family_object(rng: np.random.Generator, family: str | MaterialFamily) -> SimObject:
+    """A long, low object of ``family`` lying on the table, as most of Cornell's objects are (pens,
+    remote controls, tools, bars, a bottle on its side): a box 10-18 cm long, 2.4-6 cm across and
+    1.4-4 cm tall, or a capsule 10-19 cm long and 1.6-4 cm thick. A family made of neither shape
+    (a tennis ball, a can) keeps its own."""
+    fam = family if isinstance(family, MaterialFamily) else family_named(family)
+    shapes = [shape for shape in fam.shapes if shape in ("box", "capsule")]
+    if not shapes:
+        return family_object(rng, fam)
+    shape = str(rng.choice(shapes))
+    if shape == "box":            # half-extents: length, width, height
+        size = (rng.uniform(0.05, 0.09), rng.uniform(0.012, 0.03), rng.uniform(0.007, 0.02))
+    else:                         # radius and half-length of the cylinder part; capsules rest on their side
+        size = (rng.uniform(0.008, 0.02), rng.uniform(0.04, 0.075))
+    size = tuple(float(v) for v in size)
+    return family_object(rng, fam, geometry=(shape, size, None, None, float(_volume(shape, np.asarray(size)))))
+
+
 def object_volume(obj: SimObject) -> float:
     """The closed volume of an object (m^3): its mass comes from it."""
     if obj.parts is not None:

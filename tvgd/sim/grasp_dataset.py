@@ -48,7 +48,7 @@ from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperCon
 from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .grasp_sampling import support_width
-from .families import FAMILIES, SEED_STREAMS, family_object, object_volume
+from .families import FAMILIES, SEED_STREAMS, family_object, long_family_object, object_volume
 from .render import process_renderer
 from .scenes import random_scene
 
@@ -82,6 +82,11 @@ class SimDatasetSettings:
     exclude_families: tuple = ()       # material families never drawn (e.g. FORCE_TEST_FAMILIES: unseen materials)
     mesh_library: str | None = None    # a converted mesh library (tvgd.sim.assets) to draw objects from
     mesh_objects: float = 0.0          # share of the objects that are library meshes (with a family's physics)
+    # share of the objects made long and low (tvgd.sim.families.long_family_object), as most of Cornell's are
+    long_objects: float = 0.0
+    # the labelled rectangles' size across the opening, m: None = the pads' width (the footprint the
+    # gripper covers); Cornell's labellers draw rectangles about 5 cm across, whatever the gripper
+    label_jaw: float | None = None
     stream: str = "train"              # seed stream (tvgd.sim.families.SEED_STREAMS); the force test has its own
 
     def __post_init__(self):
@@ -113,7 +118,10 @@ class SimDatasetSettings:
                   (min(self.pad_grid) >= 1, "pad_grid", "at least 1 x 1 taxels"),
                   (self.voltage_noise >= 0, "voltage_noise", "0 or more"),
                   (0 <= self.mesh_objects <= 1 and (self.mesh_objects == 0 or bool(self.mesh_library)), "mesh_objects",
-                   "in [0, 1], and above 0 only with a mesh_library")]
+                   "in [0, 1], and above 0 only with a mesh_library"),
+                  (0 <= self.long_objects <= 1, "long_objects", "in [0, 1]"),
+                  (self.label_jaw is None or 0.005 <= self.label_jaw <= 0.1, "label.jaw", "null or in [0.005, 0.1] m",
+                   self.label_jaw)]
         check_settings(self, checks)
 
     @property
@@ -164,10 +172,10 @@ def sample_candidates(rng: np.random.Generator, bench: Bench, i: int, n: int, gr
     return out
 
 
-def grasp_rectangle(bench: Bench, grasp: WorldGrasp) -> tuple[np.ndarray, float, float, float]:
+def grasp_rectangle(bench: Bench, grasp: WorldGrasp, jaw: float | None = None) -> tuple[np.ndarray, float, float, float]:
     """The image rectangle of a world grasp: centre (col, row), angle, opening and jaw in pixels.
 
-    The gripper's footprint (opening x pad width, horizontal at the grasp's height) is projected
+    The gripper's footprint (opening x ``jaw``, by default the pad width, horizontal at the grasp's height) is projected
     into the image: its centre, the image direction of its opening axis (the angle, counter-clockwise
     with rows pointing down, as Cornell's rectangles are) and the projected lengths of both axes.
     Under a tilted camera this is the rectangle a person labelling the image would draw."""
@@ -175,7 +183,7 @@ def grasp_rectangle(bench: Bench, grasp: WorldGrasp) -> tuple[np.ndarray, float,
     opening_axis = np.array([np.cos(grasp.yaw), np.sin(grasp.yaw), 0.0])
     jaw_axis = np.array([-opening_axis[1], opening_axis[0], 0.0])
     centre = np.array(grasp.position)
-    half_open, half_jaw = grasp.opening / 2, bench.config.gripper.pad_size[1] / 2
+    half_open, half_jaw = grasp.opening / 2, (bench.config.gripper.pad_size[1] if jaw is None else jaw) / 2
     ends = cam.project([centre, centre - half_open * opening_axis, centre + half_open * opening_axis,
                         centre - half_jaw * jaw_axis, centre + half_jaw * jaw_axis])
     du, dv = ends[2] - ends[1]
@@ -232,6 +240,8 @@ def make_scene(s: SimDatasetSettings, index: int):
         family = str(set_rng.choice(allowed))
         if s.mesh_objects > 0 and set_rng.random() < s.mesh_objects:
             objects.append(random_family_mesh_object(set_rng, s.mesh_library, family))
+        elif s.long_objects > 0 and set_rng.random() < s.long_objects:
+            objects.append(long_family_object(set_rng, family))
         else:
             objects.append(family_object(set_rng, family))
     return random_scene(scene_rng, objects=objects), scene_rng
@@ -272,7 +282,7 @@ def build_scene(task) -> tuple[int, int, int]:
     records = label_scene(bench, rng, s, fsr)
     pos, neg, pos_volts = [], [], []
     for r in records:
-        rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]))
+        rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]), s.label_jaw)
         if r["outcome"] in ("dropped", "collided"):
             neg.append(rect)
         else:
