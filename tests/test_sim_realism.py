@@ -355,3 +355,28 @@ def test_build_sim_grasp_dataset_cli_with_the_cornell_camera_and_random_looks(tm
                          cwd=repo, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "camera tilt must be in [0, 80) degrees" in bad.stdout + bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def test_the_readme_recipe_builds_the_data_the_benchmark_reports():
+    """The README's CPU recipe command and benchmarks/sim_to_real.py's recipe are the same settings."""
+    import importlib.util
+    import re
+    import shlex
+    import sys
+    from hydra import compose, initialize_config_dir
+    repo = Path(__file__).resolve().parents[1]
+    readme = (repo / "README.md").read_text()
+    command = re.search(r"python data_tools/build_sim_grasp_dataset\.py out=data/sim_recipe (.*?)\n  python",
+                        readme, re.S).group(1).replace("\\\n", " ")
+    overrides = shlex.split(command)
+    sys.path.insert(0, str(repo / "benchmarks"))
+    try:
+        from sim_to_real import recipe_settings
+    finally:
+        sys.path.remove(str(repo / "benchmarks"))
+    spec = importlib.util.spec_from_file_location("build_sim_cli", repo / "data_tools" / "build_sim_grasp_dataset.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("build_sim_grasp_dataset", overrides=overrides + ["out=x"])
+    assert cli.settings_from_config(cfg) == recipe_settings(200)
