@@ -78,6 +78,11 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
                                               opening_beyond_object=(0.01, 0.01))}
 
 
+# the recipe's data (cornell_like) and the ablation's variants: what each leaves out of it
+RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_objects": {"long_objects": 0.0},
+                   "compact": {"long_objects": 0.0, "label_jaw": None}}
+
+
 def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
     """The README's CPU recipe (``cornell_like``): primitives (no extra install) with the Cornell
     camera, its depth model and random looks, half the objects long and low and the rectangles
@@ -87,13 +92,7 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetS
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)
-    return {"cornell_like": cornell_like,
-            "pad_jaw": dataclasses.replace(cornell_like, label_jaw=None),
-            "no_long_objects": dataclasses.replace(cornell_like, long_objects=0.0),
-            "compact": dataclasses.replace(cornell_like, long_objects=0.0, label_jaw=None)}[variant]
-
-
-RECIPE_VARIANTS = ("cornell_like", "pad_jaw", "no_long_objects", "compact")
+    return dataclasses.replace(cornell_like, **RECIPE_VARIANTS[variant])
 
 
 def subset(root: Path, images: list[str], out: Path) -> Path:
@@ -217,7 +216,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="for the recipe section")
     ap.add_argument("--recipe-scenes", type=int, default=200)
     ap.add_argument("--recipe-steps", type=int, default=600)
-    ap.add_argument("--recipe-variants", nargs="+", default=["cornell_like"], choices=RECIPE_VARIANTS,
+    ap.add_argument("--recipe-variants", nargs="+", default=["cornell_like"], choices=list(RECIPE_VARIANTS),
                     help="the simulated data of the recipe section (finetune and curve: the first)")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
     a = ap.parse_args()
@@ -351,8 +350,9 @@ def main() -> None:
 
                 def run(seed, v=v, depth_input=depth_input, real=real):
                     ckpt, seconds = recipe_checkpoint(v, depth_input, seed)
-                    return {"variant": v, "depth_input": depth_input, "seed": seed, "train_s": round(seconds),
+                    return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
                             **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
+                # a row is keyed by its variant; the variant column is added here, for cached rows too
                 runs = [{"variant": v, **results.get(f"recipe/{v}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}",
                                                      lambda seed=seed: run(seed))} for seed in a.seeds]
                 rows += runs
