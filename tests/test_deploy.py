@@ -71,22 +71,25 @@ def test_the_real_biotac_ensemble_exports_exactly(shared_data, tmp_path):
                                model.predict_proba(t.features[1000:])[:, 1], atol=TOLERANCE)
 
 
-def test_the_nearest_neighbours_run_as_one_broadcast_and_the_deployed_model_pickles():
+def test_the_nearest_neighbours_run_as_cache_sized_broadcasts_and_the_deployed_model_pickles():
     import pickle
 
     import onnx
 
     from tvgd.stability.deploy import to_onnx_bytes
-    x, y, _ = table(n=200)
-    model = make_model("ensemble").fit(x[:150], y[:150])
+    x, y, _ = table(n=700, n_features=128)               # 2 pads x 8 x 8 taxels, as the bench's
+    model = make_model("ensemble").fit(x[:600], y[:600])
     knn = model.named_steps["model"].estimators_[1]
     ops = [n.op_type for n in onnx.load_from_string(to_onnx_bytes(knn, x.shape[1])).graph.node]
-    assert "Scan" not in ops and {"Sub", "Abs", "ReduceSum", "TopK"} <= set(ops)
-    predict = DeployedModel(model, x[:150])
+    # 600 stored rows of 128 doubles: three blocks of at most 256 rows (256 KB), then one TopK
+    assert "Scan" not in ops and {"Sub", "Abs", "Concat", "TopK"} <= set(ops)
+    assert ops.count("ReduceSum") == 3 and ops.count("TopK") == 1
+    predict = DeployedModel(model, x[:600])
     again = pickle.loads(pickle.dumps(predict))          # as the closed loop's workers get it
-    expected = model.predict_proba(x[150:])[:, 1]
-    np.testing.assert_allclose(again.proba(x[150:]), expected, atol=TOLERANCE)
-    np.testing.assert_allclose(predict.proba(x[150:]), expected, atol=TOLERANCE)
+    expected = model.predict_proba(x[600:])[:, 1]
+    np.testing.assert_allclose(again.proba(x[600:]), expected, atol=TOLERANCE)
+    np.testing.assert_allclose(predict.proba(x[600:]), expected, atol=TOLERANCE)
+    assert predict(x[600]) == pytest.approx(expected[0], abs=TOLERANCE)
 
 
 def test_the_closed_loop_runs_the_model_on_onnxruntime():
@@ -97,3 +100,17 @@ def test_the_closed_loop_runs_the_model_on_onnxruntime():
     with pytest.raises(ValueError, match="pass check=features"):
         cl.deployed(model, None)
     assert not hasattr(cl, "compile_predictor")       # the predictor that reads private attributes is not used
+
+
+def test_the_svc_runs_as_matrix_products_in_double_precision():
+    import onnx
+
+    from tvgd.stability.deploy import to_onnx_bytes
+    x, y, _ = table(n=200, n_features=32)
+    model = make_model("svc").fit(x[:150], y[:150])
+    graph = to_onnx_bytes(model, x.shape[1])
+    ops = {n.op_type for n in onnx.load_from_string(graph).graph.node}
+    assert "SVMClassifier" not in ops and "MatMul" in ops
+    # skl2onnx's SVMClassifier computes in float32; the matrix products keep float64
+    got = OnnxPredictor(graph).proba(x[150:])
+    np.testing.assert_allclose(got, model.predict_proba(x[150:])[:, 1], atol=1e-9)

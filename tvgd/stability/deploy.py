@@ -29,11 +29,66 @@ from ..io.atomic import atomic_path
 from .models import PlattSVC, stable_column
 
 TOLERANCE = 1e-5            # largest difference from predict_proba allowed for an exported model
+_BLOCK_BYTES = 256 * 1024   # the k-NN graph's stored rows per distance block, in bytes
+_MATMUL_SVC = True          # False: skl2onnx's own SVC graph (the decision benchmark's earlier graph)
 _REGISTERED = False
 
 
 class DeploymentWarning(UserWarning):
     """A model, or an ensemble member, runs through ``predict_proba`` instead of onnxruntime."""
+
+
+def _graph_writers(scope, container):
+    """``constant(base, array, kind)`` adds an initialiser, ``node(kind, inputs, **attrs)`` a node
+    with one output; both return the new name."""
+    from onnx import TensorProto
+
+    def constant(base, array, kind=TensorProto.INT64):
+        n = scope.get_unique_variable_name(base)
+        container.add_initializer(n, kind, list(np.shape(array)), np.ravel(array).tolist())
+        return n
+
+    def node(kind, inputs, **attrs):
+        out = scope.get_unique_variable_name(kind.lower())
+        container.add_node(kind, inputs, [out], name=scope.get_unique_operator_name(kind), **attrs)
+        return out
+    return constant, node
+
+
+def _matmul_rbf_svc(scope, operator, container) -> None:
+    """A binary RBF SVC's decision values, as the calibration above it asks for them (raw scores),
+    in float64 through one matrix product: |x - s|^2 = |x|^2 - 2 x.s + |s|^2 for all support
+    vectors s at once, then exp(-gamma |x - s|^2) . dual coefficients + intercept.
+    skl2onnx's own converter runs the ``SVMClassifier`` operator, which loops over the support
+    vectors in float32 (0.19 ms for 1,400 of them on one core). Anything else goes to it."""
+    from onnx import TensorProto
+    from skl2onnx.operator_converters.support_vector_machines import convert_sklearn_svm_classifier
+    op = operator.raw_operator
+    raw_scores = container.get_options(op, dict(raw_scores=False))["raw_scores"]
+    double_input = operator.inputs[0].type.to_onnx_type().tensor_type.elem_type == TensorProto.DOUBLE
+    if not (_MATMUL_SVC and raw_scores and double_input and op.kernel == "rbf" and len(op.classes_) == 2
+            and np.issubdtype(np.asarray(op.classes_).dtype, np.integer)):
+        return convert_sklearn_svm_classifier(scope, operator, container)
+    constant, node = _graph_writers(scope, container)
+    double = TensorProto.DOUBLE
+    # the fitted gamma (``gamma="scale"`` resolved at fit) is read as skl2onnx's converter reads
+    # it; the export is checked against predict_proba
+    vectors = np.asarray(op.support_vectors_, dtype=np.float64)
+    x = operator.inputs[0].full_name
+    x_sq = node("ReduceSum", [node("Mul", [x, x]), constant("axis1", [1])], keepdims=1)            # (N, 1)
+    cross = node("MatMul", [x, constant("vectors_t", vectors.T, double)])                           # (N, S)
+    dist = node("Add", [node("Sub", [x_sq, node("Mul", [cross, constant("two", [2.0], double)])]),
+                        constant("vectors_sq", (vectors ** 2).sum(1)[None], double)])              # (N, S)
+    kernel = node("Exp", [node("Mul", [dist, constant("minus_gamma", [-float(op._gamma)], double)])])
+    decision = node("Add", [node("MatMul", [kernel, constant("dual_coef", np.asarray(op.dual_coef_[0])[:, None], double)]),
+                            constant("intercept", [float(op.intercept_[0])], double)])            # (N, 1)
+    container.add_node("Concat", [node("Neg", [decision]), decision], [operator.outputs[1].full_name], axis=1,
+                       name=scope.get_unique_operator_name("Concat"))
+    # decision > 0 is classes_[1], as in scikit-learn
+    positive = node("Cast", [node("Greater", [decision, constant("zero", [0.0], double)])], to=TensorProto.INT64)
+    container.add_node("Gather", [constant("classes", np.asarray(op.classes_, dtype=np.int64)),
+                                  node("Squeeze", [positive, constant("axis1b", [1])])],
+                       [operator.outputs[0].full_name], name=scope.get_unique_operator_name("Gather"))
 
 
 def _vectorised_knn(scope, operator, container) -> None:
@@ -54,26 +109,24 @@ def _vectorised_knn(scope, operator, container) -> None:
     if not (one_vote_each and p in (1, 2) and double_input and np.issubdtype(np.asarray(op.classes_).dtype, np.integer)):
         return convert_nearest_neighbors_classifier(scope, operator, container)
     name = scope.get_unique_variable_name
+    constant, node = _graph_writers(scope, container)
     # the stored rows and their class indices are read here, at export; the export is then
     # checked against predict_proba, so a change in scikit-learn's storage cannot pass unseen
     stored = np.asarray(op._fit_X, dtype=np.float64)
     labels = np.asarray(op._y, dtype=np.int64)
     classes = np.asarray(op.classes_, dtype=np.int64)
 
-    def constant(base, array, kind=TensorProto.INT64):
-        n = name(base)
-        container.add_initializer(n, kind, list(np.shape(array)), np.ravel(array).tolist())
-        return n
-
-    def node(kind, inputs, **attrs):
-        out = name(kind.lower())
-        container.add_node(kind, inputs, [out], name=scope.get_unique_operator_name(kind), **attrs)
-        return out
-
     rows = node("Unsqueeze", [operator.inputs[0].full_name, constant("axis1", [1])])           # (N, 1, D)
-    diff = node("Sub", [rows, constant("stored", stored, TensorProto.DOUBLE)])                  # (N, M, D)
-    size = node("Abs", [diff]) if p == 1 else node("Mul", [diff, diff])
-    dist = node("ReduceSum", [size, constant("axis2", [2])], keepdims=0)                        # (N, M)
+    # the stored rows in blocks whose one-row difference fits a core's L2 cache: a single
+    # broadcast over all 1,800 rows streams 1.8 MB through memory three times (Sub, Abs,
+    # ReduceSum) and takes 1.5x as long (0.38 against 0.25 ms median for 8 blocks of 225 rows)
+    per_block = max(1, _BLOCK_BYTES // (8 * stored.shape[1]))
+    blocks = []
+    for start in range(0, len(stored), per_block):
+        diff = node("Sub", [rows, constant("stored", stored[start:start + per_block], TensorProto.DOUBLE)])  # (N, m, D)
+        size = node("Abs", [diff]) if p == 1 else node("Mul", [diff, diff])
+        blocks.append(node("ReduceSum", [size, constant("axis2", [2])], keepdims=0))          # (N, m)
+    dist = blocks[0] if len(blocks) == 1 else node("Concat", blocks, axis=1)                    # (N, M)
     topk = [name("top_dist"), name("top_index")]
     container.add_node("TopK", [dist, constant("k", [op.n_neighbors])], topk, largest=0, sorted=1,
                        name=scope.get_unique_operator_name("TopK"))
@@ -89,14 +142,19 @@ def _vectorised_knn(scope, operator, container) -> None:
 
 def _register_converters() -> None:
     """``PlattSVC`` is a ``CalibratedClassifierCV``: convert it with that class's converter; the
-    k-nearest neighbours with ``_vectorised_knn``."""
+    SVC inside it with ``_matmul_rbf_svc``, the k-nearest neighbours with ``_vectorised_knn``."""
     global _REGISTERED
     if _REGISTERED:
         return
     from skl2onnx import update_registered_converter
     from skl2onnx.operator_converters.calibrated_classifier_cv import convert_sklearn_calibrated_classifier_cv
     from skl2onnx.shape_calculators.linear_classifier import calculate_linear_classifier_output_shapes
+    from skl2onnx.shape_calculators.support_vector_machines import calculate_sklearn_svm_output_shapes
     from sklearn.neighbors import KNeighborsClassifier
+    from sklearn.svm import SVC
+    update_registered_converter(SVC, "SklearnSVC", calculate_sklearn_svm_output_shapes, _matmul_rbf_svc,
+                                options={"zipmap": [True, False, "columns"], "nocl": [True, False],
+                                         "output_class_labels": [False, True], "raw_scores": [True, False]})
     update_registered_converter(PlattSVC, "TvgdPlattSVC", calculate_linear_classifier_output_shapes,
                                 convert_sklearn_calibrated_classifier_cv,
                                 options={"zipmap": [True, False, "columns"], "nocl": [True, False]})
@@ -153,7 +211,8 @@ class OnnxPredictor:
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def __call__(self, features: np.ndarray) -> float:
-        return float(self.proba(features)[0])
+        row = np.ascontiguousarray(np.reshape(features, (1, -1)), dtype=np.float64)
+        return float(self.session.run([self._output], {self._input: row})[0][0, self.column])
 
     @classmethod
     def load(cls, path, classes=(0, 1)) -> "OnnxPredictor":
