@@ -60,7 +60,8 @@ def _matmul_rbf_svc(scope, operator, container) -> None:
     in float64 through one matrix product: |x - s|^2 = |x|^2 - 2 x.s + |s|^2 for all support
     vectors s at once, then exp(-gamma |x - s|^2) . dual coefficients + intercept.
     skl2onnx's own converter runs the ``SVMClassifier`` operator, which loops over the support
-    vectors in float32 (0.19 ms for 1,400 of them on one core). Anything else goes to it."""
+    vectors in float32: the member's graph took 0.17 ms against 0.13 ms this way for 1,405 of
+    them on one core, and was 4e-7 from ``predict_proba`` against 2e-15. Anything else goes to it."""
     from onnx import TensorProto
     from skl2onnx.operator_converters.support_vector_machines import convert_sklearn_svm_classifier
     op = operator.raw_operator
