@@ -59,6 +59,9 @@ def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
              1000 * calibration["median_correction_m"], abs(calibration["median_correction_m"]) <= 0.002)]
     lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
     lines += [f"| {name} | {want} | {value:+.1f} | {'yes' if ok else 'no'} |" for name, want, value, ok in rows]
+    lines += ["", f"On the sweep, z_i is itself one of the held heights the label averages for "
+              f"{100 * calibration['z_initial_among_best_share']:.0f}% of the {calibration['grasps']} ordinary "
+              f"candidates above the floor (median distance {1000 * calibration['median_distance_to_best_m']:.1f} mm)."]
     return "\n".join(lines) + "\n"
 
 

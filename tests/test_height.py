@@ -1,6 +1,7 @@
 """The grasp-height method: patches, the depth heuristic, transparent objects in depth, the soft-gel
 tactile image, the dataset, the VAE file, the regressor study and the experiments end to end."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -361,6 +362,8 @@ def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
     c = heuristic_calibration(data, ["box", "can"])           # the plate's z_i is the floor: left out
     assert c["grasps"] == 5 and c["median_correction_m"] == pytest.approx(-0.01)
     assert c["calibrated_grasp_depth_m"] == pytest.approx(0.02)
+    # every height held with the same (zero) epsilon: z_i is among the best for all five
+    assert c["z_initial_among_best_share"] == 1.0 and c["median_distance_to_best_m"] == 0.0
     per = corrections(data)
     assert per["objects"]["box"]["no_held_height"] == 1 and per["objects"]["plate"]["floor_rate"] == 1.0
     assert per["objects"]["box"]["heuristic_held_rate"] == 1.0
@@ -368,6 +371,14 @@ def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
     assert "| plate | difficult |" in markdown(per, {"plate"})
     with pytest.raises(ValueError, match="no labelled candidate"):
         heuristic_calibration(data, ["plate"])
+    # three boxes whose best held heights are 1 and 2 cm below z_i alone (z_i at offset 0 dropped)
+    epsilon = data.epsilon.copy()
+    epsilon[:3, 3:, :] = 1.0
+    outcome[:3, 2] = OUTCOMES.index("dropped")
+    data = dataclasses.replace(data, epsilon=epsilon, outcome=outcome)
+    c = heuristic_calibration(data, ["box", "can"])
+    assert c["z_initial_among_best_share"] == pytest.approx(2 / 5)
+    assert c["median_distance_to_best_m"] == pytest.approx(0.01)
 
 
 def test_the_vae_must_be_trained_apart_from_the_study(tmp_path):
@@ -439,3 +450,37 @@ def test_candidates_can_come_from_a_trained_grasp_network(tmp_path):
         small_settings(candidates="planner")
     with pytest.raises(ValueError, match="no such checkpoint"):
         small_settings(candidates="planner", ckpt_path=str(tmp_path / "none.ckpt"))
+
+
+@pytest.mark.parametrize("name, size", [("carton", (0.04, 0.025, 0.03)),      # a box 8 x 5 x 6 cm
+                                        ("can", (0.025, 0.04))])               # a cylinder 5 cm across, 8 cm tall
+def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_best_heights(name, size):
+    """With the default grasp depth, z_i is one of the held heights that the label averages (5 mm
+    sweep) for most grasps of a box and a cylinder of known size: the heuristic is right for them.
+    (The label itself, the weighted mean of a run of equally good heights, may lie half a step off.)"""
+    from dataclasses import replace
+
+    from tvgd.height.dataset import (HeightDatasetSettings, best_run, candidate_grasps, contact_area,
+                                     heuristic_and_patch, observe, try_heights)
+    from tvgd.height.objects import height_object
+    from tvgd.sim.bench import Bench, PlacedObject, Scene
+    offsets = (0.01, 0.005, 0.0, -0.005, -0.01)
+    s = HeightDatasetSettings(objects=(name,), offsets=offsets, image_size=(96, 96))
+    assert s.grasp_depth == pytest.approx(0.025)                # the calibrated default
+    rng = np.random.default_rng(3)
+    obj = height_object(rng, name)
+    def volume(half):                                          # the preset's density, at the size given
+        return 8 * np.prod(half) if obj.shape == "box" else np.pi * half[0] ** 2 * 2 * half[1]
+    obj = replace(obj, size=size, mass=float(obj.mass * volume(size) / volume(obj.size)), com_offset=(0.0, 0.0, 0.0))
+    bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)), s.bench_config())
+    rgb, hmap = observe(bench, s, rng)
+    area, at_best = contact_area(s), []
+    for grasp in candidate_grasps(bench, rng, 4):
+        z_i, _ = heuristic_and_patch(bench, rgb, hmap, grasp, s)
+        # the object's top, seen by the camera, minus the grasp depth (not the floor)
+        assert z_i + s.grasp_depth == pytest.approx(2 * size[-1], abs=0.003) and z_i > s.lowest() + 0.01
+        swept = try_heights(bench, grasp, z_i + np.asarray(offsets), s, area)
+        run = best_run(offsets, swept["outcome"], swept["epsilon"])
+        assert run is not None, f"no height held a {name} grasp"
+        at_best.append(bool(np.isclose(np.asarray(offsets)[run[1]], 0.0).any()))
+    assert sum(at_best) >= 3, at_best

@@ -4,7 +4,8 @@ The heuristic is z_i = (highest point in the grasp's strip) - ``grasp_depth``, n
 safety floor. A label t = z_c - z_i says how much lower (t < 0) or higher the grasp should have
 been. On the ordinary objects the median label is the heuristic's bias for this gripper: the grasp
 depth that removes it is ``grasp_depth - median(t)``, taken over the candidates whose z_i was not
-held up by the floor (for those the depth is not what set z_i).
+held up by the floor (for those the depth is not what set z_i). It also says how often z_i is
+itself one of the held heights the label averages (within 10% of the best epsilon).
 
 ``corrections`` is the per-object view of a dataset: how often the heuristic's own height held
 (the sweep's offset 0 is z_i itself), and the spread of the label, which tells whether one
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..sim.episodes import OUTCOMES, Outcome
-from .dataset import HeightDataset, HeightDatasetSettings
+from .dataset import HeightDataset, HeightDatasetSettings, best_run
 
 HELD = OUTCOMES.index(Outcome.HELD)
 
@@ -37,8 +38,16 @@ def heuristic_calibration(data: HeightDataset, objects) -> dict:
         raise SettingsError(f"no labelled candidate of {sorted(objects)} above the floor to calibrate the heuristic on")
     median = float(np.median(data.target[rows]))
     depth = float(data.settings.get("grasp_depth", np.nan))
+    # how far z_i is from the heights the label averages (0 when z_i is one of them): where a pad
+    # flat on a face gives about the same epsilon over several heights, z_i can be as good as the
+    # best while the label, the run's weighted mean, lies a step or half a step away
+    offsets = np.asarray(data.settings.get("offsets", []), dtype=np.float64)
+    distance = [float(np.abs(offsets[best_run(offsets, data.outcome[k], data.epsilon[k])[1]]).min())
+                for k in np.nonzero(rows)[0]]
     return {"objects": sorted(objects), "grasps": int(rows.sum()), "median_correction_m": median,
-            "grasp_depth_m": depth, "calibrated_grasp_depth_m": depth - median}
+            "grasp_depth_m": depth, "calibrated_grasp_depth_m": depth - median,
+            "z_initial_among_best_share": float(np.mean(np.asarray(distance) < 1e-9)),
+            "median_distance_to_best_m": float(np.median(distance))}
 
 
 def corrections(data: HeightDataset) -> dict:

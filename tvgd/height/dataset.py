@@ -235,9 +235,22 @@ def height_label(offsets, outcome, epsilon, method: str = "held") -> tuple[int, 
     if method == "argmax":
         best = best_height(epsilon)
         return best, (float(offsets[best]) if best >= 0 else float("nan"))
+    run = best_run(offsets, outcome, epsilon)
+    if run is None:
+        return -1, float("nan")
+    best, members = run
+    weights = total[members] if total[best] > 0 else np.ones(len(members))
+    return best, float(np.average(offsets[members], weights=weights))
+
+
+def best_run(offsets, outcome, epsilon) -> tuple[int, np.ndarray] | None:
+    """(index of the held height with the largest epsilon, indices of the run of neighbouring held
+    heights whose epsilon is within 10% of it, that one included) of one swept candidate; None
+    when no height held. These are the heights the ``held`` label averages."""
+    offsets, total = np.asarray(offsets, dtype=np.float64), np.asarray(epsilon, dtype=np.float64).sum(axis=-1)
     ok = np.asarray(outcome) == OUTCOMES.index(Outcome.HELD)
     if not ok.any():
-        return -1, float("nan")
+        return None
     order = np.argsort(-offsets)                       # the heights from the highest down
     ok, score = ok[order], total[order]
     best = int(np.argmax(np.where(ok, score, -1.0)))
@@ -247,9 +260,7 @@ def height_label(offsets, outcome, epsilon, method: str = "held") -> tuple[int, 
         lo -= 1
     while hi < len(ok) - 1 and near(hi + 1):
         hi += 1
-    run = slice(lo, hi + 1)
-    weights = score[run] if score[best] > 0 else np.ones(hi - lo + 1)
-    return int(order[best]), float(np.average(offsets[order][run], weights=weights))
+    return int(order[best]), order[lo:hi + 1]
 
 
 def observe(bench: Bench, s: HeightDatasetSettings, rng: np.random.Generator):
