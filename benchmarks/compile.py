@@ -1,10 +1,10 @@
 """Does torch.compile (inductor) or channels_last speed up a training step? GG-CNN + F and
 GR-ConvNet + F at the papers' sizes, side by side in one run.
 
-    python benchmarks/compile.py [--steps 50] [--models ggcnn_force grconvnet_force] [--batch 8]
+    python benchmarks/compile.py [--steps 50] [--models ggcnn_force grconvnet_force] [--batch 8] [--results-name compile]
 
 Each variant trains the same network from the same seed on the same sequence of batches: eager
-fp32, channels_last fp32, torch.compile fp32, and, where the CPU has bf16 units (AMX or
+fp32, channels_last fp32, torch.compile fp32, both together, and, where the CPU has bf16 units (AMX or
 AVX-512 bf16), the same in bf16 autocast. Per variant: the median step after the first
 (compiling happens in the first), the first step's time, the speed-up over eager, and how far
 its loss curve strays from eager's (largest relative difference over the steps). A variant is
@@ -66,17 +66,22 @@ def profile(name: str, data: list) -> list[tuple[str, float]]:
     return [(e.key, 100 * e.self_cpu_time_total / total) for e in events]
 
 
-def main() -> None:
+def arguments() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--models", nargs="+", default=["ggcnn_force", "grconvnet_force"])
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--batch", type=int, default=8)
-    a = ap.parse_args()
+    ap.add_argument("--results-name", default="compile",
+                    help="benchmarks/results/NAME.json for this run's tables (one per machine kept)")
+    return ap.parse_args()
+
+
+def main(a: argparse.Namespace) -> None:
     bf16_units = bool({"amx_bf16", "avx512_bf16"} & cpu_flags())
     print(f"Machine: {machine()}; torch {torch.__version__}, {torch.get_num_threads()} threads; "
           f"{a.steps} steps, batch {a.batch}\n")
     variants = [("eager fp32", False, False, False), ("channels_last fp32", True, False, False),
-                ("torch.compile fp32", False, True, False)]
+                ("torch.compile fp32", False, True, False), ("channels_last + torch.compile fp32", True, True, False)]
     if bf16_units:
         variants += [("eager bf16", False, False, True), ("torch.compile bf16", False, True, True)]
     lines = ["| network (px) | variant | median step (ms) | first step (s) | speed-up | loss curve vs eager (max rel. diff) |",
@@ -102,5 +107,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    with recorded("compile"):
-        main()
+    args = arguments()
+    with recorded(args.results_name):
+        main(args)

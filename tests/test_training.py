@@ -407,9 +407,16 @@ def test_trainer_compile_is_taken_out_of_the_trainers_arguments_and_auto_follows
     for value, expected in ((True, True), (False, False)):
         c = cfg(value)
         assert compile_choice(c, "grconvnet") is expected and "compile" not in c.trainer
-    # auto: GG-CNN + F was measured 1.63x faster compiled in fp32 on a CPU, GR-ConvNet + F 1.22x
-    assert ("ggcnn", "cpu", "32-true") in COMPILE_WINS
-    assert compile_choice(cfg("auto"), "ggcnn") and not compile_choice(cfg("auto"), "grconvnet")
+    # auto follows the measurements: GG-CNN + F compiled was >= 1.3x faster in fp32 on AVX2 and
+    # AVX-512 CPUs, GR-ConvNet + F on AVX-512 only (0.84-1.22x with AVX2)
+    assert COMPILE_WINS[("ggcnn", "cpu", "32-true")] == {"AVX2", "AVX512"}
+    for capability in ("AVX2", "AVX512"):
+        assert compile_choice(cfg("auto"), "ggcnn", capability)
+    assert compile_choice(cfg("auto"), "grconvnet", "AVX512") and not compile_choice(cfg("auto"), "grconvnet", "AVX2")
+    assert not compile_choice(cfg("auto"), "ggcnn", "DEFAULT")          # unmeasured: eager
+    assert not compile_choice(cfg("auto"), "ugnet", "AVX512")
+    bf16 = OmegaConf.create({"trainer": {"compile": "auto", "accelerator": "cpu", "precision": "bf16-mixed"}})
+    assert not compile_choice(bf16, "ggcnn", "AVX512")
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import hydra
 import lightning as L
+import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ..datasets import open_grasp_file
@@ -21,10 +22,13 @@ from ..inputs import check_trained_on, recorded_depth_input
 
 log = logging.getLogger(__name__)
 
-# (network, device type, precision) where torch.compile made a training step >= 1.3x faster with
-# the same loss curve (benchmarks/compile.py; AMD EPYC, AVX2, fp32: GG-CNN + F 1.63x, GR-ConvNet + F
-# 1.22x); ``trainer.compile=auto`` compiles there only. Unmeasured combinations stay eager.
-COMPILE_WINS = {("ggcnn", "cpu", "32-true")}
+# (network, device type, precision) -> the torch CPU capabilities where torch.compile made a
+# training step >= 1.3x faster with the same loss curve (benchmarks/compile.py, fp32, the papers'
+# sizes: GG-CNN + F 1.6-2.8x on an AMD EPYC with AVX2 and 2.2x on an Intel Xeon with AVX-512;
+# GR-ConvNet + F 1.42-1.54x on the Xeon, curve within 9.3e-4, but 0.84-1.22x on the EPYC).
+# ``trainer.compile=auto`` compiles there only; unmeasured combinations stay eager.
+COMPILE_WINS = {("ggcnn", "cpu", "32-true"): {"AVX2", "AVX512"},
+                ("grconvnet", "cpu", "32-true"): {"AVX512"}}
 
 
 def dataset_path(cfg: DictConfig) -> str:
@@ -140,18 +144,20 @@ def check_trainer(cfg: DictConfig) -> None:
         raise SettingsError(f"trainer.compile must be true, false or auto, got {choice!r}")
 
 
-def compile_choice(cfg: DictConfig, network: str | None) -> bool:
+def compile_choice(cfg: DictConfig, network: str | None, capability: str | None = None) -> bool:
     """Whether to torch.compile ``network``, taking ``trainer.compile`` out of the Trainer's
     arguments. ``auto`` compiles where ``benchmarks/compile.py`` measured a training step at least
-    1.3x faster with the same loss curve: ``COMPILE_WINS`` (network, device type, precision)."""
+    1.3x faster with the same loss curve: ``COMPILE_WINS`` (network, device type, precision, and
+    the CPU capability torch reports, or ``capability``)."""
     with open_dict(cfg):
         choice = cfg.trainer.pop("compile", False)
     if choice != "auto":
         return bool(choice)
     if cfg.trainer.get("fast_dev_run"):          # one batch to check the run: compiling would be most of it
         return False
-    key = (network, device_type(cfg.trainer.get("accelerator")), str(cfg.trainer.precision))
-    return key in COMPILE_WINS
+    device = device_type(cfg.trainer.get("accelerator"))
+    capabilities = COMPILE_WINS.get((network, device, str(cfg.trainer.precision)), set())
+    return (capability or torch.backends.cpu.get_cpu_capability()) in capabilities
 
 
 class CompileTime(L.Callback):
