@@ -80,7 +80,7 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
 
 # the recipe's data (cornell_like) and the ablation's variants: what each leaves out of it
 RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_objects": {"long_objects": 0.0},
-                   "compact": {"long_objects": 0.0, "label_jaw": None}}
+                   "compact": {"long_objects": 0.0, "label_jaw": None}, "all_long": {"long_objects": 1.0}}
 
 
 def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
@@ -88,7 +88,8 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetS
     camera, its depth model and random looks, half the objects long and low and the rectangles
     drawn 5.5 cm across, as Cornell's are (both measured on the development half: the median
     label is 4.6 cm across at the crop's range, the pads' 2 cm footprint 1.6 cm). The other
-    variants leave one of the two out; ``compact`` leaves out both (the recipe before them)."""
+    variants leave one of the two out; ``compact`` leaves out both (the recipe before them);
+    ``all_long`` makes every object long and low."""
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)
