@@ -33,7 +33,7 @@ def test_every_exported_model_gives_predict_probas_probabilities(name):
     assert predict(x[80]) == pytest.approx(expected[0], abs=TOLERANCE)
 
 
-def test_a_member_that_does_not_export_exactly_is_named_and_answers_through_predict_proba():
+def test_a_member_that_does_not_export_exactly_is_named_and_answers_through_predict_proba(tmp_path):
     from sklearn.ensemble import VotingClassifier
     from sklearn.linear_model import LogisticRegression
     from sklearn.neighbors import KNeighborsClassifier
@@ -49,6 +49,9 @@ def test_a_member_that_does_not_export_exactly_is_named_and_answers_through_pred
         predict = onnx_predictor(model, x[:80])
     expected = model.predict_proba(x[80:90])[:, 1]
     np.testing.assert_allclose([predict(row) for row in x[80:90]], expected, atol=TOLERANCE)
+    # no one graph gives its probabilities, so no file is written
+    path, why = predict.write_onnx(tmp_path / "model.onnx")
+    assert path is None and "differ from predict_proba" in why and not (tmp_path / "model.onnx").exists()
 
 
 def test_the_exported_file_runs_on_its_own(tmp_path):
@@ -57,6 +60,9 @@ def test_the_exported_file_runs_on_its_own(tmp_path):
     path, why = export_onnx(model, x[:50], tmp_path / "model.onnx")
     assert why == "" and path.is_file()
     np.testing.assert_allclose(OnnxPredictor.load(path).proba(x), model.predict_proba(x)[:, 1], atol=TOLERANCE)
+    # the deployed model writes the graph it checked: the same file
+    again, why = DeployedModel(model, x[:50]).write_onnx(tmp_path / "deployed.onnx")
+    assert why == "" and again.read_bytes() == path.read_bytes()
 
 
 def test_the_real_biotac_ensemble_exports_exactly(shared_data, tmp_path):

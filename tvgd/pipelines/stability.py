@@ -123,8 +123,9 @@ def run_stability(cfg: DictConfig) -> dict:
     final = make_model(final_name, scale=s.scale, random_state=s.seed, groups=table.groups).fit(table.features,
                                                                                               table.stable)
     model_path = save_model(final, out_dir / "model.skops")
-    from ..stability.deploy import DeployedModel, export_onnx
-    onnx_path, why = export_onnx(final, table.features[:256], out_dir / "model.onnx")
+    from ..stability.deploy import DeployedModel
+    runtime = DeployedModel(final, table.features[:256])     # exported and checked once: the file and the loop's
+    onnx_path, why = runtime.write_onnx(out_dir / "model.onnx")
     if onnx_path is None:
         log.warning("model.onnx not written: %s", why)
     metrics = {**cv, "data": table.summary(), "final_model": final_name}
@@ -135,7 +136,6 @@ def run_stability(cfg: DictConfig) -> dict:
     if bench_settings is not None and trials > 0:
         from ..stability import closed_loop as cl
         loop = dataclasses.replace(loop, objects=tuple(bench_settings.objects))
-        runtime = DeployedModel(final, table.features[:256])     # the loop's p(stable), on onnxruntime
         metrics["closed_loop_runtime"] = {"onnxruntime_parts": runtime.on_runtime[0], "parts": runtime.on_runtime[1]}
         if loop.thresholds:
             _, sweep = cl.threshold_sweep(runtime, loop, bench_settings, cfg.get("workers"), cfg.get("progress", True))

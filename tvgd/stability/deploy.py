@@ -10,9 +10,10 @@ probabilities without that overhead, and reads no private scikit-learn attribute
 checks it on the rows ``check``: its probabilities must equal ``predict_proba``'s within
 ``TOLERANCE``. A soft-voting ensemble whose whole graph cannot be exported is exported member by
 member; a member that cannot be exported exactly (a converter missing, or probabilities off) is
-named in a warning and answered by its own ``predict_proba``. The closed loop runs it. ``export_onnx`` writes the graph to a file
-(``model.onnx`` beside ``model.skops`` in the stability experiment), and ``OnnxPredictor`` runs a
-saved one.
+named in a warning and answered by its own ``predict_proba``. The closed loop runs it.
+``DeployedModel.write_onnx`` (or ``export_onnx`` from a fitted model) writes the checked graph to a
+file (``model.onnx`` beside ``model.skops`` in the stability experiment), and ``OnnxPredictor``
+runs a saved one.
 """
 
 from __future__ import annotations
@@ -256,6 +257,7 @@ class DeployedModel:
         check = np.asarray(check, dtype=np.float64)
         self.front = None                        # the ensemble's scaler, when deployed member by member
         runtime, why = _exact(model, check)
+        self.why_not_one_graph = why             # "" when the whole model runs as one checked graph
         if runtime is not None:
             self.parts = [(runtime.graph, tuple(model.classes_), None)]
         else:
@@ -281,6 +283,16 @@ class DeployedModel:
     def on_runtime(self) -> tuple[int, int]:
         """(parts on onnxruntime, parts in all)."""
         return sum(graph is not None for graph, _, _ in self.parts), len(self.parts)
+
+    def write_onnx(self, path) -> tuple[Path | None, str]:
+        """Write the whole model's checked graph to ``path`` (atomically), what a robot's controller
+        loads: ``(path, "")``; ``(None, why not)`` and no file when the model is not one graph."""
+        if self.why_not_one_graph or len(self.parts) != 1:
+            return None, self.why_not_one_graph or "deployed member by member"
+        path = Path(path)
+        with atomic_path(path, suffix=".onnx") as tmp:
+            Path(tmp).write_bytes(self.parts[0][0])
+        return path, ""
 
     def __getstate__(self):
         state = dict(self.__dict__)
