@@ -458,8 +458,6 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
     """With the default grasp depth, z_i is one of the held heights that the label averages (5 mm
     sweep) for most grasps of a box and a cylinder of known size: the heuristic is right for them.
     (The label itself, the weighted mean of a run of equally good heights, may lie half a step off.)"""
-    from dataclasses import replace
-
     from tvgd.height.dataset import (HeightDatasetSettings, best_run, candidate_grasps, contact_area,
                                      heuristic_and_patch, observe, try_heights)
     from tvgd.height.objects import height_object
@@ -471,7 +469,8 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
     obj = height_object(rng, name)
     def volume(half):                                          # the preset's density, at the size given
         return 8 * np.prod(half) if obj.shape == "box" else np.pi * half[0] ** 2 * 2 * half[1]
-    obj = replace(obj, size=size, mass=float(obj.mass * volume(size) / volume(obj.size)), com_offset=(0.0, 0.0, 0.0))
+    obj = dataclasses.replace(obj, size=size, mass=float(obj.mass * volume(size) / volume(obj.size)),
+                              com_offset=(0.0, 0.0, 0.0))
     bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)), s.bench_config())
     rgb, hmap = observe(bench, s, rng)
     area, at_best = contact_area(s), []

@@ -287,12 +287,9 @@ class DeployedModel:
     def write_onnx(self, path) -> tuple[Path | None, str]:
         """Write the whole model's checked graph to ``path`` (atomically), what a robot's controller
         loads: ``(path, "")``; ``(None, why not)`` and no file when the model is not one graph."""
-        if self.why_not_one_graph or len(self.parts) != 1:
-            return None, self.why_not_one_graph or "deployed member by member"
-        path = Path(path)
-        with atomic_path(path, suffix=".onnx") as tmp:
-            Path(tmp).write_bytes(self.parts[0][0])
-        return path, ""
+        if self.why_not_one_graph:
+            return None, self.why_not_one_graph
+        return _write_graph(self.parts[0][0], path), ""
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -329,7 +326,11 @@ def export_onnx(model, check: np.ndarray, path) -> tuple[Path | None, str]:
     runtime, why = _exact(model, check)
     if runtime is None:
         return None, why
+    return _write_graph(runtime.graph, path), ""       # the graph just checked
+
+
+def _write_graph(graph: bytes, path) -> Path:
     path = Path(path)
     with atomic_path(path, suffix=".onnx") as tmp:
-        Path(tmp).write_bytes(runtime.graph)          # the graph just checked
-    return path, ""
+        Path(tmp).write_bytes(graph)
+    return path
