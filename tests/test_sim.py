@@ -96,6 +96,33 @@ def test_a_try_resumed_at_contact_is_the_same_episode_and_one_ended_at_slip_give
         run_grasp(bench, grasp, force=2.0, resume=first.contact_state[:-1])
 
 
+
+def test_sensors_read_on_demand_equal_those_mj_step_computes_and_leave_the_motion_alone():
+    import mujoco
+    flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    bench, grasp = box_bench(mass=0.1, friction=0.6), across_box()
+    assert bench.model.opt.disableflags & flag       # mj_step leaves the sensors out
+    first = run_grasp(bench, grasp, force=5.0, record=False, keep_contact_state=True)
+    m, d = bench.model, bench.data
+
+    def squeeze(sensors_in_step: bool):
+        bench.restore_state(first.contact_state)
+        d.ctrl[:2] = -5.0 / bench.config.gripper.finger_kp
+        if sensors_in_step:
+            m.opt.disableflags &= ~flag
+        reads = []
+        for _ in range(60):
+            mujoco.mj_step(m, d)
+            reads.append(d.sensordata.copy() if sensors_in_step else bench._sensordata().copy())
+        m.opt.disableflags |= flag
+        return np.array(reads), d.qpos.copy()
+
+    in_step, qpos_in_step = squeeze(True)
+    on_demand, qpos_on_demand = squeeze(False)
+    assert np.count_nonzero(in_step[-1]) > 10          # the pads are pressed: the plates read something
+    assert np.array_equal(in_step, on_demand) and np.array_equal(qpos_in_step, qpos_on_demand)
+    assert (bench.pad_normal_forces() > 4.0).all() and bench.taxel_depth().max() > 0
+
 def test_the_force_ramp_and_a_search_started_from_its_guess_against_the_search():
     from tvgd.sim.episodes import holding_force_bracket, holding_force_ramp, static_holding_force
 

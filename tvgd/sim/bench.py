@@ -83,6 +83,11 @@ class Bench:
         self._light = m.light("key").id
         self._gripper_geoms = np.array([m.geom(n).id for n in ("palm", "left_link", "right_link", "left_pad",
                                                                 "right_pad")])
+        # Sensors are read far less often than the physics steps (a label search reads a few pad
+        # forces per episode of ~700 steps), and computing the two tactile plates every step is a
+        # quarter of a step's cost. So mj_step leaves them out, and each read-out computes them from
+        # the data's last forward pass: the values mj_step would have left, bitwise (tested).
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._set_contact_stiffness()
         self._lay_out()
 
@@ -202,6 +207,20 @@ class Bench:
         return self.data.qpos[a:a + 3].copy(), self.data.qpos[a + 3:a + 7].copy()
 
     # ---- tactile read-outs ---------------------------------------------------------------
+    def _sensordata(self) -> np.ndarray:
+        """The sensors of the state the last mj_step / mj_forward computed (its positions,
+        contacts and constraint forces), computed now: mj_step itself skips them."""
+        m, d = self.model, self.data
+        flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        m.opt.disableflags &= ~flag
+        try:
+            mujoco.mj_sensorPos(m, d)
+            mujoco.mj_sensorVel(m, d)
+            mujoco.mj_sensorAcc(m, d)
+        finally:
+            m.opt.disableflags |= flag
+        return d.sensordata
+
     def _taxel_layout(self):
         """Order that turns the sensor's vertex list into a (rows, cols) image per pad: row 0 at the
         palm side, column 0 on the hand's -y side (the same order for both pads)."""
@@ -219,18 +238,20 @@ class Bench:
             orders.append(np.lexsort((y, -z)))
         return np.stack(orders), (rows, cols)
 
-    def _sensor_block(self, pad: int) -> np.ndarray:
+    def _tactile_blocks(self) -> np.ndarray:
+        """Both plates' sensor values, (2 pads, 3 channels, taxels) in image order."""
         n = self.grid[0] * self.grid[1]
-        adr = self._tactile_adr[pad]
-        return self.data.sensordata[adr:adr + 3 * n].reshape(3, n)[:, self._taxel_order[pad]]
+        data = self._sensordata()
+        return np.stack([data[adr:adr + 3 * n].reshape(3, n)[:, order]
+                         for adr, order in zip(self._tactile_adr, self._taxel_order)])
 
     def taxel_depth(self) -> np.ndarray:
         """How deep the object reaches into the pad at each taxel, (2 pads, rows, cols), metres."""
-        return np.stack([self._sensor_block(p)[0] for p in range(2)]).reshape(2, *self.grid)
+        return self._tactile_blocks()[:, 0].reshape(2, *self.grid)
 
     def slip_speeds(self) -> np.ndarray:
         """Tangential slip speeds per taxel, (2 pads, 2 directions, rows, cols), m/s."""
-        return np.stack([self._sensor_block(p)[1:] for p in range(2)]).reshape(2, 2, *self.grid)
+        return self._tactile_blocks()[:, 1:].reshape(2, 2, *self.grid)
 
     def pad_normal_forces(self) -> np.ndarray:
         """Force pressing on each pad's face (N), as a force sensor behind the pad reads it: the
@@ -238,7 +259,7 @@ class Bench:
         fingertip's edge, e.g. from the table, reads nothing)."""
         d = self.data
         hand_x = d.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
-        loads = d.sensordata[self._load_adr[:, None] + np.arange(3)]      # (2, 3), world frame
+        loads = self._sensordata()[self._load_adr[:, None] + np.arange(3)]      # (2, 3), world frame
         # the left pad's face looks along +x, the right pad's along -x; a push on it points outward
         return np.maximum(0.0, loads @ hand_x * np.array([1.0, -1.0]))
 
@@ -268,7 +289,7 @@ class Bench:
     def _centre_of_pressure_weights(self, pad: int) -> np.ndarray:
         """Bilinear weights (rows, cols), summing to 1, of the point where the pad's net force acts."""
         d = self.data
-        centre = d.sensordata[self._load_adr[pad] + 3:self._load_adr[pad] + 6]
+        centre = self._sensordata()[self._load_adr[pad] + 3:self._load_adr[pad] + 6]
         body = self.finger_body[pad]
         local = d.xmat[body].reshape(3, 3).T @ (centre - d.xpos[body])      # finger frame: y across, z along
         g, (rows, cols) = self.config.gripper, self.grid
@@ -305,7 +326,7 @@ class Bench:
 
     def gripper_touches(self) -> bool:
         """Whether the gripper touches anything now (one number from a contact sensor)."""
-        return self.data.sensordata[self._touch_adr] > 0
+        return self._sensordata()[self._touch_adr] > 0
 
     def gripper_contacts(self) -> set:
         """Names of what the gripper touches now: "table", "obj0", "obj1", ..."""
