@@ -80,7 +80,8 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
 
 # the recipe's data (cornell_like) and the ablation's variants: what each leaves out of it
 RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_objects": {"long_objects": 0.0},
-                   "compact": {"long_objects": 0.0, "label_jaw": None}, "all_long": {"long_objects": 1.0}}
+                   "compact": {"long_objects": 0.0, "label_jaw": None}, "all_long": {"long_objects": 1.0},
+                   "narrow_side": {"label_positives": "narrow_side"}}
 
 
 def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
@@ -89,7 +90,8 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetS
     drawn 5.5 cm across, as Cornell's are (both measured on the development half: the median
     label is 4.6 cm across at the crop's range, the pads' 2 cm footprint 1.6 cm). The other
     variants leave one of the two out; ``compact`` leaves out both (the recipe before them);
-    ``all_long`` makes every object long and low."""
+    ``all_long`` makes every object long and low; ``narrow_side`` draws only the holds across each
+    object's narrow side, one way per object as Cornell's labellers do (``SimDatasetSettings.label_positives``)."""
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)

@@ -14,6 +14,8 @@ test_force: 20.0         # N, force limit of each candidate's first try
 label:
   safety_factor: 1.5     # label = voltages measured at (minimal holding force) x this (people grip at 1.2-2x the slip force)
   jaw: null              # m, the rectangles' size across the opening; null = the pads' width (Cornell's labels: ~0.055)
+  positives: held        # held: every grasp that held is a positive; narrow_side: as Cornell's labellers draw them,
+                         # one way per object: only the holds across its narrow side (within 30 deg)
 force_tolerance: 0.02    # relative precision of the minimal holding force (also in meta/)
 grasp_depth: 0.015       # m, grasp point at most this far below an object's top
 opening_beyond_object: [0.02, 0.06]  # m, how much wider than the object the gripper opens (Cornell's labels: ~2x the width)

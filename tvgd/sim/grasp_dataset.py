@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..grasp import GraspRectangles, wrap_angle
+from ..grasp import GraspRectangles, angle_difference, wrap_angle
 from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, SettingsError, check_settings
@@ -47,7 +47,7 @@ from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_c
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
-from .grasp_sampling import support_width
+from .grasp_sampling import narrowest_side, support_width
 from .families import FAMILIES, SEED_STREAMS, family_object, long_family_object, object_volume
 from .render import process_renderer
 from .scenes import random_scene
@@ -56,6 +56,8 @@ log = logging.getLogger(__name__)
 
 # what the labels mean: 2 = material families, labels at safety_factor x the minimal holding force
 SIM_DATASET_VERSION = 2
+LABEL_POSITIVES = ("held", "narrow_side")
+LABELLER_ANGLE = np.deg2rad(30)    # how far from across the narrow side a drawn grasp may point (the IoU test's tolerance)
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,10 @@ class SimDatasetSettings:
     # the labelled rectangles' size across the opening, m: None = the pads' width (the footprint the
     # gripper covers); Cornell's labellers draw rectangles about 5 cm across, whatever the gripper
     label_jaw: float | None = None
+    # which held grasps become positive rectangles: "held" = every one; "narrow_side" = as Cornell's
+    # labellers draw them, one way per object: the holds within LABELLER_ANGLE of across its narrow
+    # side (the others are left unlabelled, neither positive nor negative)
+    label_positives: str = "held"
     stream: str = "train"              # seed stream (tvgd.sim.families.SEED_STREAMS); the force test has its own
 
     def __post_init__(self):
@@ -121,7 +127,9 @@ class SimDatasetSettings:
                    "in [0, 1], and above 0 only with a mesh_library"),
                   (0 <= self.long_objects <= 1, "long_objects", "in [0, 1]"),
                   (self.label_jaw is None or 0.005 <= self.label_jaw <= 0.1, "label.jaw", "null or in [0.005, 0.1] m",
-                   self.label_jaw)]
+                   self.label_jaw),
+                  (self.label_positives in LABEL_POSITIVES, "label.positives", f"one of {list(LABEL_POSITIVES)}",
+                   self.label_positives)]
         check_settings(self, checks)
 
     @property
@@ -224,6 +232,20 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
     return records
 
 
+def mark_labeller_positives(bench: Bench, records: list[dict]) -> None:
+    """Mark the held grasps a Cornell labeller would not draw (``drawn: false``). Cornell's labels
+    point one way per object (the doubled angles' resultant length is 0.98 in the median real
+    image), while a squarish or round object holds in every direction. So, per object, only the
+    holds within ``LABELLER_ANGLE`` of across its narrow side are drawn (for a round object,
+    across one of its horizontal axes: one way, as a labeller picks one)."""
+    bench.reset()                      # the settled scene, where the grasps were sampled
+    sides = [narrowest_side(bench, i) for i in range(bench.n_objects)]
+    for r in records:
+        if r["outcome"] not in ("dropped", "collided") and \
+                float(angle_difference(r["grasp"]["yaw"], sides[r["object"]].yaw)) > LABELLER_ANGLE:
+            r["drawn"] = False
+
+
 def _scene_rngs(stream: str, seed: int, index: int, views: int):
     first = SEED_STREAMS[stream]
     set_rng = np.random.default_rng([first, seed, index // views, 1])
@@ -280,12 +302,14 @@ def build_scene(task) -> tuple[int, int, int]:
         rgb = expose(rgb, look["exposure"])
     fsr = FSRModel(k=s.fsr_k, b=s.fsr_b)
     records = label_scene(bench, rng, s, fsr)
+    if s.label_positives == "narrow_side":
+        mark_labeller_positives(bench, records)
     pos, neg, pos_volts = [], [], []
     for r in records:
         rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]), s.label_jaw)
         if r["outcome"] in ("dropped", "collided"):
             neg.append(rect)
-        else:
+        elif r.get("drawn", True):
             pos.append(rect)
             pos_volts.append(r["volts"])
 
