@@ -584,3 +584,22 @@ def test_a_killed_simulated_build_resumes_to_the_same_files(sim_root, tmp_path):
     assert files == sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
     for name in files:
         assert (out / name).read_bytes() == (sim_root / name).read_bytes(), name
+
+
+def test_labeller_positives_keep_one_way_per_object_across_its_narrow_side():
+    from tvgd.errors import SettingsError
+    from tvgd.sim.grasp_dataset import SimDatasetSettings, mark_labeller_positives
+    long_box = SimObject("box", (0.06, 0.015, 0.015), 0.05, 0.6)            # long along its x axis
+    turned = tuple(yaw_quat(np.deg2rad(20)))                                # lying at 20 deg
+    bench = Bench(Scene((PlacedObject(long_box, (0.0, 0.0), turned),)))
+    across = 20 + 90                                                        # the opening across the narrow side
+
+    def held(yaw_deg, outcome="held"):
+        return {"object": 0, "outcome": outcome, "grasp": {"yaw": float(np.deg2rad(yaw_deg))}}
+
+    records = [held(across), held(across - 180 + 25), held(across - 40), held(20), held(20, "dropped")]
+    mark_labeller_positives(bench, records)
+    assert [r.get("drawn", True) for r in records] == [True, True, False, False, True]
+    assert "drawn" not in records[-1]                  # negatives stay negatives
+    with pytest.raises(SettingsError, match="label.positives"):
+        SimDatasetSettings(label_positives="every")
