@@ -586,7 +586,7 @@ def test_a_killed_simulated_build_resumes_to_the_same_files(sim_root, tmp_path):
         assert (out / name).read_bytes() == (sim_root / name).read_bytes(), name
 
 
-def test_labeller_positives_keep_one_way_per_object_across_its_narrow_side():
+def test_labeller_positives_keep_one_way_per_object_across_its_narrow_side(tmp_path):
     from tvgd.errors import SettingsError
     from tvgd.sim.grasp_dataset import SimDatasetSettings, mark_labeller_positives
     long_box = SimObject("box", (0.06, 0.015, 0.015), 0.05, 0.6)            # long along its x axis
@@ -601,5 +601,13 @@ def test_labeller_positives_keep_one_way_per_object_across_its_narrow_side():
     mark_labeller_positives(bench, records)
     assert [r.get("drawn", True) for r in records] == [True, True, False, False, True]
     assert "drawn" not in records[-1]                  # negatives stay negatives
+    # the summary counts the drawn positives, and the holds left undrawn apart
+    from tvgd.sim.grasp_dataset import dataset_summary
+    meta = {"set": 0, "skipped": False, "objects": [{"family": "wood", "volume": 1e-4}], "grasps": records}
+    (tmp_path / "meta").mkdir()
+    (tmp_path / "meta" / "pcd0100.json").write_text(json.dumps(meta))
+    summary = dataset_summary(tmp_path)
+    assert summary["held_not_drawn"] == 2 and summary["held"] == 4
+    assert summary["labels_per_object"]["wood"] == {"objects": 1, "positives_mean": 2.0, "negatives_mean": 1.0}
     with pytest.raises(SettingsError, match="label.positives"):
         SimDatasetSettings(label_positives="every")

@@ -379,8 +379,9 @@ def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
 
 
 def dataset_summary(out) -> dict:
-    """Counts over the meta files: scenes, skipped scenes, grasps per outcome, label forces, the
-    labels per object (positives and negatives of each object of each scene, by family) and how
+    """Counts over the meta files: scenes, skipped scenes, grasps per outcome (and the holds left
+    undrawn by ``label_positives``), label forces, the labels per object (the positives drawn and
+    the negatives of each object of each scene, by family) and how
     learnable the force labels are (``label_learnability``)."""
     metas = [json.loads(p.read_text()) for p in sorted(Path(out, "meta").glob("pcd*.json"))]
     outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
@@ -388,13 +389,15 @@ def dataset_summary(out) -> dict:
     per_object = {}             # family -> list of (positives, negatives), one per object and scene
     for m in metas:
         for k, obj in enumerate(m["objects"]):
-            mine = [g["outcome"] for g in m["grasps"] if g["object"] == k]
-            negatives = sum(o in ("dropped", "collided") for o in mine)
-            per_object.setdefault(obj["family"], []).append((len(mine) - negatives, negatives))
+            mine = [g for g in m["grasps"] if g["object"] == k]
+            negatives = sum(g["outcome"] in ("dropped", "collided") for g in mine)
+            undrawn = sum(not g.get("drawn", True) for g in mine)
+            per_object.setdefault(obj["family"], []).append((len(mine) - negatives - undrawn, negatives))
     counts = np.array([c for v in per_object.values() for c in v]).reshape(-1, 2)
     graspable = counts[counts[:, 0] > 0, 0]
     return {"scenes": len(metas), "skipped": sum(m["skipped"] for m in metas),
             **{o: outcomes.count(o) for o in OUTCOMES},
+            "held_not_drawn": sum(not g.get("drawn", True) for m in metas for g in m["grasps"]),
             "label_force_mean": float(np.mean(forces)) if forces else float("nan"),
             "label_force_range": [float(np.min(forces)), float(np.max(forces))] if forces else [],
             "objects": len(counts), "graspable_objects": len(graspable),
