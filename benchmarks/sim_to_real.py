@@ -137,7 +137,8 @@ def h5(root: Path, out: Path, size: int, source: str = "cornell", crop: float | 
 
 
 def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_from: str | None = None,
-              val_fraction: float = 0.1, seed: int = 0, ema: bool = False, every_epoch: bool = False) -> str:
+              val_fraction: float = 0.1, seed: int = 0, ema: bool = False, every_epoch: bool = False,
+              extra: tuple = ()) -> str:
     """Train ``model`` on ``data`` for ``steps`` (or reuse the run); the last checkpoint.
     ``every_epoch`` also keeps a checkpoint of every epoch (RUN/checkpoints/everyNNN.ckpt)."""
     from hydra import compose, initialize_config_dir
@@ -150,6 +151,7 @@ def train_run(work: Path, name: str, model: str, data: Path, steps: int, init_fr
     overrides = [f"+experiment={model}", f"data.path={data}", f"paths.output_dir={run}", f"trainer.max_steps={steps}",
                  "trainer.max_epochs=-1", "trainer.enable_progress_bar=false", "test=false",
                  "data.test_fraction=0.0", f"data.val_fraction={val_fraction}", "trainer.log_every_n_steps=20"]
+    overrides += list(extra)
     if init_from:
         overrides.append(f"init_from={init_from}")
     if seed:
@@ -221,6 +223,8 @@ def main() -> None:
     ap.add_argument("--recipe-steps", type=int, default=600)
     ap.add_argument("--recipe-variants", nargs="+", default=["cornell_like"], choices=list(RECIPE_VARIANTS),
                     help="the simulated data of the recipe section (finetune and curve: the first)")
+    ap.add_argument("--geometry-loss-pixels", default="all", choices=["all", "grasp"],
+                    help="the recipe's pre-training: angle and width losses on every pixel (published) or on grasp pixels")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
     a = ap.parse_args()
     work = Path(a.work).resolve()
@@ -234,6 +238,8 @@ def main() -> None:
             build_mesh_library(library, progress=False)
     library = library and str(Path(library).resolve())
     results = Results(work)
+    # runs and rows of a recipe trained with the grasp-pixel loss are their own (the published loss: no tag)
+    loss_tag = "" if a.geometry_loss_pixels == "all" else f"_geo-{a.geometry_loss_pixels}"
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
     half = len(real_stems) // 2
@@ -295,9 +301,9 @@ def main() -> None:
     def recipe_checkpoint(v: str, depth_input: str, seed: int) -> tuple[str, float]:
         """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""
         t0 = time.perf_counter()
-        ckpt = train_run(work, f"recipe_{v}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
-                         "ggcnn",
-                         recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True)
+        ckpt = train_run(work, f"recipe_{v}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
+                         "ggcnn", recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True,
+                         extra=(f"model.geometry_loss_pixels={a.geometry_loss_pixels}",))
         return ckpt, time.perf_counter() - t0
 
     def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
@@ -322,7 +328,7 @@ def main() -> None:
         for k in a.finetune_images:
             for init in ("scratch", "simulation"):
                 # from scratch does not depend on the simulated data: those runs are shared by the variants
-                start = init if init == "scratch" else f"simulation_{variant}"
+                start = init if init == "scratch" else f"simulation_{variant}{loss_tag}"
                 def run(seed, k=k, init=init):
                     pre = recipe_checkpoint(variant, depth_input, seed)[0] if init == "simulation" else None
                     if k == 0:           # no real image: the pre-trained network as it is (scratch: untrained)
@@ -340,7 +346,7 @@ def main() -> None:
                              "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
         counts = ", ".join(map(str, a.finetune_images))
         return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
-                     f"images, from scratch or from the recipe's simulated pre-training ({variant}, {a.recipe_scenes} scenes, "
+                     f"images, from scratch or from the recipe's simulated pre-training ({variant}{loss_tag}, {a.recipe_scenes} scenes, "
                      f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
                      f"mean ± std over seeds", rows, "real_images")
 
@@ -356,11 +362,12 @@ def main() -> None:
                     return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
                             **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
                 # a row is keyed by its variant; the variant column is added here, for cached rows too
-                runs = [{"variant": v, **results.get(f"recipe/{v}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}",
-                                                     lambda seed=seed: run(seed))} for seed in a.seeds]
+                runs = [{"variant": v + loss_tag, **results.get(f"recipe/{v}{loss_tag}/{a.recipe_scenes}/{a.recipe_steps}/"
+                                                                f"{depth_input}/s{seed}", lambda seed=seed: run(seed))}
+                        for seed in a.seeds]
                 rows += runs
                 if len(runs) > 1:
-                    rows.append({"variant": v, "depth_input": depth_input, "seed": "mean ± std", "train_s":
+                    rows.append({"variant": v + loss_tag, "depth_input": depth_input, "seed": "mean ± std", "train_s":
                                  f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
                                  f"{np.mean([r['train_s'] for r in runs]):.0f}",
                                  "cornell_dev": mean_std(runs, "cornell_dev"),
@@ -377,12 +384,13 @@ def main() -> None:
         curves = {}
         for ema in (True, False):
             def run(ema=ema):
-                name = (f"curve_{variant}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
+                name = (f"curve_{variant}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
                         f"{'ema' if ema else 'plain'}")
-                last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True)
+                last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True,
+                                 extra=(f"model.geometry_loss_pixels={a.geometry_loss_pixels}",))
                 epochs = sorted(Path(last).parent.glob("every*.ckpt"))
                 return [iou_accuracy(str(c), dev)[0] for c in epochs]
-            curves[ema] = results.get(f"curve/{variant}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"
+            curves[ema] = results.get(f"curve/{variant}{loss_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"
                                       f"ema{ema}", run)
         import matplotlib
         matplotlib.use("Agg")

@@ -94,6 +94,25 @@ def test_a_network_overfits_one_batch(tiny_h5):
     assert losses[-1] < 0.25 * losses[0], (losses[0], losses[-1])
 
 
+def test_the_geometry_loss_on_grasp_pixels_ignores_the_background():
+    from tvgd.errors import SettingsError
+    q = torch.zeros(1, 1, 8, 8)
+    q[..., 2:4, 2:6] = 1.0
+    angle = torch.where(q > 0, 0.8, 0.0)
+    batch = {"q": q, "cos2": angle, "sin2": angle, "width": angle * 0.5}
+    right_on_grasps = {k: torch.where(q > 0, v, 0.7) for k, v in batch.items() if k != "q"}
+    pred = {"q": q, **right_on_grasps}
+    everywhere = GraspDetectionModule(FixedMapsNet()).losses(pred, batch)
+    on_grasps = GraspDetectionModule(FixedMapsNet(), geometry_loss_pixels="grasp").losses(pred, batch)
+    assert everywhere["cos2"] > 0.1 and on_grasps["cos2"] == 0 and on_grasps["width"] == 0
+    wrong_angle = {**pred, "cos2": torch.where(q > 0, -0.8, 0.0)}
+    # on the grasp pixels the mean is over those pixels only: an eighth of the image weighs 8x more
+    assert GraspDetectionModule(FixedMapsNet(), geometry_loss_pixels="grasp").losses(wrong_angle, batch)["cos2"] == \
+        pytest.approx(8 * GraspDetectionModule(FixedMapsNet()).losses(wrong_angle, batch)["cos2"])
+    with pytest.raises(SettingsError, match="geometry_loss_pixels"):
+        GraspDetectionModule(FixedMapsNet(), geometry_loss_pixels="background")
+
+
 @pytest.fixture(scope="module")
 def checkpoint(tiny_h5, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")

@@ -10,6 +10,7 @@ force_tolerance_n: 2.0
 smooth_l1_beta: 1.0
 force_loss: log         # log: Smooth-L1 on log newtons at labelled pixels; volts: on the (U - 2.5) / 2.5 target
 force_loss_weight: 0.1  # the force term beside the grasp heads (log errors are ~10x their losses)
+geometry_loss_pixels: all  # all: angle and width maps on every pixel (published); grasp: only where a positive rectangle lies
 force_init: label_median   # the untrained force head predicts the training labels' median (default: PyTorch's bias init, near 0, i.e. about 20 N)
 log_images: 4
 channels_last: false

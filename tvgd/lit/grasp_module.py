@@ -25,6 +25,7 @@ def maps_to_numpy(pred: dict[str, torch.Tensor], i: int) -> dict[str, np.ndarray
 
 
 FORCE_LOSSES = ("log", "volts")
+GEOMETRY_LOSS_PIXELS = ("all", "grasp")
 
 
 class GraspDetectionModule(L.LightningModule):
@@ -39,6 +40,12 @@ class GraspDetectionModule(L.LightningModule):
     head's own weights learn at the same pace whatever the weight, since Adam normalises each
     parameter's step.
 
+    ``geometry_loss_pixels="all"`` (the published GG-CNN / GR-ConvNet loss) counts the angle and
+    width maps on every pixel, where the background's target is 0; ``"grasp"`` counts them only
+    on the pixels a positive rectangle covers, the only ones the detector reads them at (the
+    quality map still counts every pixel). With a few per cent of the pixels in grasps, the
+    all-pixel loss mostly teaches the background to be 0.
+
     ``net_config`` is the network's spec (a ``tvgd.models.NETWORKS`` key and its arguments) and ``data_settings`` the dataset's
     build settings (input size, crop, width scale, FSR model), both plain data. They are stored
     in the checkpoint's hyper-parameters so that ``GraspPlanner.from_checkpoint`` can rebuild the
@@ -49,11 +56,15 @@ class GraspDetectionModule(L.LightningModule):
                  weight_decay: float = 0.0, width_scale: float = 150.0, fsr: dict | None = None,
                  force_tolerance_n: float = 2.0, smooth_l1_beta: float = 1.0, log_images: int = 4,
                  channels_last: bool = False, data_settings: dict | None = None, force_loss: str = "log",
-                 force_loss_weight: float = 0.1, training_data: dict | None = None):
+                 force_loss_weight: float = 0.1, training_data: dict | None = None,
+                 geometry_loss_pixels: str = "all"):
         super().__init__()
+        from ..errors import SettingsError
         if force_loss not in FORCE_LOSSES:
-            from ..errors import SettingsError
             raise SettingsError(f"model.force_loss must be one of {FORCE_LOSSES}, got {force_loss!r}")
+        if geometry_loss_pixels not in GEOMETRY_LOSS_PIXELS:
+            raise SettingsError(f"model.geometry_loss_pixels must be one of {GEOMETRY_LOSS_PIXELS}, "
+                                f"got {geometry_loss_pixels!r}")
         self.save_hyperparameters(ignore=["net"])
         self.net = net.to(memory_format=torch.channels_last) if channels_last else net
         self.fsr = FSRModel(**(fsr or {}))
@@ -70,6 +81,11 @@ class GraspDetectionModule(L.LightningModule):
     def losses(self, pred: dict, batch: dict) -> dict[str, torch.Tensor]:
         beta = self.hparams.smooth_l1_beta
         out = {k: F.smooth_l1_loss(pred[k].float(), batch[k], beta=beta) for k in HEADS}
+        if self.hparams.get("geometry_loss_pixels", "all") == "grasp":
+            grasp = (batch["q"] > 0).float()
+            for k in ("cos2", "sin2", "width"):
+                per_pixel = F.smooth_l1_loss(pred[k].float(), batch[k], beta=beta, reduction="none")
+                out[k] = (per_pixel * grasp).sum() / grasp.sum().clamp_min(1.0)
         if "force" in pred:
             p = pred["force"].float()
             target = batch["force"] if p.shape[1] == batch["force"].shape[1] else batch["force"].mean(1, keepdim=True)
