@@ -498,6 +498,14 @@ def test_simulated_dataset_is_deterministic_and_resumes(sim_root, tmp_path):
         assert (again / name).read_bytes() == (sim_root / name).read_bytes()
     with pytest.raises(ValueError, match="other settings"):     # a DataFormatError naming the file
         build_sim_grasp_dataset(again, tiny_settings(n_scenes=1, seed=6), workers=1, progress=False)
+    # a folder built before a setting existed resumes when that setting is at its default
+    written = json.loads((again / "sim_settings.json").read_text())
+    del written["label_positives"]
+    (again / "sim_settings.json").write_text(json.dumps(written))
+    build_sim_grasp_dataset(again, tiny_settings(n_scenes=1), workers=1, progress=False)
+    with pytest.raises(ValueError, match="other settings"):
+        build_sim_grasp_dataset(again, tiny_settings(n_scenes=1, label_positives="narrow_side"), workers=1,
+                                progress=False)
     # an interrupted build (a scene without its meta file) is completed on the next run
     (again / "meta" / "pcd0100.json").unlink()
     (again / "01" / "pcd0100cpos.txt").write_text("half-written")

@@ -348,7 +348,9 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION,
                          "dataset_version": SIM_DATASET_VERSION}, indent=1, default=list)
     if settings_file.is_file():
-        before = json.loads(settings_file.read_text())
+        # a setting added since the folder was built has its default there: new settings default to the old behaviour
+        defaults = json.loads(json.dumps(asdict(SimDatasetSettings()), default=list))
+        before = {**defaults, **json.loads(settings_file.read_text())}
         if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
             raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
                                                  "or the same settings (any n_scenes) to resume or grow it")
