@@ -240,6 +240,7 @@ def main() -> None:
     results = Results(work)
     # runs and rows of a recipe trained with the grasp-pixel loss are their own (the published loss: no tag)
     loss_tag = "" if a.geometry_loss_pixels == "all" else f"_geo-{a.geometry_loss_pixels}"
+    loss_override = (f"model.geometry_loss_pixels={a.geometry_loss_pixels}",)
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
     half = len(real_stems) // 2
@@ -303,7 +304,7 @@ def main() -> None:
         t0 = time.perf_counter()
         ckpt = train_run(work, f"recipe_{v}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
                          "ggcnn", recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True,
-                         extra=(f"model.geometry_loss_pixels={a.geometry_loss_pixels}",))
+                         extra=loss_override)
         return ckpt, time.perf_counter() - t0
 
     def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
@@ -387,7 +388,7 @@ def main() -> None:
                 name = (f"curve_{variant}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
                         f"{'ema' if ema else 'plain'}")
                 last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True,
-                                 extra=(f"model.geometry_loss_pixels={a.geometry_loss_pixels}",))
+                                 extra=loss_override)
                 epochs = sorted(Path(last).parent.glob("every*.ckpt"))
                 return [iou_accuracy(str(c), dev)[0] for c in epochs]
             curves[ema] = results.get(f"curve/{variant}{loss_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"

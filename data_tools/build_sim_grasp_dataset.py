@@ -46,7 +46,7 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         exclude_families=tuple(cfg.exclude_families or ()), mesh_objects=setting(cfg, "mesh_objects", float),
         long_objects=setting(cfg, "long_objects", float),
         label_jaw=None if cfg.label.jaw is None else setting(cfg, "label.jaw", float),
-        label_positives=str(cfg.label.get("positives", "held")),
+        label_positives=str(cfg.label.positives),
         mesh_library=None if cfg.mesh_library is None else str(Path(cfg.mesh_library).resolve()))
 
 

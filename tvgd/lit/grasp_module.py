@@ -80,10 +80,12 @@ class GraspDetectionModule(L.LightningModule):
 
     def losses(self, pred: dict, batch: dict) -> dict[str, torch.Tensor]:
         beta = self.hparams.smooth_l1_beta
-        out = {k: F.smooth_l1_loss(pred[k].float(), batch[k], beta=beta) for k in HEADS}
-        if self.hparams.get("geometry_loss_pixels", "all") == "grasp":
-            grasp = (batch["q"] > 0).float()
-            for k in ("cos2", "sin2", "width"):
+        grasp = (batch["q"] > 0).float() if self.hparams.geometry_loss_pixels == "grasp" else None
+        out = {}
+        for k in HEADS:
+            if grasp is None or k == "q":
+                out[k] = F.smooth_l1_loss(pred[k].float(), batch[k], beta=beta)
+            else:                          # angle and width: the mean over the grasp pixels
                 per_pixel = F.smooth_l1_loss(pred[k].float(), batch[k], beta=beta, reduction="none")
                 out[k] = (per_pixel * grasp).sum() / grasp.sum().clamp_min(1.0)
         if "force" in pred:

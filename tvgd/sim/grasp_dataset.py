@@ -56,6 +56,7 @@ log = logging.getLogger(__name__)
 
 # what the labels mean: 2 = material families, labels at safety_factor x the minimal holding force
 SIM_DATASET_VERSION = 2
+NEGATIVE_OUTCOMES = ("dropped", "collided")      # a grasp that failed: a negative rectangle
 LABEL_POSITIVES = ("held", "narrow_side")
 LABELLER_ANGLE = np.deg2rad(30)    # how far from across the narrow side a drawn grasp may point (the IoU test's tolerance)
 
@@ -241,7 +242,7 @@ def mark_labeller_positives(bench: Bench, records: list[dict]) -> None:
     bench.reset()                      # the settled scene, where the grasps were sampled
     sides = [narrowest_side(bench, i) for i in range(bench.n_objects)]
     for r in records:
-        if r["outcome"] not in ("dropped", "collided") and \
+        if r["outcome"] not in NEGATIVE_OUTCOMES and \
                 float(angle_difference(r["grasp"]["yaw"], sides[r["object"]].yaw)) > LABELLER_ANGLE:
             r["drawn"] = False
 
@@ -307,7 +308,7 @@ def build_scene(task) -> tuple[int, int, int]:
     pos, neg, pos_volts = [], [], []
     for r in records:
         rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]), s.label_jaw)
-        if r["outcome"] in ("dropped", "collided"):
+        if r["outcome"] in NEGATIVE_OUTCOMES:
             neg.append(rect)
         elif r.get("drawn", True):
             pos.append(rect)
@@ -392,7 +393,7 @@ def dataset_summary(out) -> dict:
     for m in metas:
         for k, obj in enumerate(m["objects"]):
             mine = [g for g in m["grasps"] if g["object"] == k]
-            negatives = sum(g["outcome"] in ("dropped", "collided") for g in mine)
+            negatives = sum(g["outcome"] in NEGATIVE_OUTCOMES for g in mine)
             undrawn = sum(not g.get("drawn", True) for g in mine)
             per_object.setdefault(obj["family"], []).append((len(mine) - negatives - undrawn, negatives))
     counts = np.array([c for v in per_object.values() for c in v]).reshape(-1, 2)
