@@ -354,16 +354,19 @@ def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
     n = 8
     target = np.array([-0.01, -0.012, -0.008, np.nan, -0.01, 0.004, -0.03, -0.03], dtype=np.float32)
     outcome = np.zeros((n, 5), np.int8)
+    # every height held; the boxes' epsilon peaks 1 cm below z_i, the cans' at z_i, inside the sweep
+    epsilon = np.zeros((n, 5, 2))
+    epsilon[:4, 3], epsilon[4:6, 2], epsilon[6:, 4] = 1.0, 1.0, 1.0
     data = HeightDataset(patch=np.zeros((n, 7, 4, 4), np.float32), z_initial=np.array([0.04] * 6 + [0.024] * 2),
-                         heights=np.zeros((n, 5)), outcome=outcome, epsilon=np.zeros((n, 5, 2)),
+                         heights=np.zeros((n, 5)), outcome=outcome, epsilon=epsilon,
                          best=np.where(np.isnan(target), -1, 1), target=target,
                          object=np.array(["box"] * 4 + ["can"] * 2 + ["plate"] * 2), scene=np.arange(n),
                          settings={"grasp_depth": 0.01, "offsets": offsets})
     c = heuristic_calibration(data, ["box", "can"])           # the plate's z_i is the floor: left out
-    assert c["grasps"] == 5 and c["median_correction_m"] == pytest.approx(-0.01)
+    assert c["grasps"] == 5 and c["censored"] == 0 and c["median_correction_m"] == pytest.approx(-0.01)
     assert c["calibrated_grasp_depth_m"] == pytest.approx(0.02)
-    # every height held with the same (zero) epsilon: z_i is among the best for all five
-    assert c["z_initial_among_best_share"] == 1.0 and c["median_distance_to_best_m"] == 0.0
+    # z_i is the best height of the two cans, 1 cm from the boxes' best
+    assert c["z_initial_among_best_share"] == pytest.approx(2 / 5) and c["median_distance_to_best_m"] == 0.01
     per = corrections(data)
     assert per["objects"]["box"]["no_held_height"] == 1 and per["objects"]["plate"]["floor_rate"] == 1.0
     assert per["objects"]["box"]["heuristic_held_rate"] == 1.0
@@ -371,14 +374,20 @@ def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
     assert "| plate | difficult |" in markdown(per, {"plate"})
     with pytest.raises(ValueError, match="no labelled candidate"):
         heuristic_calibration(data, ["plate"])
-    # three boxes whose best held heights are 1 and 2 cm below z_i alone (z_i at offset 0 dropped)
-    epsilon = data.epsilon.copy()
-    epsilon[:3, 3:, :] = 1.0
-    outcome[:3, 2] = OUTCOMES.index("dropped")
-    data = dataclasses.replace(data, epsilon=epsilon, outcome=outcome)
-    c = heuristic_calibration(data, ["box", "can"])
-    assert c["z_initial_among_best_share"] == pytest.approx(2 / 5)
-    assert c["median_distance_to_best_m"] == pytest.approx(0.01)
+    # a box whose run of equally good heights goes down to the sweep's lowest height (and may go on
+    # past it): its label is set by the sweep, not the box, so it is censored
+    flat = epsilon.copy()
+    flat[0, 2:] = 1.0
+    c = heuristic_calibration(dataclasses.replace(data, epsilon=flat), ["box", "can"])
+    assert c["censored"] == 1 and c["median_correction_m"] == pytest.approx(-0.009)
+    assert c["median_correction_with_censored_m"] == pytest.approx(-0.01)
+    # the same at the top, where a run reaching +2 cm is censored too
+    flat = epsilon.copy()
+    flat[5, :3] = 1.0
+    assert heuristic_calibration(dataclasses.replace(data, epsilon=flat), ["box", "can"])["censored"] == 1
+    # every height as good as every other: nothing is left to calibrate on, and the error says why
+    with pytest.raises(ValueError, match="reaches the end of the sweep"):
+        heuristic_calibration(dataclasses.replace(data, epsilon=np.zeros_like(epsilon)), ["box", "can"])
 
 
 def test_the_vae_must_be_trained_apart_from_the_study(tmp_path):

@@ -4,8 +4,12 @@ The heuristic is z_i = (highest point in the grasp's strip) - ``grasp_depth``, n
 safety floor. A label t = z_c - z_i says how much lower (t < 0) or higher the grasp should have
 been. On the ordinary objects the median label is the heuristic's bias for this gripper: the grasp
 depth that removes it is ``grasp_depth - median(t)``, taken over the candidates whose z_i was not
-held up by the floor (for those the depth is not what set z_i). It also says how often z_i is
-itself one of the held heights the label averages (within 10% of the best epsilon).
+held up by the floor (for those the depth is not what set z_i), and whose run of equally good
+held heights ends inside the sweep. A run that reaches the highest or the lowest height swept
+(the side of a standing can: every height along it grips as well) may go on past it, so its
+mean, the label, is set by where the sweep stops rather than by the object: those labels are
+censored, counted, and left out of the median. It also says how often z_i is itself one of the
+held heights the label averages (within 10% of the best epsilon).
 
 ``corrections`` is the per-object view of a dataset: how often the heuristic's own height held
 (the sweep's offset 0 is z_i itself), and the spread of the label, which tells whether one
@@ -31,20 +35,31 @@ def on_the_floor(data: HeightDataset) -> np.ndarray:
 
 
 def heuristic_calibration(data: HeightDataset, objects) -> dict:
-    """The median label of ``objects``' candidates above the floor, and the grasp depth that
-    would make it 0."""
-    rows = np.isin(data.object, list(objects)) & np.isfinite(data.target) & ~on_the_floor(data)
-    if not rows.any():
+    """The median label of ``objects``' candidates above the floor whose best run ends inside the
+    sweep, and the grasp depth that would make it 0."""
+    above = np.isin(data.object, list(objects)) & np.isfinite(data.target) & ~on_the_floor(data)
+    if not above.any():
         raise SettingsError(f"no labelled candidate of {sorted(objects)} above the floor to calibrate the heuristic on")
-    median = float(np.median(data.target[rows]))
+    offsets = np.asarray(data.settings.get("offsets", []), dtype=np.float64)
+    found = {k: best_run(offsets, data.outcome[k], data.epsilon[k]) for k in np.nonzero(above)[0]}
+    # with the argmax label a candidate can be labelled though no height held: no run to judge it by
+    candidates = np.array([k for k, run in found.items() if run is not None], dtype=int)
+    if not len(candidates):
+        raise SettingsError(f"no candidate of {sorted(objects)} above the floor held at any height")
+    runs = [offsets[found[k][1]] for k in candidates]
+    censored = np.array([r.max() >= offsets.max() - 1e-9 or r.min() <= offsets.min() + 1e-9 for r in runs])
+    if censored.all():
+        raise SettingsError(f"every labelled candidate of {sorted(objects)} above the floor has a run of best heights "
+                            f"that reaches the end of the sweep ({offsets.min():+g} … {offsets.max():+g} m): "
+                            "sweep a wider range of heights to calibrate the heuristic")
+    median = float(np.median(data.target[candidates[~censored]]))
     depth = float(data.settings.get("grasp_depth", np.nan))
     # how far z_i is from the heights the label averages (0 when z_i is one of them): where a pad
     # flat on a face gives about the same epsilon over several heights, z_i can be as good as the
     # best while the label, the run's weighted mean, lies a step or half a step away
-    offsets = np.asarray(data.settings.get("offsets", []), dtype=np.float64)
-    distance = [float(np.abs(offsets[best_run(offsets, data.outcome[k], data.epsilon[k])[1]]).min())
-                for k in np.nonzero(rows)[0]]
-    return {"objects": sorted(objects), "grasps": int(rows.sum()), "median_correction_m": median,
+    distance = [float(np.abs(r).min()) for r in runs]
+    return {"objects": sorted(objects), "grasps": len(candidates), "censored": int(censored.sum()),
+            "median_correction_m": median, "median_correction_with_censored_m": float(np.median(data.target[candidates])),
             "grasp_depth_m": depth, "calibrated_grasp_depth_m": depth - median,
             "z_initial_among_best_share": float(np.mean(np.asarray(distance) < 1e-9)),
             "median_distance_to_best_m": float(np.median(distance))}
