@@ -10,6 +10,12 @@ Sections (each prints a Markdown table):
 - render: ``--scenes`` random scenes at 336x336, each compiled and rendered (RGB + depth),
   labelling excluded; against a fresh ``mujoco.Renderer`` per scene, and the ray-cast fallback.
 - build: the full simulated dataset (``--build`` scenes, labelling included) on all cores.
+- profile: where a held try of the label search spends its time (``--profile-scenes`` scenes of
+  the builder's seed 7, one core): MuJoCo's own timers per phase of ``mj_step``, and the Python
+  of the episode around it; with the contacts, constraint rows and solver iterations per step.
+
+``--results-name`` names the results file (default ``sim``), so one section can be recorded
+without replacing another's tables.
 """
 
 from __future__ import annotations
@@ -19,6 +25,9 @@ import os
 import shutil
 import tempfile
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from _machine import machine, recorded
 from tvgd.sim import mujoco
@@ -160,19 +169,95 @@ def build(n: int) -> None:
     print(f"| build_sim_grasp_dataset | {n} | {os.cpu_count()} | {total:.1f} | {total / n:.2f} |")
 
 
-def main() -> None:
+# MuJoCo's timers, nested as mj_step runs them; what is left of a parent is shown as "other"
+_PHASES = (("collision: broad phase", "COL_BROAD"), ("collision: narrow phase", "COL_NARROW"),
+           ("constraints made (Jacobians, rows)", "POS_MAKE"), ("kinematics + inertia", ("POS_KINEMATICS", "POS_INERTIA")),
+           ("velocity", "VELOCITY"), ("actuation", "ACTUATION"), ("constraint solver", "CONSTRAINT"),
+           ("integration (advance)", "ADVANCE"))
+
+
+def profile(n_scenes: int) -> None:
+    settings = replace(SimDatasetSettings(), seed=7)
+    timer = lambda d, name: d.timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{name}"))]   # noqa: E731
+    names = [n for n in mujoco.mjtTimer.__members__ if n != "mjNTIMER"]
+    total = dict.fromkeys(names, 0.0)
+    wall, tries, contacts, rows, iterations = 0.0, 0, [], [], []
+    step = mujoco.mj_step
+
+    def counted_step(m, d, *args):
+        step(m, d, *args)
+        contacts.append(d.ncon)
+        rows.append(d.nefc)
+        iterations.append(d.solver_niter[0])
+
+    for index in range(n_scenes):
+        scene, rng = make_scene(settings, index)
+        bench = Bench(scene, settings.bench_config())
+        d = bench.data
+        for i in range(bench.n_objects):
+            for grasp in sample_candidates(rng, bench, i, settings.candidates_per_object, settings.grasp_depth,
+                                           settings.opening_beyond_object):
+                first = run_grasp(bench, grasp, force=settings.test_force, object_index=i, record=False,
+                                  keep_contact_state=True)
+                if first.outcome != "held":
+                    continue
+                # the search's held try: resumed at contact, ended at a slip (it holds, so it runs to the end)
+                for name in names:
+                    timer(d, name).duration, timer(d, name).number = 0.0, 0
+                t0 = time.perf_counter()
+                run_grasp(bench, grasp, force=settings.test_force, object_index=i, record=False,
+                          resume=first.contact_state, until_slip=True)
+                wall += time.perf_counter() - t0
+                tries += 1
+                for name in names:
+                    total[name] += timer(d, name).duration
+                mujoco.mj_step = counted_step             # once more, to count contacts and iterations
+                try:
+                    run_grasp(bench, grasp, force=settings.test_force, object_index=i, record=False,
+                              resume=first.contact_state, until_slip=True)
+                finally:
+                    mujoco.mj_step = step
+    n = int(len(contacts))
+    if not n:
+        raise SystemExit("profile: no candidate held at the test force in these scenes; use more --profile-scenes")
+    us = lambda seconds: 1e6 * seconds / n            # noqa: E731
+    print(f"\n| a held try of the label search (one core; {tries} tries, {n} steps) | us / step | share of the try |")
+    print("|---|---|---|")
+    for label, keys in _PHASES:
+        t = sum(total[f"mjTIMER_{k}"] for k in ((keys,) if isinstance(keys, str) else keys))
+        print(f"| {label} | {us(t):.1f} | {100 * t / wall:.0f}% |")
+    inner = sum(total[f"mjTIMER_{k}"] for _, keys in _PHASES for k in ((keys,) if isinstance(keys, str) else keys))
+    other = total["mjTIMER_STEP"] - inner
+    print(f"| other parts of mj_step | {us(other):.1f} | {100 * other / wall:.0f}% |")
+    print(f"| **mj_step** | **{us(total['mjTIMER_STEP']):.1f}** | **{100 * total['mjTIMER_STEP'] / wall:.0f}%** |")
+    python = wall - total["mjTIMER_STEP"]
+    print(f"| the episode's Python around it (control, slip checks, read-outs) | {us(python):.1f} | "
+          f"{100 * python / wall:.0f}% |")
+    print(f"| **held try** | **{us(wall):.1f}** | 100% |")
+    print(f"\nper step: {np.mean(contacts):.1f} contacts, {np.mean(rows):.1f} constraint rows, "
+          f"{np.mean(iterations):.2f} solver iterations (median {np.median(iterations):.0f}, "
+          f"99th percentile {np.percentile(iterations, 99):.0f})")
+
+
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sections", default="episodes,render,build")
     p.add_argument("--episodes", type=int, default=60)
     p.add_argument("--scenes", type=int, default=885)
     p.add_argument("--build", type=int, default=16)
-    a = p.parse_args()
+    p.add_argument("--profile-scenes", type=int, default=6)
+    p.add_argument("--results-name", default="sim")
+    return p.parse_args()
+
+
+def run(a) -> None:
     print(f"machine: {machine()}; mujoco {mujoco.__version__}; MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
     for section in a.sections.split(","):
         {"episodes": lambda: episodes(a.episodes), "render": lambda: render(a.scenes),
-         "build": lambda: build(a.build)}[section]()
+         "build": lambda: build(a.build), "profile": lambda: profile(a.profile_scenes)}[section]()
 
 
 if __name__ == "__main__":
-    with recorded("sim"):
-        main()
+    args = parse_args()
+    with recorded(args.results_name):
+        run(args)
