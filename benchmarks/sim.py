@@ -178,8 +178,8 @@ _PHASES = (("collision: broad phase", "COL_BROAD"), ("collision: narrow phase", 
 
 def profile(n_scenes: int) -> None:
     settings = replace(SimDatasetSettings(), seed=7)
-    timer = lambda d, name: d.timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{name}"))]   # noqa: E731
-    names = [n for n in mujoco.mjtTimer.__members__ if n != "mjNTIMER"]
+    names = [n for n in mujoco.mjtTimer.__members__ if n != "mjNTIMER"]      # mjTIMER_STEP, ...
+    timer = lambda d, name: d.timer[int(getattr(mujoco.mjtTimer, name))]   # noqa: E731
     total = dict.fromkeys(names, 0.0)
     wall, tries, contacts, rows, iterations = 0.0, 0, [], [], []
     step = mujoco.mj_step
