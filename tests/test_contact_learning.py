@@ -132,6 +132,7 @@ def test_the_environment_rewards_the_across_grasp_and_not_the_uncorrected_one():
     env.close()
 
 
+@pytest.mark.slow
 def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
     r = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=1",
                         "td3.long_attempts=0", "td3.learning_starts=4", f"hydra.run.dir={tmp_path / 'run'}",

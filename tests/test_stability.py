@@ -207,6 +207,7 @@ def run(*args):
 QUICK = ["study.folds=3", "study.object_folds=3", "study.repeats=2", "study.ratios=[0.5,0.6]", "progress=false"]
 
 
+@pytest.mark.slow
 def test_stability_experiment_on_a_real_style_table(tmp_path):
     t = separable(n=120, groups=4)
     csv = write_tactile_csv(t, tmp_path / "grasps.csv", label_column="slipped")

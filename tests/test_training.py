@@ -85,7 +85,7 @@ def test_a_network_overfits_one_batch(tiny_h5):
     module = GraspDetectionModule(GGCNN(inputs="rgbd", force_channels=1), lr=3e-3, width_scale=40.0)
     opt = module.configure_optimizers()
     losses = []
-    for _ in range(150):
+    for _ in range(80):                    # the loss falls below a fifth of the first by step 50 or so
         opt.zero_grad()
         loss = module.losses(module(batch["rgb"], batch["depth"]), batch)["total"]
         loss.backward()
@@ -323,6 +323,7 @@ def _count_on_two_processes(rank: int, port: int, out) -> None:
     dist.destroy_process_group()
 
 
+@pytest.mark.slow
 def test_accuracies_are_pooled_over_processes_not_averaged():
     import socket
     import torch.multiprocessing as mp
