@@ -388,6 +388,8 @@ def test_calibration_is_the_grasp_depth_that_zeroes_the_median_label():
     # every height as good as every other: nothing is left to calibrate on, and the error says why
     with pytest.raises(ValueError, match="reaches the end of the sweep"):
         heuristic_calibration(dataclasses.replace(data, epsilon=np.zeros_like(epsilon)), ["box", "can"])
+    with pytest.raises(ValueError, match="no swept heights"):
+        heuristic_calibration(dataclasses.replace(data, settings={"grasp_depth": 0.01}), ["box", "can"])
 
 
 def test_the_vae_must_be_trained_apart_from_the_study(tmp_path):

@@ -41,6 +41,8 @@ def heuristic_calibration(data: HeightDataset, objects) -> dict:
     if not above.any():
         raise SettingsError(f"no labelled candidate of {sorted(objects)} above the floor to calibrate the heuristic on")
     offsets = np.asarray(data.settings.get("offsets", []), dtype=np.float64)
+    if offsets.size == 0:
+        raise SettingsError("the height dataset records no swept heights (settings: offsets) to calibrate the heuristic on")
     found = {k: best_run(offsets, data.outcome[k], data.epsilon[k]) for k in np.nonzero(above)[0]}
     # with the argmax label a candidate can be labelled though no height held: no run to judge it by
     candidates = np.array([k for k, run in found.items() if run is not None], dtype=int)
