@@ -170,10 +170,10 @@ def build(n: int) -> None:
 
 
 # MuJoCo's timers, nested as mj_step runs them; what is left of a parent is shown as "other"
-_PHASES = (("collision: broad phase", "COL_BROAD"), ("collision: narrow phase", "COL_NARROW"),
-           ("constraints made (Jacobians, rows)", "POS_MAKE"), ("kinematics + inertia", ("POS_KINEMATICS", "POS_INERTIA")),
-           ("velocity", "VELOCITY"), ("actuation", "ACTUATION"), ("constraint solver", "CONSTRAINT"),
-           ("integration (advance)", "ADVANCE"))
+_PHASES = (("collision: broad phase", ("COL_BROAD",)), ("collision: narrow phase", ("COL_NARROW",)),
+           ("constraints made (Jacobians, rows)", ("POS_MAKE",)), ("kinematics + inertia", ("POS_KINEMATICS", "POS_INERTIA")),
+           ("velocity", ("VELOCITY",)), ("actuation", ("ACTUATION",)), ("constraint solver", ("CONSTRAINT",)),
+           ("integration (advance)", ("ADVANCE",)))
 
 
 def profile(n_scenes: int) -> None:
@@ -224,9 +224,9 @@ def profile(n_scenes: int) -> None:
     print(f"\n| a held try of the label search (one core; {tries} tries, {n} steps) | us / step | share of the try |")
     print("|---|---|---|")
     for label, keys in _PHASES:
-        t = sum(total[f"mjTIMER_{k}"] for k in ((keys,) if isinstance(keys, str) else keys))
+        t = sum(total[f"mjTIMER_{k}"] for k in keys)
         print(f"| {label} | {us(t):.1f} | {100 * t / wall:.0f}% |")
-    inner = sum(total[f"mjTIMER_{k}"] for _, keys in _PHASES for k in ((keys,) if isinstance(keys, str) else keys))
+    inner = sum(total[f"mjTIMER_{k}"] for _, keys in _PHASES for k in keys)
     other = total["mjTIMER_STEP"] - inner
     print(f"| other parts of mj_step | {us(other):.1f} | {100 * other / wall:.0f}% |")
     print(f"| **mj_step** | **{us(total['mjTIMER_STEP']):.1f}** | **{100 * total['mjTIMER_STEP'] / wall:.0f}%** |")
