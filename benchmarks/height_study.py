@@ -4,8 +4,9 @@
     python benchmarks/height_study.py --work data/height_study --scenes 1000
 
 Steps (each a documented command; a finished dataset or VAE in ``--work`` is reused):
-0. the heuristic's calibration check: the ordinary objects swept in 2.5 mm steps from +2 to -2 cm
-   (84 scenes, seed 7, a stream of its own), whose median label above the floor, over the
+0. the heuristic's calibration check: the ordinary objects swept in 2.5 mm steps from +2 down to
+   -4 cm, deep enough that nearly every run of equally good heights ends at the table inside the
+   sweep (84 scenes, seed 7, a stream of its own), whose median label above the floor, over the
    candidates whose run of best heights ends inside the sweep, the calibrated grasp depth should zero;
 1. the study's dataset (``build_height_dataset.py``, ``data/height_bench``: ordinary and difficult objects);
 2. the VAE's patches (``data@_global_=height_vae_bench``: other objects, another seed, no grasps);
@@ -31,7 +32,7 @@ from _machine import machine, record_results  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 ORDINARY = "carton,brick,can,bottle_lying,fruit,egg,part"
 CALIBRATION_STEP_MM = 2.5
-CALIBRATION_OFFSETS = ",".join(f"{k * CALIBRATION_STEP_MM / 1000:.4f}" for k in range(8, -9, -1))   # +2 … -2 cm
+CALIBRATION_OFFSETS = ",".join(f"{k * CALIBRATION_STEP_MM / 1000:.4f}" for k in range(8, -17, -1))   # +2 … -4 cm
 
 
 def step(name: str, args: list[str], timings: dict, skip: bool = False) -> None:
@@ -57,15 +58,15 @@ def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
              o["kept_rate_with"] >= o["kept_rate_without"]),
             (f"best regressor ({best}) MAE below the median baseline (%)", "≥ 20", 100 * (1 - mae / base),
              mae <= 0.8 * base),
-            (f"ordinary objects' median label above the floor, {CALIBRATION_STEP_MM:g} mm sweep, runs inside it (mm)",
+            (f"ordinary objects' median label above the floor, {CALIBRATION_STEP_MM:g} mm sweep to -4 cm, runs inside it (mm)",
              "within ±2", 1000 * calibration["median_correction_m"], abs(calibration["median_correction_m"]) <= 0.002)]
     lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
     lines += [f"| {name} | {want} | {value:+.1f} | {'yes' if ok else 'no'} |" for name, want, value, ok in rows]
     lines += ["", f"On the sweep, z_i is itself one of the held heights the label averages for "
               f"{100 * calibration['z_initial_among_best_share']:.0f}% of the {calibration['grasps']} ordinary "
               f"candidates above the floor (median distance {1000 * calibration['median_distance_to_best_m']:.1f} mm). "
-              f"{calibration['censored']} of them have a run of equally good held heights that reaches the sweep's "
-              f"end (censored); with them the median label is "
+              f"Censored (a run of equally good held heights that reaches the sweep's end): "
+              f"{calibration['censored']}; with them the median label is "
               f"{1000 * calibration['median_correction_with_censored_m']:+.1f} mm."]
     return "\n".join(lines) + "\n"
 
@@ -81,7 +82,7 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     workers = [] if args.workers is None else [f"workers={args.workers}"]
     study, patches, vae = work / "height.h5", work / "vae_patches.h5", work / "vae" / "vae.safetensors"
-    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm.h5"
+    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm_down_4cm.h5"
     timings: dict = {}
     step(f"calibration sweep ({CALIBRATION_STEP_MM:g} mm)", ["data_tools/build_height_dataset.py", f"out={sweep}",
                                       f"objects=[{ORDINARY}]", "n_scenes=84", f"offsets=[{CALIBRATION_OFFSETS}]",
