@@ -71,6 +71,33 @@ def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def calibration_table(swept, overall: dict) -> str:
+    """The calibration sweep per ordinary object: which objects set the median label."""
+    lines = [f"The calibration sweep ({CALIBRATION_STEP_MM:g} mm steps, +2 … -4 cm, seed 7) per ordinary object, at a "
+             f"{100 * overall['grasp_depth_m']:g} cm grasp depth: candidates above the floor, those censored, the median "
+             "label of the rest, and how often z_i is one of the best held heights", "",
+             "| object | candidates | censored | median label (mm) | z_i among the best (%) |", "|---|---|---|---|---|"]
+    objects = ORDINARY.split(",")
+    rows = [*((n, _calibrated(swept, [n])) for n in objects),
+            ("all but the can", _calibrated(swept, [n for n in objects if n != "can"])), ("**all**", overall)]
+    for name, c in rows:
+        if c is None:
+            lines.append(f"| {name} | 0 | – | – | – |")
+            continue
+        lines.append(f"| {name} | {c['grasps']} | {c['censored']} | {1000 * c['median_correction_m']:+.1f} | "
+                     f"{100 * c['z_initial_among_best_share']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _calibrated(swept, objects: list[str]):
+    from tvgd.errors import SettingsError
+    from tvgd.height.calibration import heuristic_calibration
+    try:
+        return heuristic_calibration(swept, objects)
+    except SettingsError:                  # every candidate of it on the floor (or censored)
+        return None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", type=Path, default=Path("data/height_study"))
@@ -103,11 +130,13 @@ def main() -> None:
     sys.path.insert(0, str(REPO))
     from tvgd.height.calibration import heuristic_calibration
     from tvgd.height.dataset import load_height_dataset
-    calibration = heuristic_calibration(load_height_dataset(sweep), ORDINARY.split(","))
+    swept = load_height_dataset(sweep)
+    calibration = heuristic_calibration(swept, ORDINARY.split(","))
     steps = "| step | time |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in timings.items())
     tables = {"corrections": (reg / "corrections.md").read_text(), "regressors": (reg / "regressors.md").read_text(),
               "table3": (reg / "evaluation.md").read_text(),
-              "targets": targets_table(metrics, evaluation, calibration), "steps": steps}
+              "targets": targets_table(metrics, evaluation, calibration),
+              "calibration": calibration_table(swept, calibration), "steps": steps}
     print(f"{machine()}\n")
     for name, table in tables.items():
         print(f"## {name}\n\n{table}")
