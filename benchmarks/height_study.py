@@ -26,13 +26,18 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import machine, record_results  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 ORDINARY = "carton,brick,can,bottle_lying,fruit,egg,part"
-CALIBRATION_STEP_MM = 2.5
-CALIBRATION_OFFSETS = ",".join(f"{k * CALIBRATION_STEP_MM / 1000:.4f}" for k in range(8, -17, -1))   # +2 … -4 cm
+# the calibration sweep: heights from TOP down to BOTTOM cm around z_i, in STEP mm steps
+CALIBRATION_STEP_MM, CALIBRATION_TOP_CM, CALIBRATION_BOTTOM_CM = 2.5, 2, -4
+CALIBRATION_OFFSETS = ",".join(f"{mm / 1000:.4f}" for mm in np.arange(10 * CALIBRATION_TOP_CM,
+                                                                      10 * CALIBRATION_BOTTOM_CM - 1e-9,
+                                                                      -CALIBRATION_STEP_MM))
 
 
 def step(name: str, args: list[str], timings: dict, skip: bool = False) -> None:
@@ -58,7 +63,7 @@ def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
              o["kept_rate_with"] >= o["kept_rate_without"]),
             (f"best regressor ({best}) MAE below the median baseline (%)", "≥ 20", 100 * (1 - mae / base),
              mae <= 0.8 * base),
-            (f"ordinary objects' median label above the floor, {CALIBRATION_STEP_MM:g} mm sweep to -4 cm, runs inside it (mm)",
+            (f"ordinary objects' median label above the floor, {CALIBRATION_STEP_MM:g} mm sweep to {CALIBRATION_BOTTOM_CM} cm, runs inside it (mm)",
              "within ±2", 1000 * calibration["median_correction_m"], abs(calibration["median_correction_m"]) <= 0.002)]
     lines = ["| target | wanted | measured | met |", "|---|---|---|---|"]
     lines += [f"| {name} | {want} | {value:+.1f} | {'yes' if ok else 'no'} |" for name, want, value, ok in rows]
@@ -73,7 +78,7 @@ def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
 
 def calibration_table(swept, overall: dict) -> str:
     """The calibration sweep per ordinary object: which objects set the median label."""
-    lines = [f"The calibration sweep ({CALIBRATION_STEP_MM:g} mm steps, +2 … -4 cm, seed 7) per ordinary object, at a "
+    lines = [f"The calibration sweep ({CALIBRATION_STEP_MM:g} mm steps, {CALIBRATION_TOP_CM:+} … {CALIBRATION_BOTTOM_CM} cm, seed 7) per ordinary object, at a "
              f"{100 * overall['grasp_depth_m']:g} cm grasp depth: candidates above the floor, those censored, the median "
              "label of the rest, and how often z_i is one of the best held heights", "",
              "| object | candidates | censored | median label (mm) | z_i among the best (%) |", "|---|---|---|---|---|"]
@@ -109,7 +114,7 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     workers = [] if args.workers is None else [f"workers={args.workers}"]
     study, patches, vae = work / "height.h5", work / "vae_patches.h5", work / "vae" / "vae.safetensors"
-    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm_down_4cm.h5"
+    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm_down_{-CALIBRATION_BOTTOM_CM}cm.h5"
     timings: dict = {}
     step(f"calibration sweep ({CALIBRATION_STEP_MM:g} mm)", ["data_tools/build_height_dataset.py", f"out={sweep}",
                                       f"objects=[{ORDINARY}]", "n_scenes=84", f"offsets=[{CALIBRATION_OFFSETS}]",

@@ -217,7 +217,7 @@ def profile(n_scenes: int) -> None:
                               resume=first.contact_state, until_slip=True)
                 finally:
                     mujoco.mj_step = step
-    n = int(len(contacts))
+    n = len(contacts)
     if not n:
         raise SystemExit("profile: no candidate held at the test force in these scenes; use more --profile-scenes")
     us = lambda seconds: 1e6 * seconds / n            # noqa: E731
