@@ -334,8 +334,9 @@ def test_each_difficult_preset_defeats_the_heuristic_as_stated(seed):
     reads_table = np.abs(hmap) < 0.004
     assert clear.sum() > 100
     assert 0.35 < reads_object[clear].mean() < 0.65 and reads_object[clear].mean() + reads_table[clear].mean() > 0.97
-    # the capped tin: the strip's top is its lid, which overhangs the body under it
-    s, bench, hmap, z_i = one_object_view("capped_tin", seed)
+    # the capped tin: the strip's top is its lid, which overhangs the body under it (a 1 cm grasp
+    # depth, so that z_i shows the top it was taken from, not the floor under a deeper grasp)
+    s, bench, hmap, z_i = one_object_view("capped_tin", seed, grasp_depth=0.01)
     tin = bench.scene.objects[0].obj
     body, lid = (np.abs(np.asarray(p)).max(axis=0) for p in tin.parts)
     assert np.all(lid[:2] - body[:2] >= 0.008) and z_i + s.grasp_depth == pytest.approx(bench.object_top(0), abs=0.004)
@@ -475,7 +476,7 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
     from tvgd.sim.bench import Bench, PlacedObject, Scene
     offsets = (0.01, 0.005, 0.0, -0.005, -0.01)
     s = HeightDatasetSettings(objects=(name,), offsets=offsets, image_size=(96, 96))
-    assert s.grasp_depth == pytest.approx(0.025)                # the calibrated default
+    assert s.grasp_depth == pytest.approx(0.0325)               # the calibrated default
     rng = np.random.default_rng(3)
     obj = height_object(rng, name)
     def volume(half):                                          # the preset's density, at the size given
@@ -488,7 +489,7 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
     for grasp in candidate_grasps(bench, rng, 4):
         z_i, _ = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         # the object's top, seen by the camera, minus the grasp depth (not the floor)
-        assert z_i + s.grasp_depth == pytest.approx(2 * size[-1], abs=0.003) and z_i > s.lowest() + 0.01
+        assert z_i + s.grasp_depth == pytest.approx(2 * size[-1], abs=0.003) and z_i > s.lowest() + 0.004
         swept = try_heights(bench, grasp, z_i + np.asarray(offsets), s, area)
         run = best_run(offsets, swept["outcome"], swept["epsilon"])
         assert run is not None, f"no height held a {name} grasp"

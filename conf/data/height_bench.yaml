@@ -7,7 +7,7 @@ n_scenes: 300            # one object per scene, each object equally often
 candidates_per_scene: 4  # ground-truth top-down grasps (x, y, theta) per scene
 offsets: [0.02, 0.01, 0.0, -0.01, -0.02]   # heights tried around the heuristic z_i (m)
 grip_force: 5.0          # N per finger
-grasp_depth: 0.025       # heuristic: the pads' centre this far below the highest point in the strip (m), calibrated
+grasp_depth: 0.0325      # heuristic: the pads' centre this far below the highest point in the strip (m), calibrated
 clearance: 0.012         # heuristic: the fingertips at least this far above the table (m)
 depth_noise: 0.0008      # m, std of the depth camera's noise
 transparent_seen: 0.5    # share of a clear object's pixels the depth camera reads (the others see the table)

@@ -42,7 +42,7 @@ from ..sim.render import clear_mask, process_renderer
 from ..sim.scenes import random_scene
 from ..tactile.contact import CONTACT_AREA_VERSION, ContactArea
 from ..tactile.optical import background_image
-from .objects import ALL_OBJECTS, DIFFICULT_OBJECTS, TRAINING_OBJECTS, height_object
+from .objects import ALL_OBJECTS, DIFFICULT_OBJECTS, OBJECTS_VERSION, TRAINING_OBJECTS, height_object
 from .patches import PATCH_CHANNELS, ImageGrasp, grasp_patch, initial_height
 
 CHUNK = 4             # scenes per task and per file in OUT.parts/
@@ -58,7 +58,7 @@ class HeightDatasetSettings:
     candidates_per_scene: int = 4
     offsets: tuple = (0.02, 0.01, 0.0, -0.01, -0.02)   # heights tried around z_i (m)
     grip_force: float = 5.0            # N per finger, the gripper's fixed force
-    grasp_depth: float = 0.025         # heuristic: the pads' centre this far below the strip's highest point (calibrated)
+    grasp_depth: float = 0.0325        # heuristic: the pads' centre this far below the strip's highest point (calibrated)
     clearance: float = 0.012           # heuristic: the fingertips at least this far above the table
     depth_noise: float = 0.0008        # std of the depth camera's noise (m)
     transparent_seen: float = 0.5      # share of a clear object's pixels the depth camera reads (the rest: the table)
@@ -322,13 +322,13 @@ def _simulate_chunk(task) -> int:
 
 
 def settings_from_dict(d: dict) -> HeightDatasetSettings:
-    d = {k: v for k, v in d.items() if k not in ("physics_version", "contact_area_version")}
+    d = {k: v for k, v in d.items() if k not in ("physics_version", "contact_area_version", "objects_version")}
     return HeightDatasetSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 def _recorded(s: HeightDatasetSettings) -> dict:
     return json.loads(json.dumps({**asdict(s), "physics_version": PHYSICS_VERSION,
-                                  "contact_area_version": CONTACT_AREA_VERSION}))
+                                  "contact_area_version": CONTACT_AREA_VERSION, "objects_version": OBJECTS_VERSION}))
 
 
 def build_height_dataset(out, settings: HeightDatasetSettings = HeightDatasetSettings(), workers: int | None = None,

@@ -6,8 +6,9 @@ depth heuristic in their own way, so that no one constant correction fixes them 
 
 - ``thin_plate``, 6-10 mm high: the fingertips must nearly touch the table, below the heuristic's
   safety clearance (it grasps too high);
-- ``ball``, a smooth plastic ball: curved all round, its top is the wrong place to grasp; above
-  the equator the pads' edges squeeze it out of the hand (it needs lower, by its radius);
+- ``ball``, a smooth hollow plastic ball 7.6-9 cm across: curved all round, its top is the wrong
+  place to grasp; above the equator the pads' edges squeeze it out of the hand (it needs lower, by
+  its radius less the grasp depth);
 - ``clear_box`` and ``clear_bottle``: clear plastic, which the depth camera reads only in patches
   (``HeightDatasetSettings.transparent_seen``), the rest of their pixels seeing the table;
 - ``capped_tin``, a tin under a thin lid that overhangs it: the strip's top is the lid;
@@ -27,6 +28,10 @@ import numpy as np
 from ..sim.objects import MATERIALS, Material, SimObject, compound_volume, random_object, with_random_physics
 from ..errors import SettingsError
 
+# bumped when a preset changes (2: the ball hollow and 7.6-9 cm across), so that datasets of the
+# earlier presets are rebuilt rather than reused or resumed
+OBJECTS_VERSION = 2
+
 # name -> (material, shape, transparent)
 TRAINING_OBJECTS: dict[str, tuple[Material, str, bool]] = {
     "carton": (MATERIALS["tetra_pak"], "box", False),
@@ -39,7 +44,9 @@ TRAINING_OBJECTS: dict[str, tuple[Material, str, bool]] = {
 }
 DIFFICULT_OBJECTS: dict[str, tuple[Material, str, bool]] = {
     "thin_plate": (Material("thin_plate", 2700, 0.5, 1e6, (0.7, 0.72, 0.75, 1), ("box",), (0.03, 0.045)), "box", False),
-    "ball": (Material("smooth_ball", 700, 0.3, 2e5, (0.85, 0.2, 0.6, 1), ("sphere",), (0.03, 0.042)), "sphere", False),
+    # hollow (the density of its shell spread over the ball), 7.6-9 cm across: wider than twice the
+    # grasp depth, so the heuristic's z_i lies 5-13 mm above the equator
+    "ball": (Material("smooth_ball", 350, 0.3, 2e5, (0.85, 0.2, 0.6, 1), ("sphere",), (0.038, 0.045)), "sphere", False),
     "clear_box": (Material("clear_box", 400, 0.45, 2e5, (0.8, 0.9, 0.95, 1), ("box",), (0.025, 0.04)), "box", True),
     "clear_bottle": (Material("clear_bottle", 400, 0.4, 6e4, (0.8, 0.9, 0.95, 1), ("cylinder",), (0.025, 0.035)),
                      "cylinder", True),

@@ -54,14 +54,16 @@ def height_data_settings(d: DictConfig):
 
 def default_dataset_path(cache_dir, s) -> Path:
     """Where the experiments cache the dataset of these settings (the name carries a digest of
-    them and the bench's physics version, so other settings or physics never reuse it)."""
+    them, the bench's physics version and the objects' presets' version, so other settings,
+    physics or presets never reuse it)."""
     import hashlib
 
+    from ..height.objects import OBJECTS_VERSION
     from ..sim.bench import PHYSICS_VERSION
     # the label is computed from the stored outcomes on loading: files of either label are the same
     recorded = {k: v for k, v in asdict(s).items() if k != "label"}
     digest = hashlib.sha1(json.dumps(recorded, sort_keys=True, default=list).encode()).hexdigest()[:10]
-    return Path(cache_dir) / f"height_{s.n_scenes}x{s.candidates_per_scene}_{digest}_p{PHYSICS_VERSION}.h5"
+    return Path(cache_dir) / f"height_{s.n_scenes}x{s.candidates_per_scene}_{digest}_p{PHYSICS_VERSION}_o{OBJECTS_VERSION}.h5"
 
 
 def load_dataset(cfg: DictConfig):
