@@ -96,6 +96,7 @@ def calibration_table(swept, overall: dict) -> str:
 
 def _calibrated(swept, objects: list[str]):
     from tvgd.errors import SettingsError
+    sys.path.insert(0, str(REPO))
     from tvgd.height.calibration import heuristic_calibration
     try:
         return heuristic_calibration(swept, objects)
@@ -109,22 +110,36 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=300, help="scenes of the study's dataset")
     ap.add_argument("--vae-scenes", type=int, default=600, help="scenes of the VAE's patches")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--grasp-depth", type=float, default=None,
+                    help="the heuristic's grasp depth (m) for every step; default: data.grasp_depth of "
+                         "conf/data/height_bench.yaml")
     args = ap.parse_args()
+    from omegaconf import OmegaConf
+    depth = args.grasp_depth or float(OmegaConf.load(REPO / "conf" / "data" / "height_bench.yaml").grasp_depth)
     work = args.work.resolve()
     work.mkdir(parents=True, exist_ok=True)
     workers = [] if args.workers is None else [f"workers={args.workers}"]
+    build = [*workers, f"grasp_depth={depth:g}"]          # the dataset builders' overrides
     study, patches, vae = work / "height.h5", work / "vae_patches.h5", work / "vae" / "vae.safetensors"
-    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm_down_{-CALIBRATION_BOTTOM_CM}cm.h5"
+    sweep = work / f"calibration_sweep_{CALIBRATION_STEP_MM:g}mm_down_{-CALIBRATION_BOTTOM_CM}cm_depth_{100 * depth:g}cm.h5"
     timings: dict = {}
     step(f"calibration sweep ({CALIBRATION_STEP_MM:g} mm)", ["data_tools/build_height_dataset.py", f"out={sweep}",
                                       f"objects=[{ORDINARY}]", "n_scenes=84", f"offsets=[{CALIBRATION_OFFSETS}]",
                                       "seed=7", "progress=false",
-                                      f"hydra.run.dir={work / 'build_sweep'}", *workers], timings, sweep.is_file())
+                                      f"hydra.run.dir={work / 'build_sweep'}", *build], timings, sweep.is_file())
     step("study dataset", ["data_tools/build_height_dataset.py", f"out={study}", f"n_scenes={args.scenes}",
-                           "progress=false", f"hydra.run.dir={work / 'build'}", *workers], timings, study.is_file())
+                           "progress=false", f"hydra.run.dir={work / 'build'}", *build], timings, study.is_file())
     step("VAE patches", ["data_tools/build_height_dataset.py", "data@_global_=height_vae_bench", f"out={patches}",
                          f"n_scenes={args.vae_scenes}", "progress=false", f"hydra.run.dir={work / 'build_vae'}",
-                         *workers], timings, patches.is_file())
+                         *build], timings, patches.is_file())
+    sys.path.insert(0, str(REPO))
+    from tvgd.height.calibration import heuristic_calibration
+    from tvgd.height.dataset import load_height_dataset
+    swept, studied = load_height_dataset(sweep), load_height_dataset(study)
+    for name, built in ((sweep, swept), (study, studied)):
+        if not np.isclose(built.settings.get("grasp_depth", np.nan), depth):
+            sys.exit(f"{name} was built at a grasp depth of {built.settings.get('grasp_depth')} m, not {depth:g} m: "
+                     "move it away so that it is rebuilt, or give its --grasp-depth")
     step("VAE", ["train.py", "+experiment=height_vae", f"data.path={patches}", "trainer.enable_progress_bar=false",
                  f"hydra.run.dir={work / 'vae'}"], timings, vae.is_file())
     step("regressors + Table III", ["train.py", "+experiment=height_regressor", f"data.path={study}", f"vae_path={vae}",
@@ -132,10 +147,6 @@ def main() -> None:
     reg = work / "reg"
     metrics = json.loads((reg / "metrics.json").read_text())
     evaluation = json.loads((reg / "evaluation.json").read_text())
-    sys.path.insert(0, str(REPO))
-    from tvgd.height.calibration import heuristic_calibration
-    from tvgd.height.dataset import load_height_dataset
-    swept = load_height_dataset(sweep)
     calibration = heuristic_calibration(swept, ORDINARY.split(","))
     steps = "| step | time |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in timings.items())
     tables = {"corrections": (reg / "corrections.md").read_text(), "regressors": (reg / "regressors.md").read_text(),
