@@ -468,10 +468,11 @@ def test_candidates_can_come_from_a_trained_grasp_network(tmp_path):
                                         ("can", (0.025, 0.04))])               # a cylinder 5 cm across, 8 cm tall
 def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_best_heights(name, size):
     """With the default grasp depth, z_i is one of the held heights that the label averages (5 mm
-    sweep) for most grasps of a box and a cylinder of known size: the heuristic is right for them.
-    (The label itself, the weighted mean of a run of equally good heights, may lie half a step off.)"""
+    sweep) for most grasps of a box and a cylinder of known size, and their median label (the best
+    height's correction) is within 2 mm: the heuristic is right for them. (One label, the weighted
+    mean of a run of equally good heights, may lie half a step or more off.)"""
     from tvgd.height.dataset import (HeightDatasetSettings, best_run, candidate_grasps, contact_area,
-                                     heuristic_and_patch, observe, try_heights)
+                                     height_label, heuristic_and_patch, observe, try_heights)
     from tvgd.height.objects import height_object
     from tvgd.sim.bench import Bench, PlacedObject, Scene
     offsets = (0.01, 0.005, 0.0, -0.005, -0.01)
@@ -485,7 +486,7 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
                               com_offset=(0.0, 0.0, 0.0))
     bench = Bench(Scene((PlacedObject(obj, (0.0, 0.0)),)), s.bench_config())
     rgb, hmap = observe(bench, s, rng)
-    area, at_best = contact_area(s), []
+    area, at_best, labels = contact_area(s), [], []
     for grasp in candidate_grasps(bench, rng, 4):
         z_i, _ = heuristic_and_patch(bench, rgb, hmap, grasp, s)
         # the object's top, seen by the camera, minus the grasp depth (not the floor)
@@ -494,4 +495,6 @@ def test_the_calibrated_heuristic_grasps_a_box_and_a_cylinder_at_one_of_their_be
         run = best_run(offsets, swept["outcome"], swept["epsilon"])
         assert run is not None, f"no height held a {name} grasp"
         at_best.append(bool(np.isclose(np.asarray(offsets)[run[1]], 0.0).any()))
+        labels.append(height_label(offsets, swept["outcome"], swept["epsilon"])[1])
     assert sum(at_best) >= 3, at_best
+    assert abs(np.median(labels)) <= 0.002, labels      # the calibration's criterion: the best height within 2 mm
