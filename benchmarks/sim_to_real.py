@@ -81,7 +81,11 @@ def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
 # the recipe's data (cornell_like) and the ablation's variants: what each leaves out of it
 RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_objects": {"long_objects": 0.0},
                    "compact": {"long_objects": 0.0, "label_jaw": None}, "all_long": {"long_objects": 1.0},
-                   "narrow_side": {"label_positives": "narrow_side"}}
+                   "narrow_side": {"label_positives": "narrow_side"},
+                   # the ablation of the recipe's own factors: random looks (lights, textures,
+                   # distractors, camera pose jitter) and the structured-light depth model
+                   "no_random_looks": {"appearance": AppearanceRandomisation()},
+                   "no_depth_model": {"depth_noise": DepthNoise()}}
 
 
 def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
@@ -91,7 +95,9 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetS
     label is 4.6 cm across at the crop's range, the pads' 2 cm footprint 1.6 cm). The other
     variants leave one of the two out; ``compact`` leaves out both (the recipe before them);
     ``all_long`` makes every object long and low; ``narrow_side`` draws only the holds across each
-    object's narrow side, one way per object as Cornell's labellers do (``SimDatasetSettings.label_positives``)."""
+    object's narrow side, one way per object as Cornell's labellers do (``SimDatasetSettings.label_positives``);
+    ``no_random_looks`` and ``no_depth_model`` leave out the random looks and the structured-light
+    depth model (ideal depth with the bench's plain noise)."""
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)
