@@ -85,10 +85,12 @@ RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_
                    # the ablation of the recipe's own factors: random looks (lights, textures,
                    # distractors, camera pose jitter) and the structured-light depth model
                    "no_random_looks": {"appearance": AppearanceRandomisation()},
-                   "no_depth_model": {"depth_noise": DepthNoise()}}
+                   "no_depth_model": {"depth_noise": DepthNoise()},
+                   # and with mesh objects added (half the objects from the mesh library, given at run time)
+                   "with_meshes": {"mesh_objects": 0.5}}
 
 
-def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetSettings:
+def recipe_settings(n_scenes: int, variant: str = "cornell_like", mesh_library: str | None = None) -> SimDatasetSettings:
     """The README's CPU recipe (``cornell_like``): primitives (no extra install) with the Cornell
     camera, its depth model and random looks, half the objects long and low and the rectangles
     drawn 5.5 cm across, as Cornell's are (both measured on the development half: the median
@@ -97,11 +99,17 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like") -> SimDatasetS
     ``all_long`` makes every object long and low; ``narrow_side`` draws only the holds across each
     object's narrow side, one way per object as Cornell's labellers do (``SimDatasetSettings.label_positives``);
     ``no_random_looks`` and ``no_depth_model`` leave out the random looks and the structured-light
-    depth model (ideal depth with the bench's plain noise)."""
+    depth model (ideal depth with the bench's plain noise); ``with_meshes`` makes half the objects
+    meshes of ``mesh_library``."""
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)
-    return dataclasses.replace(cornell_like, **RECIPE_VARIANTS[variant])
+    changes = RECIPE_VARIANTS[variant]
+    if changes.get("mesh_objects", 0) > 0:
+        if mesh_library is None:
+            raise SystemExit(f"recipe variant {variant!r} needs a mesh library: --mesh-library, or the assets extra")
+        changes = {**changes, "mesh_library": mesh_library}
+    return dataclasses.replace(cornell_like, **changes)
 
 
 def subset(root: Path, images: list[str], out: Path) -> Path:
@@ -237,7 +245,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("MUJOCO_GL", "egl")
     library = a.mesh_library
-    if library is None and set(a.sections) - {"recipe", "finetune", "curve"}:     # the recipe needs no meshes
+    meshes_asked = set(a.sections) - {"recipe", "finetune", "curve"} or "with_meshes" in a.recipe_variants
+    if library is None and meshes_asked:     # the recipe needs no meshes but in its with_meshes variant
         from tvgd.sim.assets import build_mesh_library
         library = work / "meshes.json"
         if not library.is_file():
@@ -298,7 +307,7 @@ def main() -> None:
         size, n = MODELS["ggcnn"], a.recipe_scenes
         root = work / "sim" / f"recipe_{v}"
         t0 = time.perf_counter()
-        build_sim_grasp_dataset(root, recipe_settings(n, v), progress=False)
+        build_sim_grasp_dataset(root, recipe_settings(n, v, library), progress=False)
         simulate_s = results.get(f"recipe/{v}/simulate/{n}", lambda: time.perf_counter() - t0)
         t0 = time.perf_counter()
         data = h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"recipe_{v}_{n}"),
