@@ -96,7 +96,6 @@ def calibration_table(swept, overall: dict) -> str:
 
 def _calibrated(swept, objects: list[str]):
     from tvgd.errors import SettingsError
-    sys.path.insert(0, str(REPO))
     from tvgd.height.calibration import heuristic_calibration
     try:
         return heuristic_calibration(swept, objects)

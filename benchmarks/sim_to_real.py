@@ -90,6 +90,10 @@ RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_
                    "with_meshes": {"mesh_objects": 0.5}}
 
 
+def needs_meshes(variant: str) -> bool:
+    return RECIPE_VARIANTS[variant].get("mesh_objects", 0) > 0
+
+
 def recipe_settings(n_scenes: int, variant: str = "cornell_like", mesh_library: str | None = None) -> SimDatasetSettings:
     """The README's CPU recipe (``cornell_like``): primitives (no extra install) with the Cornell
     camera, its depth model and random looks, half the objects long and low and the rectangles
@@ -105,7 +109,7 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like", mesh_library: 
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)
     changes = RECIPE_VARIANTS[variant]
-    if changes.get("mesh_objects", 0) > 0:
+    if needs_meshes(variant):
         if mesh_library is None:
             raise SystemExit(f"recipe variant {variant!r} needs a mesh library: --mesh-library, or the assets extra")
         changes = {**changes, "mesh_library": mesh_library}
@@ -245,8 +249,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("MUJOCO_GL", "egl")
     library = a.mesh_library
-    meshes_asked = set(a.sections) - {"recipe", "finetune", "curve"} or "with_meshes" in a.recipe_variants
-    if library is None and meshes_asked:     # the recipe needs no meshes but in its with_meshes variant
+    meshes_asked = set(a.sections) - {"recipe", "finetune", "curve"} or any(map(needs_meshes, a.recipe_variants))
+    if library is None and meshes_asked:     # the recipe needs meshes only in a variant that adds them
         from tvgd.sim.assets import build_mesh_library
         library = work / "meshes.json"
         if not library.is_file():
