@@ -60,6 +60,7 @@ from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, 
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 MODELS = {"ggcnn": 300, "grconvnet": 224}          # network -> input size (the papers' Cornell crops)
+HELDOUT_SEED = 1000                                 # the recipe's held-out simulated scenes (training: seed 0)
 
 
 def variants(mesh_library: str, n_scenes: int) -> dict[str, SimDatasetSettings]:
@@ -243,6 +244,10 @@ def main() -> None:
                     help="the simulated data of the recipe section (finetune and curve: the first)")
     ap.add_argument("--geometry-loss-pixels", default="all", choices=["all", "grasp"],
                     help="the recipe's pre-training: angle and width losses on every pixel (published) or on grasp pixels")
+    ap.add_argument("--depth-gain", type=float, default=1.0,
+                    help="model.net.depth_gain of every GG-CNN trained here (1: the published input, metres)")
+    ap.add_argument("--heldout-scenes", type=int, default=60,
+                    help="simulated scenes of the recipe's variant with another seed, for the sim_heldout column")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
     a = ap.parse_args()
     work = Path(a.work).resolve()
@@ -258,8 +263,14 @@ def main() -> None:
     library = library and str(Path(library).resolve())
     results = Results(work)
     # runs and rows of a recipe trained with the grasp-pixel loss are their own (the published loss: no tag)
-    loss_tag = "" if a.geometry_loss_pixels == "all" else f"_geo-{a.geometry_loss_pixels}"
-    loss_override = (f"model.geometry_loss_pixels={a.geometry_loss_pixels}",)
+    run_tag = "" if a.geometry_loss_pixels == "all" else f"_geo-{a.geometry_loss_pixels}"
+    recipe_overrides = (f"model.geometry_loss_pixels={a.geometry_loss_pixels}",)
+    # and so are those of another depth gain (fine-tuning included: a checkpoint only starts a network of its own gain)
+    if a.depth_gain != 1.0:
+        run_tag += f"_gain{a.depth_gain:g}"
+        recipe_overrides += (f"+model.net.depth_gain={a.depth_gain}",)
+    scratch_tag = "" if a.depth_gain == 1.0 else f"_gain{a.depth_gain:g}"
+    gain_override = recipe_overrides[1:]
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
     half = len(real_stems) // 2
@@ -318,12 +329,23 @@ def main() -> None:
                   work / f"recipe_{v}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
         return data, simulate_s, results.get(f"recipe/{v}/build/{n}/{depth_input}", lambda: time.perf_counter() - t0)
 
+    @functools.cache
+    def heldout_data(v: str, depth_input: str) -> Path:
+        """``--heldout-scenes`` scenes of recipe variant ``v`` drawn with another seed: simulated
+        images no training run saw, to tell how well the simulated task itself was learnt."""
+        size, n = MODELS["ggcnn"], a.heldout_scenes
+        root = work / "sim" / f"heldout_{v}"
+        build_sim_grasp_dataset(root, dataclasses.replace(recipe_settings(n, v, library), seed=HELDOUT_SEED),
+                                progress=False)
+        return h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"heldout_{v}_{n}"),
+                  work / f"heldout_{v}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
+
     def recipe_checkpoint(v: str, depth_input: str, seed: int) -> tuple[str, float]:
         """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""
         t0 = time.perf_counter()
-        ckpt = train_run(work, f"recipe_{v}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
+        ckpt = train_run(work, f"recipe_{v}{run_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
                          "ggcnn", recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True,
-                         extra=loss_override)
+                         extra=recipe_overrides)
         return ckpt, time.perf_counter() - t0
 
     def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
@@ -348,16 +370,16 @@ def main() -> None:
         for k in a.finetune_images:
             for init in ("scratch", "simulation"):
                 # from scratch does not depend on the simulated data: those runs are shared by the variants
-                start = init if init == "scratch" else f"simulation_{variant}{loss_tag}"
+                start = init + scratch_tag if init == "scratch" else f"simulation_{variant}{run_tag}"
                 def run(seed, k=k, init=init):
                     pre = recipe_checkpoint(variant, depth_input, seed)[0] if init == "simulation" else None
                     if k == 0:           # no real image: the pre-trained network as it is (scratch: untrained)
-                        ckpt = pre or train_run(work, f"untrained_ggcnn_{depth_input}_s{seed}", "ggcnn",
-                                                real_data("dev", depth_input, 1), 1, seed=seed)
+                        ckpt = pre or train_run(work, f"untrained_ggcnn{scratch_tag}_{depth_input}_s{seed}", "ggcnn",
+                                                real_data("dev", depth_input, 1), 1, seed=seed, extra=gain_override)
                     else:
                         ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{start}_{steps}_s{seed}", "ggcnn",
                                          real_data("dev", depth_input, k), steps, init_from=pre, seed=seed,
-                                         val_fraction=0.0)
+                                         val_fraction=0.0, extra=gain_override)
                     return {"real_images": k, "start": init, "seed": seed, "cornell_report": iou_accuracy(ckpt, test)[0]}
                 runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{start}/s{seed}", lambda seed=seed: run(seed))
                         for seed in a.seeds]
@@ -366,7 +388,7 @@ def main() -> None:
                              "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
         counts = ", ".join(map(str, a.finetune_images))
         return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
-                     f"images, from scratch or from the recipe's simulated pre-training ({variant}{loss_tag}, {a.recipe_scenes} scenes, "
+                     f"images, from scratch or from the recipe's simulated pre-training ({variant}{run_tag}, {a.recipe_scenes} scenes, "
                      f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
                      f"mean ± std over seeds", rows, "real_images")
 
@@ -382,19 +404,27 @@ def main() -> None:
                     return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
                             **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
                 # a row is keyed by its variant; the variant column is added here, for cached rows too
-                runs = [{"variant": v + loss_tag, **results.get(f"recipe/{v}{loss_tag}/{a.recipe_scenes}/{a.recipe_steps}/"
-                                                                f"{depth_input}/s{seed}", lambda seed=seed: run(seed))}
-                        for seed in a.seeds]
+                def heldout(seed, v=v, depth_input=depth_input):
+                    return iou_accuracy(recipe_checkpoint(v, depth_input, seed)[0], heldout_data(v, depth_input))[0]
+                runs = []
+                for seed in a.seeds:
+                    key = f"recipe/{v}{run_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}"
+                    row = {"variant": v + run_tag, **results.get(key, lambda seed=seed: run(seed))}
+                    if a.heldout_scenes:         # its own key: rows measured before the column get it too
+                        row["sim_heldout"] = results.get(f"{key}/sim_heldout{a.heldout_scenes}", lambda seed=seed: heldout(seed))
+                    runs.append(row)
                 rows += runs
                 if len(runs) > 1:
-                    rows.append({"variant": v + loss_tag, "depth_input": depth_input, "seed": "mean ± std", "train_s":
+                    rows.append({"variant": v + run_tag, "depth_input": depth_input, "seed": "mean ± std", "train_s":
                                  f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
                                  f"{np.mean([r['train_s'] for r in runs]):.0f}",
                                  "cornell_dev": mean_std(runs, "cornell_dev"),
-                                 "cornell_report": mean_std(runs, "cornell_report")})
+                                 "cornell_report": mean_std(runs, "cornell_report"),
+                                 **({"sim_heldout": mean_std(runs, "sim_heldout")} if a.heldout_scenes else {})})
         return table(f"The CPU recipe: {a.recipe_scenes} simulated scenes (primitives, Cornell camera, structured-light "
                      f"depth, random looks; variant: see recipe_settings), GG-CNN (depth) {a.recipe_steps} steps with "
-                     f"weight averaging, last checkpoint; IoU accuracy (%) on the real development and report halves",
+                     f"weight averaging, last checkpoint; IoU accuracy (%) on the real development and report halves"
+                     + (f" and on {a.heldout_scenes} held-out simulated scenes (sim_heldout)" if a.heldout_scenes else ""),
                      rows, "variant")
 
     def curve() -> str:
@@ -404,13 +434,13 @@ def main() -> None:
         curves = {}
         for ema in (True, False):
             def run(ema=ema):
-                name = (f"curve_{variant}{loss_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
+                name = (f"curve_{variant}{run_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}_"
                         f"{'ema' if ema else 'plain'}")
                 last = train_run(work, name, "ggcnn", data, a.recipe_steps, seed=seed, ema=ema, every_epoch=True,
-                                 extra=loss_override)
+                                 extra=recipe_overrides)
                 epochs = sorted(Path(last).parent.glob("every*.ckpt"))
                 return [iou_accuracy(str(c), dev)[0] for c in epochs]
-            curves[ema] = results.get(f"curve/{variant}{loss_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"
+            curves[ema] = results.get(f"curve/{variant}{run_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}/"
                                       f"ema{ema}", run)
         import matplotlib
         matplotlib.use("Agg")

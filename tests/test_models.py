@@ -36,6 +36,25 @@ def test_networks_read_their_inputs_only():
         GRConvNet(inputs="thermal")
 
 
+@pytest.mark.parametrize("make", [lambda **k: GGCNN(inputs="depth", **k), lambda **k: GRConvNet(inputs="rgbd", **k),
+                                  lambda **k: UGNet(widths=(8, 8, 8, 8, 8), **k)])
+def test_depth_gain_scales_the_depth_channel_only(make):
+    """A network with depth_gain g on depth d is the gain-1 network on g * d, RGB untouched."""
+    torch.manual_seed(0)
+    gained, plain = make(depth_gain=100.0).eval(), make().eval()
+    plain.load_state_dict(gained.state_dict())
+    rgb, depth = torch.randn(1, 3, 64, 64), 0.01 * torch.randn(1, 1, 64, 64)
+    with torch.no_grad():
+        a, b = gained(rgb, depth), plain(rgb, 100.0 * depth)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k])
+    with torch.no_grad():                           # and the gain does change what the network sees
+        assert not torch.allclose(plain(rgb, depth)["q"], a["q"])
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="depth_gain must be a positive number"):
+            make(depth_gain=bad)
+
+
 def test_ugnet_checkpointing_matches_plain_training_step():
     torch.manual_seed(0)
     plain = UGNet(force_channels=1)

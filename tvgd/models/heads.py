@@ -16,17 +16,35 @@ class GraspNet(nn.Module):
 
     ``inputs`` says which images the network reads ("depth", "rgb" or "rgbd"); the others are
     ignored, so every network is called the same way.
+
+    ``depth_gain`` multiplies the normalised depth channel (metres minus the image's mean) before
+    the first layer. The published networks take it in metres (gain 1), where a camera's range
+    varies by tenths of a metre over a crop; the height above the table varies by millimetres
+    (a simulated crop's standard deviation is about 9 mm), so its signal starts some 50 times
+    below the first layer's biases and a short training hardly lifts it. A gain of 100 brings
+    it to about unit scale. It is a constructor argument, so the checkpoint's network spec keeps
+    it and the planner applies it without being told.
     """
 
     inputs: str = "rgbd"
     force_channels: int = 0
+    depth_gain: float = 1.0
+
+    def set_depth_gain(self, depth_gain: float) -> None:
+        depth_gain = float(depth_gain)
+        if not (depth_gain > 0 and depth_gain < float("inf")):
+            raise SettingsError(f"depth_gain must be a positive number, got {depth_gain!r}")
+        self.depth_gain = depth_gain
+
+    def scaled_depth(self, depth: torch.Tensor) -> torch.Tensor:
+        return depth if self.depth_gain == 1.0 else depth * self.depth_gain
 
     def select_input(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         if self.inputs == "depth":
-            return depth
+            return self.scaled_depth(depth)
         if self.inputs == "rgb":
             return rgb
-        return torch.cat([depth, rgb], dim=1)
+        return torch.cat([self.scaled_depth(depth), rgb], dim=1)
 
     @staticmethod
     def in_channels_for(inputs: str) -> int:

@@ -100,9 +100,10 @@ def prediction_block(c: int, c_out: int = 1) -> nn.Sequential:
 
 class UGNet(GraspNet, Checkpointed):
     def __init__(self, force_channels: int = 1, widths=(64, 32, 64, 128, 256), se_reduction: int = 4,
-                 checkpointing: bool = False):
+                 checkpointing: bool = False, depth_gain: float = 1.0):
         super().__init__()
         self.inputs, self.force_channels = "rgbd", int(force_channels)
+        self.set_depth_gain(depth_gain)
         self.checkpointing = checkpointing
         self.rgb_branch = UNetFeatures(3, tuple(widths), checkpointing)
         self.depth_branch = UNetFeatures(1, tuple(widths), checkpointing)
@@ -117,5 +118,5 @@ class UGNet(GraspNet, Checkpointed):
                     m.momentum = 1.0 - (1.0 - m.momentum) ** 0.5
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
-        x = self.run(self.fusion, torch.cat([self.rgb_branch(rgb), self.depth_branch(depth)], dim=1))
+        x = self.run(self.fusion, torch.cat([self.rgb_branch(rgb), self.depth_branch(self.scaled_depth(depth))], dim=1))
         return {name: self.run(head, x) for name, head in self.heads.items()}
