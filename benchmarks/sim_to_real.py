@@ -246,6 +246,8 @@ def main() -> None:
                     help="the recipe's pre-training: angle and width losses on every pixel (published) or on grasp pixels")
     ap.add_argument("--depth-gain", type=float, default=1.0,
                     help="model.net.depth_gain of every GG-CNN trained here (1: the published input, metres)")
+    ap.add_argument("--depth-norm", default="none", choices=["none", "peak"],
+                    help="model.net.depth_norm of every GG-CNN trained here (peak: each crop in units of its tallest object)")
     ap.add_argument("--heldout-scenes", type=int, default=60,
                     help="simulated scenes of the recipe's variant with another seed, for the sim_heldout column")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
@@ -265,12 +267,12 @@ def main() -> None:
     # runs and rows of a recipe trained with the grasp-pixel loss are their own (the published loss: no tag)
     run_tag = "" if a.geometry_loss_pixels == "all" else f"_geo-{a.geometry_loss_pixels}"
     recipe_overrides = (f"model.geometry_loss_pixels={a.geometry_loss_pixels}",)
-    # and so are those of another depth gain (fine-tuning included: a checkpoint only starts a network of its own gain)
-    if a.depth_gain != 1.0:
-        run_tag += f"_gain{a.depth_gain:g}"
-        recipe_overrides += (f"+model.net.depth_gain={a.depth_gain}",)
-    scratch_tag = "" if a.depth_gain == 1.0 else f"_gain{a.depth_gain:g}"
-    gain_override = recipe_overrides[1:]
+    # and so are those of another depth scaling (fine-tuning included: a checkpoint only starts a
+    # network of its own); from-scratch runs depend on it too, not on the loss
+    net_tag = (f"_gain{a.depth_gain:g}" if a.depth_gain != 1.0 else "") + (f"_{a.depth_norm}" if a.depth_norm != "none" else "")
+    net_overrides = (f"++model.net.depth_gain={a.depth_gain}", f"++model.net.depth_norm={a.depth_norm}") if net_tag else ()
+    run_tag += net_tag
+    recipe_overrides += net_overrides
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
     half = len(real_stems) // 2
@@ -370,16 +372,16 @@ def main() -> None:
         for k in a.finetune_images:
             for init in ("scratch", "simulation"):
                 # from scratch does not depend on the simulated data: those runs are shared by the variants
-                start = init + scratch_tag if init == "scratch" else f"simulation_{variant}{run_tag}"
+                start = init + net_tag if init == "scratch" else f"simulation_{variant}{run_tag}"
                 def run(seed, k=k, init=init):
                     pre = recipe_checkpoint(variant, depth_input, seed)[0] if init == "simulation" else None
                     if k == 0:           # no real image: the pre-trained network as it is (scratch: untrained)
-                        ckpt = pre or train_run(work, f"untrained_ggcnn{scratch_tag}_{depth_input}_s{seed}", "ggcnn",
-                                                real_data("dev", depth_input, 1), 1, seed=seed, extra=gain_override)
+                        ckpt = pre or train_run(work, f"untrained_ggcnn{net_tag}_{depth_input}_s{seed}", "ggcnn",
+                                                real_data("dev", depth_input, 1), 1, seed=seed, extra=net_overrides)
                     else:
                         ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{start}_{steps}_s{seed}", "ggcnn",
                                          real_data("dev", depth_input, k), steps, init_from=pre, seed=seed,
-                                         val_fraction=0.0, extra=gain_override)
+                                         val_fraction=0.0, extra=net_overrides)
                     return {"real_images": k, "start": init, "seed": seed, "cornell_report": iou_accuracy(ckpt, test)[0]}
                 runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{start}/s{seed}", lambda seed=seed: run(seed))
                         for seed in a.seeds]

@@ -55,6 +55,21 @@ def test_depth_gain_scales_the_depth_channel_only(make):
             make(depth_gain=bad)
 
 
+def test_peak_depth_norm_makes_a_network_blind_to_the_objects_height_scale():
+    """With depth_norm="peak" a crop whose objects stand 1 cm tall reads as the same crop 5 cm
+    tall; below the 5 mm floor a crop is not scaled up (sensor noise stays noise)."""
+    torch.manual_seed(0)
+    net = GGCNN(inputs="depth", depth_norm="peak").eval()
+    rgb, low = torch.zeros(2, 3, 64, 64), torch.zeros(2, 1, 64, 64)
+    low[0, 0, 10:30, 20:26], low[1, 0, 40:50, 5:40] = 0.01, 0.008
+    with torch.no_grad():
+        torch.testing.assert_close(net(rgb, low)["q"], net(rgb, 5.0 * low)["q"])
+        noise = 0.001 * torch.rand(1, 1, 64, 64)
+        torch.testing.assert_close(net.scaled_depth(noise), noise / 0.005)
+    with pytest.raises(ValueError, match="depth_norm must be one of"):
+        GGCNN(depth_norm="max")
+
+
 def test_ugnet_checkpointing_matches_plain_training_step():
     torch.manual_seed(0)
     plain = UGNet(force_channels=1)
@@ -124,3 +139,11 @@ def test_bf16_inference_finds_the_same_top_grasp_as_fp32():
     assert grasps["bf16"].center == pytest.approx(grasps["32"].center, abs=1)
     assert grasps["bf16"].angle == pytest.approx(grasps["32"].angle, abs=0.02)
     assert grasps["bf16"].force == pytest.approx(grasps["32"].force, abs=0.2)
+
+
+def test_network_specs_match_with_their_defaults_filled_in():
+    from tvgd.models.registry import same_network
+    old = {"name": "ggcnn", "inputs": "depth", "force_channels": 0}     # a checkpoint made before depth_gain
+    assert same_network(old, {**old, "depth_gain": 1.0, "filters": [32, 16, 8, 8, 16, 32]})
+    assert not same_network(old, {**old, "depth_gain": 100.0})
+    assert not same_network(old, {"name": "grconvnet", "inputs": "depth", "force_channels": 0})

@@ -4,6 +4,8 @@ net:
   name: ggcnn          # a key of tvgd.models.NETWORKS
   inputs: depth          # the force variant (ggcnn_force) takes rgbd: a material shows in colour, not in depth
   force_channels: 0
+  depth_gain: 1.0      # times the normalised depth (m) before the first layer; 1: as published
+  depth_norm: none     # peak: each crop's depth in units of its tallest object (its 99.5th percentile, >= 5 mm)
 lr: 1.0e-3
 weight_decay: 0.0
 force_tolerance_n: 2.0

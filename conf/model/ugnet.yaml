@@ -4,6 +4,8 @@ net:
   name: ugnet          # a key of tvgd.models.NETWORKS
   force_channels: 1
   checkpointing: true    # recompute activations in backward: 3.6 GB instead of 11 GB at 336 px, batch 8, +10% time
+  depth_gain: 1.0      # times the normalised depth (m) before the first layer; 1: as published
+  depth_norm: none     # peak: each crop's depth in units of its tallest object (its 99.5th percentile, >= 5 mm)
 lr: 1.0e-4
 weight_decay: 0.0
 force_tolerance_n: 2.0

@@ -12,10 +12,10 @@ from .heads import GraspNet, match_head_input
 class GGCNN(GraspNet):
     def __init__(self, inputs: str = "depth", force_channels: int = 0,
                  filters=(32, 16, 8, 8, 16, 32), kernels=(9, 5, 3, 3, 5, 9), strides=(3, 2, 2, 2, 2, 3),
-                 depth_gain: float = 1.0):
+                 depth_gain: float = 1.0, depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = inputs, int(force_channels)
-        self.set_depth_gain(depth_gain)
+        self.set_depth_gain(depth_gain, depth_norm)
         f, k, s = filters, kernels, strides
         c_in = self.in_channels_for(inputs)
         self.features = nn.Sequential(

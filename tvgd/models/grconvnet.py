@@ -25,10 +25,11 @@ class ResidualBlock(nn.Module):
 
 class GRConvNet(GraspNet):
     def __init__(self, inputs: str = "rgbd", force_channels: int = 0, channels: int = 32,
-                 n_residual: int = 5, dropout: float = 0.0, depth_gain: float = 1.0):
+                 n_residual: int = 5, dropout: float = 0.0, depth_gain: float = 1.0,
+                 depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = inputs, int(force_channels)
-        self.set_depth_gain(depth_gain)
+        self.set_depth_gain(depth_gain, depth_norm)
         c = channels
         c_in = self.in_channels_for(inputs)
 

@@ -8,6 +8,8 @@ from torch import nn
 from ..errors import SettingsError
 
 HEADS = ("q", "cos2", "sin2", "width")
+DEPTH_NORMS = ("none", "peak")
+PEAK_FLOOR_M = 0.005          # depth_norm="peak" never scales a crop's depth up by more than 1 / 5 mm
 
 
 class GraspNet(nn.Module):
@@ -22,21 +24,29 @@ class GraspNet(nn.Module):
     varies by tenths of a metre over a crop; the height above the table varies by millimetres
     (a simulated crop's standard deviation is about 9 mm), so its signal starts some 50 times
     below the first layer's biases and a short training hardly lifts it. A gain of 100 brings
-    it to about unit scale. It is a constructor argument, so the checkpoint's network spec keeps
-    it and the planner applies it without being told.
+    it to about unit scale. ``depth_norm="peak"`` instead divides each image's depth channel by
+    its 99.5th percentile of |depth| (at least 5 mm): heights in units of the crop's tallest
+    object, so an object 1 cm tall reads as one 5 cm tall. Both are constructor arguments, so
+    the checkpoint's network spec keeps them and the planner applies them without being told.
     """
 
     inputs: str = "rgbd"
     force_channels: int = 0
     depth_gain: float = 1.0
+    depth_norm: str = "none"
 
-    def set_depth_gain(self, depth_gain: float) -> None:
+    def set_depth_gain(self, depth_gain: float, depth_norm: str = "none") -> None:
         depth_gain = float(depth_gain)
         if not (depth_gain > 0 and depth_gain < float("inf")):
             raise SettingsError(f"depth_gain must be a positive number, got {depth_gain!r}")
-        self.depth_gain = depth_gain
+        if depth_norm not in DEPTH_NORMS:
+            raise SettingsError(f"depth_norm must be one of {DEPTH_NORMS}, got {depth_norm!r}")
+        self.depth_gain, self.depth_norm = depth_gain, depth_norm
 
     def scaled_depth(self, depth: torch.Tensor) -> torch.Tensor:
+        if self.depth_norm == "peak":
+            peak = torch.quantile(depth.detach().flatten(1).abs().float(), 0.995, dim=1).clamp_min(PEAK_FLOOR_M)
+            depth = depth / peak.to(depth.dtype).view(-1, 1, 1, 1)
         return depth if self.depth_gain == 1.0 else depth * self.depth_gain
 
     def select_input(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:

@@ -64,3 +64,15 @@ def network_display_name(spec) -> str:
     """``GGCNN+F`` for a GG-CNN with a force head, as in the paper's tables."""
     name, kwargs = check_network_spec(spec)
     return DISPLAY_NAMES[name] + ("+F" if kwargs.get("force_channels") else "")
+
+
+def same_network(a, b) -> bool:
+    """Whether two specs build the same network: a spec that spells out a default argument is the
+    one that leaves it out (checkpoints made before an argument existed match today's configs)."""
+    def filled(spec):
+        name, kwargs = check_network_spec(spec)
+        defaults = {k: p.default for k, p in inspect.signature(NETWORKS[name]).parameters.items()
+                    if p.default is not inspect.Parameter.empty}
+        full = {**defaults, **kwargs}
+        return name, {k: list(v) if isinstance(v, tuple) else v for k, v in full.items()}
+    return filled(a) == filled(b)

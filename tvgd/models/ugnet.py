@@ -100,10 +100,11 @@ def prediction_block(c: int, c_out: int = 1) -> nn.Sequential:
 
 class UGNet(GraspNet, Checkpointed):
     def __init__(self, force_channels: int = 1, widths=(64, 32, 64, 128, 256), se_reduction: int = 4,
-                 checkpointing: bool = False, depth_gain: float = 1.0):
+                 checkpointing: bool = False, depth_gain: float = 1.0,
+                 depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = "rgbd", int(force_channels)
-        self.set_depth_gain(depth_gain)
+        self.set_depth_gain(depth_gain, depth_norm)
         self.checkpointing = checkpointing
         self.rgb_branch = UNetFeatures(3, tuple(widths), checkpointing)
         self.depth_branch = UNetFeatures(1, tuple(widths), checkpointing)

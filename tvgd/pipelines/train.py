@@ -72,8 +72,9 @@ def matching_checkpoint(net_config: dict, path) -> dict:
     the one configured here; anything else is refused in one line before Lightning reads it."""
     from ..io import DataFormatError
     from ..models.checkpoints import load_checkpoint
+    from ..models.registry import same_network
     ckpt = load_checkpoint(path)
-    if ckpt["hyper_parameters"]["net_config"] != net_config:
+    if not same_network(ckpt["hyper_parameters"]["net_config"], net_config):
         raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
                                     f"configured here ({net_config})")
     return ckpt
