@@ -86,6 +86,11 @@ RECIPE_VARIANTS = {"cornell_like": {}, "pad_jaw": {"label_jaw": None}, "no_long_
                    # the ablation of the recipe's own factors: random looks (lights, textures,
                    # distractors, camera pose jitter) and the structured-light depth model
                    "no_random_looks": {"appearance": AppearanceRandomisation()},
+                   # and the two of the looks a depth-only network sees, each left out alone
+                   "no_distractors": {"appearance": AppearanceRandomisation(enabled=True, distractors=(0, 0))},
+                   "no_camera_jitter": {"appearance": AppearanceRandomisation(
+                       enabled=True, tilt_jitter=0.0, azimuth_jitter=0.0, roll_jitter=0.0, height_jitter=0.0,
+                       target_jitter=0.0)},
                    "no_depth_model": {"depth_noise": DepthNoise()},
                    # and with mesh objects added (half the objects from the mesh library, given at run time)
                    "with_meshes": {"mesh_objects": 0.5}}
@@ -104,8 +109,9 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like", mesh_library: 
     ``all_long`` makes every object long and low; ``narrow_side`` draws only the holds across each
     object's narrow side, one way per object as Cornell's labellers do (``SimDatasetSettings.label_positives``);
     ``no_random_looks`` and ``no_depth_model`` leave out the random looks and the structured-light
-    depth model (ideal depth with the bench's plain noise); ``with_meshes`` makes half the objects
-    meshes of ``mesh_library``."""
+    depth model (ideal depth with the bench's plain noise), ``no_distractors`` and
+    ``no_camera_jitter`` the two parts of the looks that show in depth, each alone;
+    ``with_meshes`` makes half the objects meshes of ``mesh_library``."""
     cornell_like = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
                                       depth_noise=STRUCTURED_LIGHT, appearance=AppearanceRandomisation(enabled=True),
                                       long_objects=0.5, label_jaw=0.055)

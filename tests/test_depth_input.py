@@ -126,7 +126,7 @@ def test_a_height_checkpoint_makes_the_planner_apply_it_and_refuses_range_data(h
     # and so is fine-tuning it with another depth gain (the weights were learnt for the checkpoint's)
     with pytest.raises(DataFormatError, match="not the one configured here") as e:
         train(config(tmp_path / "g", f"data.path={height_h5}", f"init_from={result['last_checkpoint']}"))
-    assert "\n" not in str(e.value) and "depth_gain" in str(e.value)
+    assert "\n" not in str(e.value) and str(e.value).endswith("pass model.net.depth_gain=100")
     # and so is asking for a depth input the file does not hold
     with pytest.raises(DataFormatError, match="built with depth_input=range"):
         train(config(tmp_path / "r2", f"data.path={range_h5}", "data.depth_input=height"))

@@ -66,13 +66,21 @@ def network_display_name(spec) -> str:
     return DISPLAY_NAMES[name] + ("+F" if kwargs.get("force_channels") else "")
 
 
+def _filled(spec) -> dict:
+    """A spec with every constructor default filled in (tuples as lists, as a file holds them)."""
+    name, kwargs = check_network_spec(spec)
+    defaults = {k: p.default for k, p in inspect.signature(NETWORKS[name]).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    return {"name": name, **{k: list(v) if isinstance(v, tuple) else v for k, v in {**defaults, **kwargs}.items()}}
+
+
+def network_differences(a, b) -> dict:
+    """``{argument: (a's value, b's value)}`` where two specs build different networks; empty when
+    they build the same one (a spec that spells out a default is the one that leaves it out, so
+    checkpoints made before an argument existed match today's configs)."""
+    fa, fb = _filled(a), _filled(b)
+    return {k: (fa.get(k), fb.get(k)) for k in dict.fromkeys([*fa, *fb]) if fa.get(k) != fb.get(k)}
+
+
 def same_network(a, b) -> bool:
-    """Whether two specs build the same network: a spec that spells out a default argument is the
-    one that leaves it out (checkpoints made before an argument existed match today's configs)."""
-    def filled(spec):
-        name, kwargs = check_network_spec(spec)
-        defaults = {k: p.default for k, p in inspect.signature(NETWORKS[name]).parameters.items()
-                    if p.default is not inspect.Parameter.empty}
-        full = {**defaults, **kwargs}
-        return name, {k: list(v) if isinstance(v, tuple) else v for k, v in full.items()}
-    return filled(a) == filled(b)
+    return not network_differences(a, b)

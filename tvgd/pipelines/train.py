@@ -72,11 +72,17 @@ def matching_checkpoint(net_config: dict, path) -> dict:
     the one configured here; anything else is refused in one line before Lightning reads it."""
     from ..io import DataFormatError
     from ..models.checkpoints import load_checkpoint
-    from ..models.registry import same_network
+    from ..models.registry import network_differences
     ckpt = load_checkpoint(path)
-    if not same_network(ckpt["hyper_parameters"]["net_config"], net_config):
-        raise DataFormatError(path, f"its network {ckpt['hyper_parameters']['net_config']} is not the one "
-                                    f"configured here ({net_config})")
+    differ = network_differences(ckpt["hyper_parameters"]["net_config"], net_config)
+    if "name" in differ:
+        raise DataFormatError(path, f"its network is not the one configured here (a {differ['name'][0]}, "
+                                    f"not a {differ['name'][1]})")
+    if differ:
+        said = "; ".join(f"{k}={theirs!r} in it, {ours!r} here" for k, (theirs, ours) in differ.items())
+        fix = " ".join(f"model.net.{k}={theirs}" for k, (theirs, _) in differ.items())
+        raise DataFormatError(path, f"its network is not the one configured here ({said}); to start from it, "
+                                    f"pass {fix}")
     return ckpt
 
 
