@@ -23,7 +23,8 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
   third of the epochs (a PNG beside the results).
 - recipe: the CPU recipe of the README (primitives with a Cornell camera, structured-light depth
   and random looks, ``--recipe-scenes`` scenes, GG-CNN on depth for ``--recipe-steps`` steps with
-  the weights' moving average), for each ``--recipe-variants`` (the recipe's data, or the same
+  the weights' moving average; the README's recipe is ``--depth-inputs height --depth-norm peak``),
+  for each ``--recipe-variants`` (the recipe's data, or the same
   without its long objects, its Cornell-wide label jaw, or both: an ablation), ``--depth-inputs``
   (range, height above the table) and ``--seeds``; the last checkpoint on both halves, with the
   mean and standard deviation over seeds and the wall time of each step.

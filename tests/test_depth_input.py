@@ -110,10 +110,11 @@ def config(tmp_path, *overrides):
 @pytest.mark.slow          # trains a network: with the end-to-end runs, for make test's margin
 def test_a_height_checkpoint_makes_the_planner_apply_it_and_refuses_range_data(height_data, tmp_path):
     root, height_h5, range_h5 = height_data
-    result = train(config(tmp_path / "h", f"data.path={height_h5}", "model.net.depth_gain=100"))
+    result = train(config(tmp_path / "h", f"data.path={height_h5}", "model.net.depth_gain=100",
+                          "model.net.depth_norm=peak"))
     planner = GraspPlanner.from_checkpoint(result["last_checkpoint"], device="cpu")
     assert planner.depth_input == "height"                    # not told: it came with the checkpoint
-    assert planner.net.depth_gain == 100.0                    # and so did the input's gain
+    assert (planner.net.depth_gain, planner.net.depth_norm) == (100.0, "peak")   # and so did its scaling
     data = load_cornell_sample(find_cornell_samples(root)[0])
     maps, _ = planner.predict_maps(data["rgb"], data["depth"])
     rgb_c, height_c, _ = planner.prepare(data["rgb"], data["depth"])
@@ -121,11 +122,12 @@ def test_a_height_checkpoint_makes_the_planner_apply_it_and_refuses_range_data(h
     # fine-tuning it on range data is refused in one line, before any training
     with pytest.raises(DataFormatError, match="trained on depth_input=height") as e:
         train(config(tmp_path / "r", f"data.path={range_h5}", f"init_from={result['last_checkpoint']}",
-                     "model.net.depth_gain=100"))
+                     "model.net.depth_gain=100", "model.net.depth_norm=peak"))
     assert "\n" not in str(e.value)
     # and so is fine-tuning it with another depth gain (the weights were learnt for the checkpoint's)
     with pytest.raises(DataFormatError, match="not the one configured here") as e:
-        train(config(tmp_path / "g", f"data.path={height_h5}", f"init_from={result['last_checkpoint']}"))
+        train(config(tmp_path / "g", f"data.path={height_h5}", f"init_from={result['last_checkpoint']}",
+                     "model.net.depth_norm=peak"))
     assert "\n" not in str(e.value) and str(e.value).endswith("pass model.net.depth_gain=100")
     # and so is asking for a depth input the file does not hold
     with pytest.raises(DataFormatError, match="built with depth_input=range"):
