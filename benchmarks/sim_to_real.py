@@ -277,7 +277,7 @@ def main() -> None:
     # and so are those of another depth scaling (fine-tuning included: a checkpoint only starts a
     # network of its own); from-scratch runs depend on it too, not on the loss
     net_tag = (f"_gain{a.depth_gain:g}" if a.depth_gain != 1.0 else "") + (f"_{a.depth_norm}" if a.depth_norm != "none" else "")
-    net_overrides = (f"++model.net.depth_gain={a.depth_gain}", f"++model.net.depth_norm={a.depth_norm}") if net_tag else ()
+    net_overrides = (f"model.net.depth_gain={a.depth_gain}", f"model.net.depth_norm={a.depth_norm}") if net_tag else ()
     run_tag += net_tag
     recipe_overrides += net_overrides
     real = Path(a.real)
@@ -328,26 +328,28 @@ def main() -> None:
     @functools.cache                 # every run of the recipe and the fine-tuning asks for it: check the folder once
     def recipe_data(v: str, depth_input: str) -> tuple[Path, float, float]:
         """The simulated HDF5 of recipe variant ``v`` for ``depth_input``, and the seconds it took to simulate and build."""
-        size, n = MODELS["ggcnn"], a.recipe_scenes
-        root = work / "sim" / f"recipe_{v}"
+        n, root = a.recipe_scenes, work / "sim" / f"recipe_{v}"
         t0 = time.perf_counter()
         build_sim_grasp_dataset(root, recipe_settings(n, v, library), progress=False)
         simulate_s = results.get(f"recipe/{v}/simulate/{n}", lambda: time.perf_counter() - t0)
         t0 = time.perf_counter()
-        data = h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"recipe_{v}_{n}"),
-                  work / f"recipe_{v}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
+        data = scenes_h5(root, f"recipe_{v}", n, depth_input)
         return data, simulate_s, results.get(f"recipe/{v}/build/{n}/{depth_input}", lambda: time.perf_counter() - t0)
+
+    def scenes_h5(root: Path, name: str, n: int, depth_input: str) -> Path:
+        """GG-CNN's HDF5 of the first ``n`` scenes of simulated folder ``root`` that have an image."""
+        size = MODELS["ggcnn"]
+        return h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"{name}_{n}"),
+                  work / f"{name}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
 
     @functools.cache
     def heldout_data(v: str, depth_input: str) -> Path:
         """``--heldout-scenes`` scenes of recipe variant ``v`` drawn with another seed: simulated
         images no training run saw, to tell how well the simulated task itself was learnt."""
-        size, n = MODELS["ggcnn"], a.heldout_scenes
-        root = work / "sim" / f"heldout_{v}"
+        n, root = a.heldout_scenes, work / "sim" / f"heldout_{v}"
         build_sim_grasp_dataset(root, dataclasses.replace(recipe_settings(n, v, library), seed=HELDOUT_SEED),
                                 progress=False)
-        return h5(subset(root, sim_images(root, n), work / "sim_subsets" / f"heldout_{v}_{n}"),
-                  work / f"heldout_{v}_{n}_{size}_{depth_input}.h5", size, depth_input=depth_input)
+        return scenes_h5(root, f"heldout_{v}", n, depth_input)
 
     def recipe_checkpoint(v: str, depth_input: str, seed: int) -> tuple[str, float]:
         """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""

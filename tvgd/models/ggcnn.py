@@ -15,7 +15,7 @@ class GGCNN(GraspNet):
                  depth_gain: float = 1.0, depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = inputs, int(force_channels)
-        self.set_depth_gain(depth_gain, depth_norm)
+        self.set_depth_scaling(depth_gain, depth_norm)
         f, k, s = filters, kernels, strides
         c_in = self.in_channels_for(inputs)
         self.features = nn.Sequential(

@@ -29,7 +29,7 @@ class GRConvNet(GraspNet):
                  depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = inputs, int(force_channels)
-        self.set_depth_gain(depth_gain, depth_norm)
+        self.set_depth_scaling(depth_gain, depth_norm)
         c = channels
         c_in = self.in_channels_for(inputs)
 

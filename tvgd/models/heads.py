@@ -35,7 +35,7 @@ class GraspNet(nn.Module):
     depth_gain: float = 1.0
     depth_norm: str = "none"
 
-    def set_depth_gain(self, depth_gain: float, depth_norm: str = "none") -> None:
+    def set_depth_scaling(self, depth_gain: float, depth_norm: str = "none") -> None:
         depth_gain = float(depth_gain)
         if not (depth_gain > 0 and depth_gain < float("inf")):
             raise SettingsError(f"depth_gain must be a positive number, got {depth_gain!r}")

@@ -104,7 +104,7 @@ class UGNet(GraspNet, Checkpointed):
                  depth_norm: str = "none"):
         super().__init__()
         self.inputs, self.force_channels = "rgbd", int(force_channels)
-        self.set_depth_gain(depth_gain, depth_norm)
+        self.set_depth_scaling(depth_gain, depth_norm)
         self.checkpointing = checkpointing
         self.rgb_branch = UNetFeatures(3, tuple(widths), checkpointing)
         self.depth_branch = UNetFeatures(1, tuple(widths), checkpointing)
