@@ -327,7 +327,9 @@ def main() -> None:
 
     @functools.cache                 # every run of the recipe and the fine-tuning asks for it: check the folder once
     def recipe_data(v: str, depth_input: str) -> tuple[Path, float, float]:
-        """The simulated HDF5 of recipe variant ``v`` for ``depth_input``, and the seconds it took to simulate and build."""
+        """The simulated HDF5 of recipe variant ``v`` for ``depth_input``, and the seconds it took to simulate and build.
+        The folder is shared by every scene count and grows: a count simulated after a smaller one
+        times only the scenes it added."""
         n, root = a.recipe_scenes, work / "sim" / f"recipe_{v}"
         t0 = time.perf_counter()
         build_sim_grasp_dataset(root, recipe_settings(n, v, library), progress=False)
