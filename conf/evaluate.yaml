@@ -13,6 +13,9 @@ batch_size: null    # test batch size; default: 1 on a CPU (fastest there), else
 image: null
 depth: null
 n_grasps: 3
+# 4: average the maps over each crop turned by 0, 90, 180 and 270 degrees (4x the forward time;
+# more real Cornell images found by the simulated CPU recipe, benchmarks/README.md); 2: 0 and 180; 1: off
+test_time_rotations: 1
 
 paths:
   output_dir: ${hydra:runtime.output_dir}

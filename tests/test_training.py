@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from tvgd import GraspPlanner
 from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
 from tvgd.io import DataFormatError
+from tvgd.errors import SettingsError
 from tvgd.lit import GraspDetectionModule
 from tvgd.models import GGCNN
 from tvgd.pipelines.evaluate import evaluate_checkpoint
@@ -161,6 +162,24 @@ def test_planner_on_raw_size_inputs(checkpoint, rng):
         assert grasp.force is not None and len(grasp.force) == 2
 
 
+def test_evaluate_averages_the_test_maps_over_quarter_turns_when_asked(checkpoint, tmp_path, monkeypatch):
+    import tvgd.lit.grasp_module as grasp_module
+    asked = []
+    real = grasp_module.rotation_averaged
+
+    def spy(forward, rgb, depth, n):
+        asked.append(n)
+        return real(forward, rgb, depth, n)
+    monkeypatch.setattr(grasp_module, "rotation_averaged", spy)
+    m = evaluate_checkpoint(checkpoint, tmp_path / "eval", n_figures=0, test_time_rotations=4)
+    assert asked and set(asked) == {4}                 # every test batch, turned
+    assert m["test_time_rotations"] == 4
+    assert json.loads((tmp_path / "eval" / "metrics.json").read_text())["test_time_rotations"] == 4
+    with pytest.raises(SettingsError, match="test_time_rotations must be one of"):
+        evaluate_checkpoint(checkpoint, tmp_path / "bad", test_time_rotations=8)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_files_cannot_make_the_loader_run_code(checkpoint, tmp_path):
     victim = tmp_path / "victim.txt"
     victim.write_text("precious")
@@ -299,6 +318,10 @@ def test_evaluate_cli_test_and_plan_modes(checkpoint, tmp_path, rng):
             f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan'}")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "plan" / "plan.png").read_bytes()[:4] == b"\x89PNG"
+    r = run("+experiment=plan", f"ckpt_path={checkpoint}", f"image={tmp_path / 'pcd0100r.png'}",
+            f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan4'}", "test_time_rotations=4")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "plan4" / "plan.png").is_file()
     r = run("+experiment=plan", f"ckpt_path={checkpoint}", f"image={tmp_path / 'missing.png'}",
             f"depth={tmp_path / 'pcd0100d.tiff'}", f"hydra.run.dir={tmp_path / 'plan2'}")
     assert r.returncode == 2 and "missing.png: RGB image not found" in r.stderr + r.stdout

@@ -14,6 +14,7 @@ from torch import nn
 from ..evaluation import EvaluationCounts, evaluate_prediction
 from ..grasp import GraspRectangles
 from ..models import HEADS
+from ..models.rotations import rotation_averaged
 from ..tactile import FSRModel
 
 
@@ -72,6 +73,9 @@ class GraspDetectionModule(L.LightningModule):
         self.mean_loss = nn.ModuleDict({"val": torchmetrics.MeanMetric(), "test": torchmetrics.MeanMetric()})
         self.test_figures: list[dict] = []
         self.test_summary: dict | None = None
+        # set by evaluate (not a hyper-parameter: it is not part of the trained model): the test
+        # maps averaged over this many turns of each crop (tvgd.models.rotations); validation never is
+        self.test_time_rotations = 1
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.hparams.channels_last:
@@ -124,7 +128,7 @@ class GraspDetectionModule(L.LightningModule):
     def _evaluation_step(self, batch: dict, stage: str) -> tuple[dict, list[dict]]:
         """The one evaluation of a batch, for validation and test alike: loss, then per-image
         grasp and force decisions counted into metrics that sum over processes."""
-        pred = self(batch["rgb"], batch["depth"])
+        pred = rotation_averaged(self, batch["rgb"], batch["depth"], self.test_time_rotations if stage == "test" else 1)
         loss = self.losses(pred, batch)
         # a mean over images weighted by batch size, pooled over processes by torchmetrics
         self.mean_loss[stage].update(loss["total"].detach(), weight=len(batch["rgb"]))

@@ -24,6 +24,7 @@ from ..lit import GraspDetectionModule
 from ..inputs import check_trained_on, normalise_inputs, recorded_depth_input
 from ..models.precision import device_type, resolve
 from ..models.registry import network_display_name
+from ..models.rotations import check_test_time_rotations
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 from ..errors import SettingsError
 
@@ -71,11 +72,12 @@ def module_from_checkpoint(ckpt: dict, path) -> GraspDetectionModule:
 
 def timings(module: GraspDetectionModule, test, n_images: int, precision: str, device) -> dict:
     """Forward and end-to-end planning time (ms, median) on the first test images: raw uint8 RGB
-    and metres in, grasps with newtons out, one image at a time, as a robot would call it."""
+    and metres in, grasps with newtons out, one image at a time, as a robot would call it (with
+    the module's test-time rotations; the forward time is one pass of the network)."""
     depth_input = recorded_depth_input(module.hparams.get("data_settings"))
     planner = GraspPlanner(module.net, output_size=test.output_size, crop_size=test.output_size,
                            width_scale=module.hparams.width_scale, fsr=module.fsr, precision=precision,
-                           device=str(device), depth_input=depth_input)
+                           device=str(device), depth_input=depth_input, test_time_rotations=module.test_time_rotations)
 
     def camera_depth(item):
         d = item["depth"][0].numpy()
@@ -123,6 +125,7 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
         "params": int(sum(p.numel() for p in module.net.parameters())),
         "split": datamodule.split_info.note, "data": str(datamodule.hparams.path),
         "precision": precision, "device": str(module.device), "processes": trainer.world_size,
+        "test_time_rotations": module.test_time_rotations,
     })
     if trainer.is_global_zero:
         metrics.update(timings(module, test, timing_images, precision, module.device))
@@ -132,12 +135,15 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
 
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
                         n_figures: int = 8, precision: str = "auto", timing_images: int = 3,
-                        accelerator: str = "auto", devices=1, batch_size: int | None = None) -> dict:
+                        accelerator: str = "auto", devices=1, batch_size: int | None = None,
+                        test_time_rotations: int = 1) -> dict:
     """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
-    validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``."""
+    validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``.
+    ``test_time_rotations=4`` averages the maps over each crop turned by quarter turns."""
     precision = str(precision)               # a command line's 32 arrives as a number
     if precision not in ("auto", "32", "bf16"):
         raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
+    test_time_rotations = check_test_time_rotations(test_time_rotations)
     device = device_type(accelerator)
     precision = resolve(precision, device, "inference")
     ckpt = load_checkpoint(ckpt_path)
@@ -165,6 +171,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
         raise SettingsError(f"{dm_hp['path']}: the test split is empty")
     module = module_from_checkpoint(ckpt, ckpt_path)
     module.hparams.log_images = n_figures
+    module.test_time_rotations = test_time_rotations
     trainer = L.Trainer(accelerator=accelerator, devices=devices, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False,
                         precision="bf16-mixed" if precision == "bf16" else "32-true")
@@ -174,11 +181,12 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     return out
 
 
-def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "auto") -> list:
+def plan_image(ckpt_path, image, depth, out_png, n_grasps: int = 3, precision: str = "auto",
+               test_time_rotations: int = 1) -> list:
     """Run the planner on one RGB-D pair and draw its grasps (force in N) to ``out_png``."""
     from ..io import read_depth, read_rgb
     rgb, d = read_rgb(image), read_depth(depth)
-    planner = GraspPlanner.from_checkpoint(ckpt_path, precision=precision)
+    planner = GraspPlanner.from_checkpoint(ckpt_path, precision=precision, test_time_rotations=test_time_rotations)
     grasps = planner.plan(rgb, d, n_grasps=n_grasps)
     canvas = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
     for g in grasps:

@@ -61,7 +61,8 @@ def grasp_test(cfg: DictConfig) -> dict:
     from .evaluate import evaluate_checkpoint
     out_dir = Path(cfg.paths.output_dir)
     m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision,
-                            accelerator=cfg.accelerator, devices=cfg.devices, batch_size=cfg.batch_size)
+                            accelerator=cfg.accelerator, devices=cfg.devices, batch_size=cfg.batch_size,
+                            test_time_rotations=cfg.test_time_rotations)
     return {**m, "report": f"{m['table'].rstrip()}\nmetrics: {out_dir / 'metrics.json'}\n"
                            f"predictions: {out_dir / 'predictions.png'}"}
 
@@ -73,7 +74,8 @@ def plan(cfg: DictConfig) -> dict:
     if not cfg.image or not cfg.depth:
         raise SettingsError("planning needs image=RGB.png and depth=D.tiff")
     out_png = Path(cfg.paths.output_dir) / "plan.png"
-    grasps = plan_image(cfg.ckpt_path, cfg.image, cfg.depth, out_png, cfg.n_grasps, cfg.precision)
+    grasps = plan_image(cfg.ckpt_path, cfg.image, cfg.depth, out_png, cfg.n_grasps, cfg.precision,
+                        test_time_rotations=cfg.test_time_rotations)
     lines = [json.dumps({"center_px": g.center, "angle_deg": round(float(g.angle) * 57.29578, 2),
                          "opening_px": round(g.opening, 1), "quality": round(g.quality, 3), "force_n": g.force})
              for g in grasps]

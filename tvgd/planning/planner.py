@@ -21,6 +21,7 @@ from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
 from ..inputs import DEPTH_INPUTS, depth_input_image, normalise_inputs, recorded_depth_input
 from ..models.precision import resolve
+from ..models.rotations import check_test_time_rotations, rotation_averaged
 from ..tactile import FSRModel
 from ..errors import SettingsError
 
@@ -37,7 +38,7 @@ class GraspPlanner:
     def __init__(self, net: torch.nn.Module, output_size: int, crop_size: float | None = None,
                  width_scale: float = 150.0, fsr: FSRModel = FSRModel(), n_grasps: int = 1,
                  device: str | None = None, precision: str = "auto", channels_last: bool = True,
-                 depth_scale: float = 1.0, depth_input: str = "range"):
+                 depth_scale: float = 1.0, depth_input: str = "range", test_time_rotations: int = 1):
         # measured in benchmarks/README.md: channels_last always; bf16 only where the hardware has
         # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
         precision = str(precision)
@@ -55,6 +56,8 @@ class GraspPlanner:
         self.net = net.eval().to(self.device, memory_format=self.memory_format)
         self.output_size, self.crop_size = int(output_size), float(crop_size or output_size)
         self.width_scale, self.fsr, self.n_grasps, self.precision = float(width_scale), fsr, n_grasps, precision
+        # 4: the maps averaged over the crop turned by quarter turns (tvgd.models.rotations), 4x the forward
+        self.test_time_rotations = check_test_time_rotations(test_time_rotations)
 
     @classmethod
     def from_checkpoint(cls, path, **kwargs) -> "GraspPlanner":
@@ -109,15 +112,18 @@ class GraspPlanner:
         depth_c, _ = depth_input_image(depth_c, self.depth_input)
         return rgb_c, depth_c, m
 
+    def _forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> dict:
+        return self.net(rgb.contiguous(memory_format=self.memory_format), depth.contiguous(memory_format=self.memory_format))
+
     @torch.inference_mode()
     def crop_maps(self, rgb_crop: np.ndarray, depth_crop: np.ndarray) -> dict:
         """Network maps of a prepared input crop (``prepare``, or a dataset file's row, which holds
-        the same): uint8 RGB (S, S, 3) and the depth input (S, S)."""
+        the same): uint8 RGB (S, S, 3) and the depth input (S, S); averaged over the crop's
+        ``test_time_rotations`` turns."""
         x_rgb, x_depth = normalise_inputs(torch.from_numpy(np.ascontiguousarray(rgb_crop)).permute(2, 0, 1)[None].to(self.device),
                                           torch.from_numpy(np.ascontiguousarray(depth_crop))[None, None].to(self.device))
-        x_rgb, x_depth = (x.contiguous(memory_format=self.memory_format) for x in (x_rgb, x_depth))
         with self._autocast():
-            out = self.net(x_rgb, x_depth)
+            out = rotation_averaged(self._forward, x_rgb, x_depth, self.test_time_rotations)
         maps = {k: v[0].float().cpu().numpy() for k, v in out.items()}
         return {k: (v[0] if k != "force" else v) for k, v in maps.items()}
 
