@@ -1,11 +1,12 @@
 """Network speed and memory: Lightning vs a plain PyTorch loop, inference settings
 (fp32, channels_last, bf16 autocast, torch.compile), planning vs forward time, training memory,
-and fp32 against bf16 (what ``precision=auto`` picks on CPUs with bf16 units).
+planning with test-time rotations, and fp32 against bf16 (what ``precision=auto`` picks on CPUs with bf16 units).
 
     python benchmarks/networks.py                      # all sections, paper sizes
     python benchmarks/networks.py --sections train --models ggcnn grconvnet --batch 8
     python benchmarks/networks.py --sections memory    # UG-Net 336, batch 8, fp32 training step
     python benchmarks/networks.py --sections precision --steps 2   # fp32 vs bf16: train step, inference, planning
+    python benchmarks/networks.py --sections rotations --models ggcnn_force   # planning with test-time rotations
 
 Each comparison runs side by side in one process, so the ratios are meaningful on a noisy machine.
 """
@@ -160,6 +161,28 @@ def section_planning(args):
         print(f"| {name} | {fwd:.1f} | {plan:.1f} | {plan / fwd:.3f} |", flush=True)
 
 
+def section_rotations(args):
+    print("\n### Planning with the maps averaged over turns of the crop (`test_time_rotations`), batch 1\n")
+    print("| model | once (ms) | 2 turns (ms) | 4 turns (ms) | 4 turns / once |\n|---|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    for name in args.models:
+        make, s = MODELS[name]
+        net = make()
+        planners = {n: GraspPlanner(net, output_size=s, device="cpu", test_time_rotations=n) for n in (1, 2, 4)}
+        times = {n: [] for n in planners}
+        for p in planners.values():
+            p.plan(rgb, depth)
+        for _ in range(5):              # interleaved: the three share the machine's drift
+            for n, p in planners.items():
+                t0 = time.perf_counter()
+                p.plan(rgb, depth)
+                times[n].append(time.perf_counter() - t0)
+        ms = {n: float(np.median(t)) * 1000 for n, t in times.items()}
+        print(f"| {name} | {ms[1]:.1f} | {ms[2]:.1f} | {ms[4]:.1f} | {ms[4] / ms[1]:.2f} |", flush=True)
+
+
 def section_memory(args):
     print("\n### Peak memory of one UG-Net training step, 336x336, fp32, CPU (fresh process each)\n")
     print("| batch | activation checkpointing | peak RSS (GB) | step time (s) |\n|---|---|---|---|")
@@ -234,7 +257,8 @@ MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit i
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sections", nargs="+", default=["inference", "planning", "train", "memory", "precision"])
+    ap.add_argument("--sections", nargs="+",
+                    default=["inference", "planning", "train", "memory", "precision", "rotations"])
     ap.add_argument("--models", nargs="+", default=list(MODELS))
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--steps", type=int, default=3)
@@ -242,13 +266,16 @@ def main():
     ap.add_argument("--memory-batches", type=int, nargs="+", default=[1, 8])
     # compiling UG-Net with inductor on a 2-core CPU took over 10 minutes: opt in per model
     ap.add_argument("--compile", nargs="*", default=["ggcnn_force", "grconvnet_force"])
+    ap.add_argument("--results-name", default="networks", help="benchmarks/results/NAME.json for this run's tables")
     args = ap.parse_args()
     print(f"machine: {machine()}; torch {torch.__version__}, {torch.get_num_threads()} threads")
     for s in args.sections:
         {"train": section_train, "inference": section_inference, "planning": section_planning,
-         "memory": section_memory, "precision": section_precision}[s](args)
+         "memory": section_memory, "precision": section_precision, "rotations": section_rotations}[s](args)
 
 
 if __name__ == "__main__":
-    with recorded("networks"):
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--results-name", default="networks")
+    with recorded(pre.parse_known_args()[0].results_name):
         main()
