@@ -5,6 +5,7 @@ pipeline: grasp_test   # grasp_test | plan | force_control (tvgd.pipelines.regis
 ckpt_path: ???
 data_path: null     # default: the dataset recorded in the checkpoint
 split: null         # image | object; default: the checkpoint's
+test_fraction: null # share of data_path's images tested (1.0: all, e.g. real images for a simulated model); default: the checkpoint's split
 n_figures: 8
 precision: auto     # auto (bf16 where the hardware has bf16 units, else fp32) | "32" | "bf16"
 accelerator: auto   # cpu | gpu | auto: the test runs on this device

@@ -253,6 +253,8 @@ def test_splits_are_disjoint_and_complete(mode):
     assert np.array_equal(again.test, s.test)
     other = split_images(objects, mode, test_fraction=0.2, val_fraction=0.1, seed=4)
     assert not np.array_equal(other.test, s.test)
+    everything = split_images(objects, mode, test_fraction=1.0, val_fraction=0.1, seed=3)
+    assert everything.test.tolist() == list(range(100)) and len(everything.train) == len(everything.val) == 0
 
 
 def test_object_split_without_ids_uses_contiguous_blocks():

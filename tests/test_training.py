@@ -162,7 +162,7 @@ def test_planner_on_raw_size_inputs(checkpoint, rng):
         assert grasp.force is not None and len(grasp.force) == 2
 
 
-def test_evaluate_averages_the_test_maps_over_quarter_turns_when_asked(checkpoint, tmp_path, monkeypatch):
+def test_evaluate_averages_the_test_maps_over_quarter_turns_and_tests_a_whole_file_when_asked(checkpoint, tmp_path, monkeypatch):
     import tvgd.lit.grasp_module as grasp_module
     asked = []
     real = grasp_module.rotation_averaged
@@ -178,6 +178,11 @@ def test_evaluate_averages_the_test_maps_over_quarter_turns_when_asked(checkpoin
     with pytest.raises(SettingsError, match="test_time_rotations must be one of"):
         evaluate_checkpoint(checkpoint, tmp_path / "bad", test_time_rotations=8)
     assert not (tmp_path / "bad").exists()
+    # every image of a file (real test images for a simulated model), not the checkpoint's split
+    assert m["n_images"] < 10
+    assert evaluate_checkpoint(checkpoint, tmp_path / "all", n_figures=0, test_fraction=1.0)["n_images"] == 10
+    with pytest.raises(SettingsError, match=r"test_fraction must be in \(0, 1\]"):
+        evaluate_checkpoint(checkpoint, tmp_path / "bad", test_fraction=1.5)
 
 
 def test_files_cannot_make_the_loader_run_code(checkpoint, tmp_path):

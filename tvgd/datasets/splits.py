@@ -25,7 +25,9 @@ class Split:
 
 
 def _holdout(idx, groups, fraction, mode, seed):
-    """Split ``idx`` into (rest, held-out) of about ``fraction``."""
+    """Split ``idx`` into (rest, held-out) of about ``fraction`` (1: all of it held out)."""
+    if fraction >= 1:
+        return idx[:0], idx
     if fraction <= 0 or len(idx) < 2:
         return idx, idx[:0]
     if mode == "image":

@@ -136,14 +136,17 @@ def test_report(trainer: L.Trainer, module: GraspDetectionModule, datamodule: Gr
 def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split: str | None = None,
                         n_figures: int = 8, precision: str = "auto", timing_images: int = 3,
                         accelerator: str = "auto", devices=1, batch_size: int | None = None,
-                        test_time_rotations: int = 1) -> dict:
+                        test_time_rotations: int = 1, test_fraction: float | None = None) -> dict:
     """Test a checkpoint on its test split with the LightningModule's ``test_step`` (the code that
     validates during training), on ``accelerator`` / ``devices``; write the report to ``out_dir``.
-    ``test_time_rotations=4`` averages the maps over each crop turned by quarter turns."""
+    ``test_time_rotations=4`` averages the maps over each crop turned by quarter turns;
+    ``test_fraction=1`` tests every image of the file (e.g. real images for a simulated model)."""
     precision = str(precision)               # a command line's 32 arrives as a number
     if precision not in ("auto", "32", "bf16"):
         raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
     test_time_rotations = check_test_time_rotations(test_time_rotations)
+    if test_fraction is not None and not (isinstance(test_fraction, (int, float)) and 0 < test_fraction <= 1):
+        raise SettingsError(f"test_fraction must be in (0, 1] (1: every image of the file) or null, got {test_fraction!r}")
     device = device_type(accelerator)
     precision = resolve(precision, device, "inference")
     ckpt = load_checkpoint(ckpt_path)
@@ -152,6 +155,8 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
         dm_hp["path"] = str(data_path)
     if split:
         dm_hp["split"] = split
+    if test_fraction is not None:         # a share of the file's images instead of the checkpoint's split
+        dm_hp.update(test_fraction=float(test_fraction), folds=None)
     if "path" not in dm_hp:
         raise SettingsError(f"{ckpt_path}: checkpoint records no dataset; pass data_path=")
     dm_hp.update(online_augment=False, num_workers=0)

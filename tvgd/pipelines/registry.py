@@ -62,7 +62,7 @@ def grasp_test(cfg: DictConfig) -> dict:
     out_dir = Path(cfg.paths.output_dir)
     m = evaluate_checkpoint(cfg.ckpt_path, out_dir, cfg.data_path, cfg.split, cfg.n_figures, cfg.precision,
                             accelerator=cfg.accelerator, devices=cfg.devices, batch_size=cfg.batch_size,
-                            test_time_rotations=cfg.test_time_rotations)
+                            test_time_rotations=cfg.test_time_rotations, test_fraction=cfg.test_fraction)
     return {**m, "report": f"{m['table'].rstrip()}\nmetrics: {out_dir / 'metrics.json'}\n"
                            f"predictions: {out_dir / 'predictions.png'}"}
 
