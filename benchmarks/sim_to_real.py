@@ -27,7 +27,10 @@ Sections (each prints a Markdown table; all of them are written to WORK/results.
   for each ``--recipe-variants`` (the recipe's data, or the same
   without its long objects, its Cornell-wide label jaw, or both: an ablation), ``--depth-inputs``
   (range, height above the table) and ``--seeds``; the last checkpoint on both halves, with the
-  mean and standard deviation over seeds and the wall time of each step.
+  mean and standard deviation over seeds and the wall time of each step. ``--net-inputs rgbd``
+  trains the GG-CNNs on colour and depth; ``--test-time-rotations 4`` tests the recipe's and the
+  fine-tuned checkpoints with their maps averaged over quarter turns of each crop (the same
+  checkpoints: no training run repeats).
 
 Every step is kept in ``--work`` (simulated folders, HDF5 files, runs, results), so an interrupted
 benchmark resumes where it stopped, and a finished step is not repeated. Training runs in bf16
@@ -202,10 +205,11 @@ def best_checkpoint(last: str) -> str:
     return str(found[-1]) if found else last
 
 
-def iou_accuracy(ckpt: str, data: Path) -> tuple[float, int]:
-    """Top-1 IoU accuracy (%) of a checkpoint on every un-augmented image of ``data``."""
+def iou_accuracy(ckpt: str, data: Path, rotations: int = 1) -> tuple[float, int]:
+    """Top-1 IoU accuracy (%) of a checkpoint on every un-augmented image of ``data``, the maps
+    averaged over ``rotations`` turns of each crop (1: the network once)."""
     ds = GraspH5Dataset(data)
-    planner = GraspPlanner.from_checkpoint(ckpt, device="cpu", crop_size=ds.output_size)
+    planner = GraspPlanner.from_checkpoint(ckpt, device="cpu", crop_size=ds.output_size, test_time_rotations=rotations)
     rows = [int(r) for r in ds.rows if ds.copy[r] == 0]
     hits = [evaluate_prediction(planner.crop_maps(ds.file["rgb"][r], ds.file["depth"][r]), ds.rectangles(r),
                                 width_scale=planner.width_scale)["iou_ok"] for r in rows]
@@ -255,6 +259,11 @@ def main() -> None:
                     help="model.net.depth_gain of every GG-CNN trained here (1: the published input, metres)")
     ap.add_argument("--depth-norm", default="none", choices=["none", "peak"],
                     help="model.net.depth_norm of every GG-CNN trained here (peak: each crop in units of its tallest object)")
+    ap.add_argument("--net-inputs", default="depth", choices=["depth", "rgbd"],
+                    help="model.net.inputs of every GG-CNN trained here (depth: as published; rgbd: colour too)")
+    ap.add_argument("--test-time-rotations", type=int, default=1, choices=[1, 2, 4],
+                    help="test the recipe and fine-tuned checkpoints with the maps averaged over this many turns "
+                         "of each crop (GraspPlanner.test_time_rotations; 1: the network once)")
     ap.add_argument("--heldout-scenes", type=int, default=60,
                     help="simulated scenes of the recipe's variant with another seed, for the sim_heldout column")
     ap.add_argument("--results-name", default="sim_to_real", help="benchmarks/results/NAME.json for this run's tables")
@@ -278,8 +287,15 @@ def main() -> None:
     # network of its own); from-scratch runs depend on it too, not on the loss
     net_tag = (f"_gain{a.depth_gain:g}" if a.depth_gain != 1.0 else "") + (f"_{a.depth_norm}" if a.depth_norm != "none" else "")
     net_overrides = (f"model.net.depth_gain={a.depth_gain}", f"model.net.depth_norm={a.depth_norm}") if net_tag else ()
+    if a.net_inputs != "depth":       # GG-CNN as published sees depth alone
+        net_tag += f"_{a.net_inputs}"
+        net_overrides += (f"model.net.inputs={a.net_inputs}",)
     run_tag += net_tag
     recipe_overrides += net_overrides
+    # rows tested with rotation-averaged maps are their own; the checkpoints are the same
+    eval_tag = f"_rot{a.test_time_rotations}" if a.test_time_rotations > 1 else ""
+    accuracy = functools.partial(iou_accuracy, rotations=a.test_time_rotations)
+    rotations_note = f", maps averaged over {a.test_time_rotations} turns of each crop" if eval_tag else ""
     real = Path(a.real)
     real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
     half = len(real_stems) // 2
@@ -354,12 +370,12 @@ def main() -> None:
         return scenes_h5(root, f"heldout_{v}", n, depth_input)
 
     def recipe_checkpoint(v: str, depth_input: str, seed: int) -> tuple[str, float]:
-        """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds."""
-        t0 = time.perf_counter()
+        """The recipe's last checkpoint for ``depth_input`` and ``seed``, and its training seconds
+        (as the run recorded them: a run trained before is not timed again)."""
         ckpt = train_run(work, f"recipe_{v}{run_tag}_ggcnn_{a.recipe_scenes}_{a.recipe_steps}_{depth_input}_s{seed}",
                          "ggcnn", recipe_data(v, depth_input)[0], a.recipe_steps, seed=seed, ema=True,
                          extra=recipe_overrides)
-        return ckpt, time.perf_counter() - t0
+        return ckpt, float((Path(ckpt).parents[1] / "done").read_text().split()[0])
 
     def real_data(half: str, depth_input: str, k: int | None = None) -> Path:
         """A half of the real images (the first ``k`` of it) at GG-CNN's size, as ``depth_input``."""
@@ -393,8 +409,8 @@ def main() -> None:
                         ckpt = train_run(work, f"finetune_ggcnn_{depth_input}_{k}real_{start}_{steps}_s{seed}", "ggcnn",
                                          real_data("dev", depth_input, k), steps, init_from=pre, seed=seed,
                                          val_fraction=0.0, extra=net_overrides)
-                    return {"real_images": k, "start": init, "seed": seed, "cornell_report": iou_accuracy(ckpt, test)[0]}
-                runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{start}/s{seed}", lambda seed=seed: run(seed))
+                    return {"real_images": k, "start": init, "seed": seed, "cornell_report": accuracy(ckpt, test)[0]}
+                runs = [results.get(f"finetune/{depth_input}/{steps}/{k}/{start}{eval_tag}/s{seed}", lambda seed=seed: run(seed))
                         for seed in a.seeds]
                 rows.append({"real_images": k, "start": init, "seeds": len(runs),
                              "cornell_report": mean_std(runs, "cornell_report"),
@@ -402,7 +418,7 @@ def main() -> None:
         counts = ", ".join(map(str, a.finetune_images))
         return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
                      f"images, from scratch or from the recipe's simulated pre-training ({variant}{run_tag}, {a.recipe_scenes} scenes, "
-                     f"{a.recipe_steps} steps); IoU accuracy (%) on the {len(report_stems)} report images, "
+                     f"{a.recipe_steps} steps){rotations_note}; IoU accuracy (%) on the {len(report_stems)} report images, "
                      f"mean ± std over seeds", rows, "real_images")
 
     def recipe() -> str:
@@ -415,28 +431,28 @@ def main() -> None:
                 def run(seed, v=v, depth_input=depth_input, real=real):
                     ckpt, seconds = recipe_checkpoint(v, depth_input, seed)
                     return {"depth_input": depth_input, "seed": seed, "train_s": round(seconds),
-                            **{f"cornell_{half}": iou_accuracy(ckpt, test)[0] for half, test in real.items()}}
+                            **{f"cornell_{half}": accuracy(ckpt, test)[0] for half, test in real.items()}}
                 # a row is keyed by its variant; the variant column is added here, for cached rows too
                 def heldout(seed, v=v, depth_input=depth_input):
-                    return iou_accuracy(recipe_checkpoint(v, depth_input, seed)[0], heldout_data(v, depth_input))[0]
+                    return accuracy(recipe_checkpoint(v, depth_input, seed)[0], heldout_data(v, depth_input))[0]
                 runs = []
                 for seed in a.seeds:
-                    key = f"recipe/{v}{run_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}"
-                    row = {"variant": v + run_tag, **results.get(key, lambda seed=seed: run(seed))}
+                    key = f"recipe/{v}{run_tag}{eval_tag}/{a.recipe_scenes}/{a.recipe_steps}/{depth_input}/s{seed}"
+                    row = {"variant": v + run_tag + eval_tag, **results.get(key, lambda seed=seed: run(seed))}
                     if a.heldout_scenes:         # its own key: rows measured before the column get it too
                         row["sim_heldout"] = results.get(f"{key}/sim_heldout{a.heldout_scenes}", lambda seed=seed: heldout(seed))
                     runs.append(row)
                 rows += runs
                 if len(runs) > 1:
-                    rows.append({"variant": v + run_tag, "depth_input": depth_input, "seed": "mean ± std", "train_s":
+                    rows.append({"variant": v + run_tag + eval_tag, "depth_input": depth_input, "seed": "mean ± std", "train_s":
                                  f"simulate {simulate_s:.0f} + build {build_s:.0f} + train "
                                  f"{np.mean([r['train_s'] for r in runs]):.0f}",
                                  "cornell_dev": mean_std(runs, "cornell_dev"),
                                  "cornell_report": mean_std(runs, "cornell_report"),
                                  **({"sim_heldout": mean_std(runs, "sim_heldout")} if a.heldout_scenes else {})})
         return table(f"The CPU recipe: {a.recipe_scenes} simulated scenes (primitives, Cornell camera, structured-light "
-                     f"depth, random looks; variant: see recipe_settings), GG-CNN (depth) {a.recipe_steps} steps with "
-                     f"weight averaging, last checkpoint; IoU accuracy (%) on the real development and report halves"
+                     f"depth, random looks; variant: see recipe_settings), GG-CNN ({a.net_inputs}) {a.recipe_steps} steps with "
+                     f"weight averaging, last checkpoint{rotations_note}; IoU accuracy (%) on the real development and report halves"
                      + (f" and on {a.heldout_scenes} held-out simulated scenes (sim_heldout)" if a.heldout_scenes else ""),
                      rows, "variant")
 
