@@ -37,7 +37,9 @@ benchmark resumes where it stopped, and a finished step is not repeated. Trainin
 where the CPU has bf16 units (``trainer.precision=auto``); the last checkpoint of each run is
 tested, and the one that did best on the simulated validation images (no real image is used to
 choose). Targets: simulated-only >= 50% IoU accuracy on real Cornell images; simulated
-pre-training + real images clearly better than the real images alone.
+pre-training + real images clearly better than the real images alone. For the CPU recipe, on
+the report half (mean of 3 seeds, last checkpoint): >= 30% from simulation alone, and
+pre-training + 10 real images >= 15 points above the same 10 images from scratch.
 """
 
 from __future__ import annotations
