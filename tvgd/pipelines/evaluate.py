@@ -145,7 +145,8 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     if precision not in ("auto", "32", "bf16"):
         raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
     test_time_rotations = check_test_time_rotations(test_time_rotations)
-    if test_fraction is not None and not (isinstance(test_fraction, (int, float)) and 0 < test_fraction <= 1):
+    if test_fraction is not None and (isinstance(test_fraction, bool) or not isinstance(test_fraction, (int, float))
+                                      or not 0 < test_fraction <= 1):
         raise SettingsError(f"test_fraction must be in (0, 1] (1: every image of the file) or null, got {test_fraction!r}")
     device = device_type(accelerator)
     precision = resolve(precision, device, "inference")
