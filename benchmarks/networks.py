@@ -141,12 +141,17 @@ def section_inference(args):
         print(f"| {name} | {base:.1f} | " + " | ".join(cells) + " |", flush=True)
 
 
+def camera_frame():
+    """A 480x640 uint8 RGB image and its depth in metres, as a Kinect-like camera gives them."""
+    rng = np.random.default_rng(0)
+    return (rng.integers(0, 255, (480, 640, 3), dtype=np.uint8),
+            rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32))
+
+
 def section_planning(args):
     print("\n### Planning time (480x640 RGB-D in, grasps + force out) vs forward time, batch 1\n")
     print("| model | forward (ms) | planning (ms) | ratio |\n|---|---|---|---|")
-    rng = np.random.default_rng(0)
-    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    rgb, depth = camera_frame()
     for name in args.models:
         make, s = MODELS[name]
         planner = GraspPlanner(make(), output_size=s, device="cpu")   # default settings
@@ -164,9 +169,7 @@ def section_planning(args):
 def section_rotations(args):
     print("\n### Planning with the maps averaged over turns of the crop (`test_time_rotations`), batch 1\n")
     print("| model | once (ms) | 2 turns (ms) | 4 turns (ms) | 4 turns / once |\n|---|---|---|---|---|")
-    rng = np.random.default_rng(0)
-    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    rgb, depth = camera_frame()
     for name in args.models:
         make, s = MODELS[name]
         net = make()
@@ -225,9 +228,7 @@ def section_precision(args):
     print(f"| model | input | train step fp32, batch {args.batch} (ms) | bf16-mixed (ms) | speed-up | "
           "inference fp32 + channels_last, batch 1 (ms) | bf16 + channels_last (ms) | speed-up | "
           "planning fp32 (ms) | planning bf16 (ms) |\n|---|---|---|---|---|---|---|---|---|---|")
-    rng = np.random.default_rng(0)
-    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    depth = rng.uniform(0.5, 0.8, (480, 640)).astype(np.float32)
+    rgb, depth = camera_frame()
     for name in args.models:
         make, s = MODELS[name]
         t32, t16 = (plain_step_ms(name, args.batch, args.steps, bf16) for bf16 in (False, True))
