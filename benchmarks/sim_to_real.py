@@ -247,6 +247,8 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", help="of the ablation (default: all)")
     ap.add_argument("--finetune-steps", type=int, default=150)
     ap.add_argument("--finetune-images", type=int, nargs="+", default=[0, 5, 10])
+    ap.add_argument("--finetune-starts", nargs="+", default=["scratch", "simulation"], choices=["scratch", "simulation"],
+                    help="from scratch, from the recipe's simulated pre-training, or both (default)")
     ap.add_argument("--finetune-depth-input", default="height", choices=["range", "height"])
     ap.add_argument("--depth-inputs", nargs="+", default=["range", "height"], choices=["range", "height"],
                     help="for the recipe section")
@@ -399,7 +401,7 @@ def main() -> None:
         test = real_data("report", depth_input)
         rows = []
         for k in a.finetune_images:
-            for init in ("scratch", "simulation"):
+            for init in a.finetune_starts:
                 # from scratch does not depend on the simulated data: those runs are shared by the variants
                 start = init + net_tag if init == "scratch" else f"simulation_{variant}{run_tag}"
                 def run(seed, k=k, init=init):
@@ -418,10 +420,11 @@ def main() -> None:
                              "cornell_report": mean_std(runs, "cornell_report"),
                              "per_seed": " ".join(f"{r['cornell_report']:.0f}" for r in runs)})
         counts = ", ".join(map(str, a.finetune_images))
+        starts = {"scratch": "from scratch", "simulation": f"from the recipe's simulated pre-training ({variant}{run_tag}, "
+                                                         f"{a.recipe_scenes} scenes, {a.recipe_steps} steps)"}
         return table(f"GG-CNN ({depth_input} input): fine-tuned {steps} steps on the first {counts} development "
-                     f"images, from scratch or from the recipe's simulated pre-training ({variant}{run_tag}, {a.recipe_scenes} scenes, "
-                     f"{a.recipe_steps} steps){rotations_note}; IoU accuracy (%) on the {len(report_stems)} report images, "
-                     f"mean ± std over seeds", rows, "real_images")
+                     f"images, {' or '.join(starts[s] for s in a.finetune_starts)}{rotations_note}; IoU accuracy (%) on the "
+                     f"{len(report_stems)} report images, mean ± std over seeds", rows, "real_images")
 
     def recipe() -> str:
         rows = []
