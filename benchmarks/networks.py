@@ -256,7 +256,7 @@ MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit i
                "t0 = time.perf_counter(); m.losses(m(b['rgb'], b['depth']), b)['total'].backward(); ")
 
 
-def main():
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sections", nargs="+",
                     default=["inference", "planning", "train", "memory", "precision", "rotations"])
@@ -268,7 +268,10 @@ def main():
     # compiling UG-Net with inductor on a 2-core CPU took over 10 minutes: opt in per model
     ap.add_argument("--compile", nargs="*", default=["ggcnn_force", "grconvnet_force"])
     ap.add_argument("--results-name", default="networks", help="benchmarks/results/NAME.json for this run's tables")
-    args = ap.parse_args()
+    return ap.parse_args()
+
+
+def main(args: argparse.Namespace) -> None:
     print(f"machine: {machine()}; torch {torch.__version__}, {torch.get_num_threads()} threads")
     for s in args.sections:
         {"train": section_train, "inference": section_inference, "planning": section_planning,
@@ -276,7 +279,6 @@ def main():
 
 
 if __name__ == "__main__":
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--results-name", default="networks")
-    with recorded(pre.parse_known_args()[0].results_name):
-        main()
+    args = parse_args()
+    with recorded(args.results_name):
+        main(args)
