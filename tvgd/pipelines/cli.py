@@ -38,6 +38,19 @@ def clear_errors(fn):
     return wrapper
 
 
+def route_lightning_logs() -> None:
+    """Lightning's loggers come with a console handler of their own, so where the root logger has
+    handlers (Hydra's, which also write the run's log file) every Lightning message was printed
+    twice and missed the file. Hand them to the root logger then, as Lightning does itself when it
+    is imported after the root logger is set up. Called before a Trainer is made."""
+    if not logging.getLogger().hasHandlers():
+        return
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        logger = logging.getLogger(name)
+        logger.handlers.clear()
+        logger.propagate = True
+
+
 def setting(cfg, key: str, kind: type):
     """``cfg.<key>`` (dotted) converted to ``kind`` (int, float, or a tuple of them as
     ``(tuple, int)``), or a ValueError that names the key."""

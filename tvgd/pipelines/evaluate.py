@@ -27,6 +27,7 @@ from ..models.registry import network_display_name
 from ..models.rotations import check_test_time_rotations
 from ..planning import GraspPlanner, load_checkpoint, network_from_checkpoint
 from ..errors import SettingsError
+from .cli import route_lightning_logs
 
 log = logging.getLogger(__name__)
 
@@ -178,6 +179,7 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
     module = module_from_checkpoint(ckpt, ckpt_path)
     module.hparams.log_images = n_figures
     module.test_time_rotations = test_time_rotations
+    route_lightning_logs()
     trainer = L.Trainer(accelerator=accelerator, devices=devices, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False,
                         precision="bf16-mixed" if precision == "bf16" else "32-true")

@@ -26,7 +26,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from ..io.atomic import write_text_atomic
-from .cli import setting
+from .cli import route_lightning_logs, setting
 from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
@@ -113,6 +113,7 @@ def run_height_vae(cfg: DictConfig) -> dict:
                             log_images=setting(cfg, "log_images", int))
     if compile_choice(cfg, "patch_vae"):
         vae.compile()                            # in place: the saved weights keep their names
+    route_lightning_logs()
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=instantiate_all(cfg.get("callbacks")),
                                       logger=instantiate_all(cfg.get("logger")) or False)
     if len(val_rows):

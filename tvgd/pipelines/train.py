@@ -16,6 +16,7 @@ from ..datasets import open_grasp_file
 from ..models import build_network
 from ..models.precision import device_type, resolve
 from ..models.registry import check_network_spec, network_display_name
+from .cli import route_lightning_logs
 from .default_data import default_grasp_dataset
 from ..errors import SettingsError
 from ..inputs import check_trained_on, recorded_depth_input
@@ -183,6 +184,7 @@ class CompileTime(L.Callback):
 def train(cfg: DictConfig) -> dict:
     """Fit, then (``cfg.test``) evaluate the best checkpoint; returns paths and test metrics."""
     check_config(cfg)
+    route_lightning_logs()
     net_config = OmegaConf.to_container(cfg.model.net, resolve=True)
     # both checkpoints are checked before any data is built or read; the one to start from is kept
     if cfg.get("ckpt_path"):
