@@ -1,6 +1,7 @@
 """Training, checkpoints, evaluation and the planner on tiny generated data."""
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -524,3 +525,39 @@ def test_training_with_no_test_images_skips_the_test(tiny_h5, tmp_path, caplog):
                           "trainer.max_epochs=1", "data.batch_size=2", "data.test_fraction=0", "test=true"))
     assert Path(result["last_checkpoint"]).is_file() and "metrics" not in result
     assert "no test images" in caplog.text
+
+
+def test_training_with_no_validation_images_keeps_the_last_checkpoint_without_lightning_warnings(tiny_h5, tmp_path,
+                                                                                                 caplog):
+    caplog.set_level("INFO")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = train(config(tmp_path, "+experiment=ggcnn", f"data.path={tiny_h5}", "trainer.max_steps=2",
+                              "trainer.max_epochs=-1", "data.batch_size=2", "data.val_fraction=0",
+                              "data.test_fraction=0", "test=false"))
+    assert result["global_step"] == 2 and Path(result["last_checkpoint"]).is_file()
+    assert result["best_checkpoint"] == result["last_checkpoint"]
+    assert "no validation images" in caplog.text
+    # Lightning was not asked to validate (an empty loader) or to monitor a metric nobody logs
+    said = " ".join(str(w.message) for w in caught)
+    assert "could not find the monitored key" not in said and "DataLoader` across ranks is zero" not in said
+
+
+def test_lightning_messages_reach_the_root_logger_once():
+    import logging
+    from tvgd.pipelines.cli import route_lightning_logs
+    seen = []
+
+    class Count(logging.Handler):
+        def emit(self, record):
+            seen.append(record.getMessage())
+
+    root, handler = logging.getLogger(), Count()
+    root.addHandler(handler)
+    try:
+        route_lightning_logs()
+        assert not logging.getLogger("lightning").handlers and not logging.getLogger("lightning.pytorch").handlers
+        logging.getLogger("lightning.pytorch.utilities.rank_zero").warning("one message")
+        assert seen == ["one message"]
+    finally:
+        root.removeHandler(handler)

@@ -208,6 +208,11 @@ def train(cfg: DictConfig) -> dict:
     if start is not None:
         init_weights(module, start, cfg.init_from)
     callbacks = instantiate_all(cfg.get("callbacks"))
+    validate = len(datamodule.split_info.val) > 0
+    if not validate:               # e.g. data.val_fraction=0 to fine-tune on every one of a few real images
+        log.info("no validation images (data.val_fraction=%s): no best checkpoint is kept, the last one is used",
+                 cfg.data.get("val_fraction"))
+        callbacks = [c for c in callbacks if not (isinstance(c, L.pytorch.callbacks.ModelCheckpoint) and c.monitor)]
     if compile_choice(cfg, net_config.get("name")):
         module.net.compile()           # in place: the checkpoint's keys stay the network's own
         callbacks.append(CompileTime())
@@ -215,15 +220,16 @@ def train(cfg: DictConfig) -> dict:
     if not cfg.trainer.get("enable_progress_bar", True):   # Lightning refuses a bar callback then
         callbacks = [c for c in callbacks if not isinstance(c, L.pytorch.callbacks.ProgressBar)]
     trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks,
-                                                 logger=instantiate_all(cfg.get("logger")) or False)
+                                                 logger=instantiate_all(cfg.get("logger")) or False,
+                                                 **({} if validate else {"limit_val_batches": 0}))
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
     result = {"output_dir": cfg.paths.output_dir, "data": path, "global_step": trainer.global_step,
               "network": network_display_name(module.hparams.net_config)}
     ckpts = [c for c in trainer.checkpoint_callbacks if c.monitor is not None]
     last = [c for c in trainer.checkpoint_callbacks if c.monitor is None]
-    if ckpts and not cfg.trainer.get("fast_dev_run"):
+    if (ckpts or last) and not cfg.trainer.get("fast_dev_run"):
         result["last_checkpoint"] = last[0].last_model_path or last[0].best_model_path if last else ""
-        result["best_checkpoint"] = ckpts[0].best_model_path or result["last_checkpoint"]
+        result["best_checkpoint"] = (ckpts[0].best_model_path if ckpts else "") or result["last_checkpoint"]
         log.info("best checkpoint: %s", result["best_checkpoint"])
         if cfg.get("test") and result["best_checkpoint"] and not len(datamodule.split_info.test):
             log.warning("no test images (data.test_fraction=%s): the test is skipped", cfg.data.get("test_fraction"))
