@@ -28,6 +28,7 @@ import time
 from dataclasses import replace
 
 import numpy as np
+from mujoco import rollout
 
 from _machine import machine, recorded
 from tvgd.sim import mujoco
@@ -49,21 +50,25 @@ def _episode_rate(bench, grasp, n: int, repeats: int = 3, **kwargs) -> tuple[flo
         for _ in range(n):
             run_grasp(bench, grasp, **kwargs)
         best = min(best, time.perf_counter() - t0)
-    step, physics = mujoco.mj_step, [0.0]
+    step, roll, physics = mujoco.mj_step, rollout.rollout, [0.0]
 
-    def timed_step(*args, **kw):
-        t = time.perf_counter()
-        step(*args, **kw)
-        physics[0] += time.perf_counter() - t
+    def timed(function):
+        def call(*args, **kw):
+            t = time.perf_counter()
+            out = function(*args, **kw)
+            physics[0] += time.perf_counter() - t
+            return out
+        return call
 
-    mujoco.mj_step = timed_step
+    # the physics: every mj_step call, and the rollouts of the lift, shake and hold (Bench.roll)
+    mujoco.mj_step, rollout.rollout = timed(step), timed(roll)
     try:
         t0 = time.perf_counter()
         for _ in range(n):
             run_grasp(bench, grasp, **kwargs)
         elapsed = time.perf_counter() - t0
     finally:
-        mujoco.mj_step = step
+        mujoco.mj_step, rollout.rollout = step, roll
     return n / best, elapsed / physics[0]
 
 
@@ -211,9 +216,9 @@ def profile(n_scenes: int) -> None:
                 tries += 1
                 for name in names:
                     total[name] += timer(d, name).duration
-                mujoco.mj_step = counted_step             # once more, to count contacts and iterations
-                try:
-                    run_grasp(bench, grasp, force=settings.test_force, object_index=i, record=False,
+                mujoco.mj_step = counted_step             # once more, to count contacts and iterations:
+                try:                                      # recorded, so that every step is an mj_step call
+                    run_grasp(bench, grasp, force=settings.test_force, object_index=i, record=True,
                               resume=first.contact_state, until_slip=True)
                 finally:
                     mujoco.mj_step = step
@@ -231,7 +236,7 @@ def profile(n_scenes: int) -> None:
     print(f"| other parts of mj_step | {us(other):.1f} | {100 * other / wall:.0f}% |")
     print(f"| **mj_step** | **{us(total['mjTIMER_STEP']):.1f}** | **{100 * total['mjTIMER_STEP'] / wall:.0f}%** |")
     python = wall - total["mjTIMER_STEP"]
-    print(f"| the episode's Python around it (control, slip checks, read-outs) | {us(python):.1f} | "
+    print(f"| the rest: the episode's Python (control, slip checks, read-outs, rollout calls) | {us(python):.1f} | "
           f"{100 * python / wall:.0f}% |")
     print(f"| **held try** | **{us(wall):.1f}** | 100% |")
     print(f"\nper step: {np.mean(contacts):.1f} contacts, {np.mean(rows):.1f} constraint rows, "

@@ -97,6 +97,48 @@ def test_a_try_resumed_at_contact_is_the_same_episode_and_one_ended_at_slip_give
 
 
 
+def test_bench_roll_makes_the_steps_mj_step_makes_bitwise():
+    import mujoco
+    bench, grasp = box_bench(mass=0.1, friction=0.6), across_box()
+    first = run_grasp(bench, grasp, force=5.0, record=False, keep_contact_state=True)
+    m, d = bench.model, bench.data
+    n = 70                                                   # more than one ROLL_CHUNK, not a multiple of it
+    pos = grasp.position + np.outer(np.linspace(0, 0.03, n), [0, 0, 1])
+    quat = np.repeat(yaw_quat(0.2)[None], n, 0)
+    ctrl = -5.0 / bench.config.gripper.finger_kp
+
+    def stepped():
+        bench.restore_state(first.contact_state)
+        rows = []
+        for k in range(n):
+            d.mocap_pos[bench.mocap], d.mocap_quat[bench.mocap], d.ctrl[:2] = pos[k], quat[k], ctrl
+            mujoco.mj_step(m, d)
+            rows.append(d.qpos.copy())
+        return np.array(rows), [d.qvel.copy(), d.qacc_warmstart.copy(), d.efc_force.copy(), d.time]
+
+    by_step, after_steps = stepped()
+    bench.restore_state(first.contact_state)
+    by_roll = bench.roll(pos, quat, ctrl)
+    after_roll = [d.qvel.copy(), d.qacc_warmstart.copy(), d.efc_force.copy(), d.time]
+    assert by_roll.shape == (n, m.nq) and np.array_equal(by_roll, by_step)
+    assert all(np.array_equal(a, b) for a, b in zip(after_roll, after_steps))     # and data is left as mj_step leaves it
+    assert np.abs(by_roll[-1] - by_roll[0]).max() > 0.01     # it moved: the hand went up 3 cm
+
+
+def test_an_episode_not_recorded_runs_its_lift_and_shake_in_a_rollout_to_the_same_result():
+    bench, grasp = box_bench(mass=0.1, friction=0.6), across_box()
+    outcomes = set()
+    for force in (0.8, 1.0, 1.1, 1.2, 3.0):        # dropped in the lift, dropped, slipped, held, held
+        recorded = run_grasp(bench, grasp, force=force, record=True)       # stepped from Python, every step
+        rolled = run_grasp(bench, grasp, force=force, record=False)
+        outcomes.add(rolled.outcome)
+        assert rolled.outcome == recorded.outcome and np.array_equal(rolled.grip_force, recorded.grip_force)
+        if rolled.lifted:                           # (one that drops in the lift skips the shake when not recorded)
+            assert (rolled.slip_distance, rolled.slip_angle, rolled.slip_phase) == \
+                (recorded.slip_distance, recorded.slip_angle, recorded.slip_phase)
+    assert outcomes == {"held", "slipped", "dropped"}
+
+
 def test_sensors_read_on_demand_equal_those_mj_step_computes_and_leave_the_motion_alone():
     import mujoco
     flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -122,6 +164,10 @@ def test_sensors_read_on_demand_equal_those_mj_step_computes_and_leave_the_motio
     assert np.count_nonzero(in_step[-1]) > 10          # the pads are pressed: the plates read something
     assert np.array_equal(in_step, on_demand) and np.array_equal(qpos_in_step, qpos_on_demand)
     assert (bench.pad_normal_forces() > 4.0).all() and bench.taxel_depth().max() > 0
+    # what a recorded sample reads from one computation of the sensors is what each read-out gives
+    for together, alone in zip(bench.pad_readouts(), (bench.pad_normal_forces(), bench.taxel_depth(),
+                                                       bench.slip_speeds())):
+        assert np.array_equal(together, alone)
 
 def test_the_force_ramp_and_a_search_started_from_its_guess_against_the_search():
     from tvgd.sim.episodes import holding_force_bracket, holding_force_ramp, static_holding_force

@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import mujoco  # noqa: F401  (sets MUJOCO_GL before the first import)
+from mujoco import rollout
 from ..errors import SettingsError
 from .camera import CAMERA_PRESETS, CameraConfig, camera_preset
 from .mjcf import (CONTACT_IMPEDANCE, FINGER_BIT, PARK, PHYSICS_VERSION, SCENE_BIT, TABLE_HALF, TRANSPARENT_GROUP,
@@ -46,6 +47,11 @@ from .objects import SimObject
 __all__ = ["Bench", "BenchConfig", "CameraConfig", "CAMERA_PRESETS", "camera_preset", "GripperConfig", "PlacedObject",
            "Scene", "SimObject", "bench_xml", "object_geom_name", "quat_to_matrix", "yaw_quat", "PHYSICS_VERSION",
            "TABLE_HALF", "PARK", "CONTACT_IMPEDANCE", "SCENE_BIT", "FINGER_BIT", "TRANSPARENT_GROUP"]
+
+_PAD_FACING = np.array([1.0, -1.0])     # the left pad's face looks along the hand's +x, the right pad's along -x
+# what Bench.roll sets before each step: the actuators' set-points and the hand target's pose
+_ROLL_CONTROL = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
+                 | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
 
 
 class Bench:
@@ -79,6 +85,12 @@ class Bench:
         self._load_adr = np.array([m.sensor_adr[m.sensor(f"{s}_load").id] for s in ("left", "right")])
         self._touch_adr = m.sensor_adr[m.sensor("hand_touch").id]
         self._taxel_order, self.grid = self._taxel_layout()
+        # where in sensordata each value of _tactile_blocks (pad, channel, taxel in image order) and
+        # of the pads' load sensors (pad, x y z) is: one gather per read-out
+        n = self.grid[0] * self.grid[1]
+        self._tactile_index = (self._tactile_adr[:, None, None] + n * np.arange(3)[None, :, None]
+                               + self._taxel_order[:, None, :])
+        self._load_index = self._load_adr[:, None] + np.arange(3)
         self._table_geom = m.geom("table").id
         self._light = m.light("key").id
         self._gripper_geoms = np.array([m.geom(n).id for n in ("palm", "left_link", "right_link", "left_pad",
@@ -160,6 +172,29 @@ class Bench:
     def reset(self) -> None:
         self.restore_state(self._settled)
 
+    def roll(self, pos_path: np.ndarray, quat_path: np.ndarray, ctrl: float) -> np.ndarray:
+        """One physics step per pose of a hand path, the fingers' set-point held at ``ctrl``, run
+        by ``mujoco.rollout`` in C: the same steps as setting the hand's target and the ctrl and
+        calling ``mj_step`` for each pose, bitwise (tested), without Python between the steps.
+        ``data`` is left after the last step, as ``mj_step`` leaves it. Returns the positions
+        (qpos) after each step, (steps, nq)."""
+        m, d = self.model, self.data
+        n = len(pos_path)
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        start = np.empty(mujoco.mj_stateSize(m, full))
+        mujoco.mj_getState(m, d, start, full)
+        control = np.empty((n, m.nu + 7 * m.nmocap))      # _ROLL_CONTROL's layout: ctrl, mocap pos, mocap quat
+        control[:, :m.nu] = d.ctrl
+        control[:, :2] = ctrl
+        pos = np.repeat(d.mocap_pos[None], n, 0)
+        quat = np.repeat(d.mocap_quat[None], n, 0)
+        pos[:, self.mocap], quat[:, self.mocap] = pos_path, quat_path
+        control[:, m.nu:m.nu + 3 * m.nmocap] = pos.reshape(n, -1)
+        control[:, m.nu + 3 * m.nmocap:] = quat.reshape(n, -1)
+        states, _ = rollout.rollout(m, d, start, control[None], control_spec=_ROLL_CONTROL,
+                                    initial_warmstart=d.qacc_warmstart[None])
+        return states[0, :, 1:1 + m.nq]                    # a full-physics state: time, then qpos
+
     def _settle(self) -> None:
         mujoco.mj_step(self.model, self.data, nstep=int(round(self.config.settle_time / self.config.timestep)))
         self.data.qvel[:] = 0
@@ -238,12 +273,9 @@ class Bench:
             orders.append(np.lexsort((y, -z)))
         return np.stack(orders), (rows, cols)
 
-    def _tactile_blocks(self) -> np.ndarray:
+    def _tactile_blocks(self, data: np.ndarray | None = None) -> np.ndarray:
         """Both plates' sensor values, (2 pads, 3 channels, taxels) in image order."""
-        n = self.grid[0] * self.grid[1]
-        data = self._sensordata()
-        return np.stack([data[adr:adr + 3 * n].reshape(3, n)[:, order]
-                         for adr, order in zip(self._tactile_adr, self._taxel_order)])
+        return (self._sensordata() if data is None else data)[self._tactile_index]
 
     def taxel_depth(self) -> np.ndarray:
         """How deep the object reaches into the pad at each taxel, (2 pads, rows, cols), metres."""
@@ -257,11 +289,19 @@ class Bench:
         """Force pressing on each pad's face (N), as a force sensor behind the pad reads it: the
         net contact force on the pad projected onto the pad's inward normal (a push on the
         fingertip's edge, e.g. from the table, reads nothing)."""
-        d = self.data
-        hand_x = d.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
-        loads = self._sensordata()[self._load_adr[:, None] + np.arange(3)]      # (2, 3), world frame
-        # the left pad's face looks along +x, the right pad's along -x; a push on it points outward
-        return np.maximum(0.0, loads @ hand_x * np.array([1.0, -1.0]))
+        return self._normal_forces(self._sensordata())
+
+    def _normal_forces(self, data: np.ndarray) -> np.ndarray:
+        hand_x = self.data.xmat[self.finger_body[0]].reshape(3, 3)[:, 0]
+        loads = data[self._load_index]                             # (2, 3), world frame
+        return np.maximum(0.0, loads @ hand_x * _PAD_FACING)      # a push on a pad's face points outward
+
+    def pad_readouts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``pad_normal_forces()``, ``taxel_depth()`` and ``slip_speeds()`` from one computation
+        of the sensors (what a recorded episode samples)."""
+        data = self._sensordata()
+        blocks = self._tactile_blocks(data)
+        return self._normal_forces(data), blocks[:, 0].reshape(2, *self.grid), blocks[:, 1:].reshape(2, 2, *self.grid)
 
     def fsr_voltages(self, fsr=None) -> np.ndarray:
         """The two fingertip force sensors' read-outs (V), U = k F + b (the TVGD paper's FSR model

@@ -155,10 +155,14 @@ def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
 
 
-def _relative_pose(bench: Bench, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """The object's position and orientation in the hand frame."""
-    hp, hq = bench.hand_pose()
-    op, oq = bench.object_pose(i)
+def _relative_pose(bench: Bench, i: int, qpos: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The object's position and orientation in the hand frame, now or at the positions ``qpos``."""
+    if qpos is None:
+        hp, hq = bench.hand_pose()
+        op, oq = bench.object_pose(i)
+    else:
+        h, o = bench.hand_qpos, bench.object_qpos[i]
+        hp, hq, op, oq = qpos[h:h + 3], qpos[h + 3:h + 7], qpos[o:o + 3], qpos[o + 3:o + 7]
     inv = np.zeros(4)
     mujoco.mju_negQuat(inv, hq)
     rel_p = np.zeros(3)
@@ -191,9 +195,9 @@ class _Recorder:
         b = self.bench
         hp, hq = b.hand_pose()
         op, oq = b.object_pose(self.obj)
-        forces, depth = b.pad_normal_forces(), b.taxel_depth()
+        forces, depth, slip = b.pad_readouts()
         for k, v in zip(self.FIELDS, (b.data.time, phase, hp, hq, b.finger_positions(), b.finger_efforts(),
-                                      forces, b.pressure_maps(depth, forces), depth, b.slip_speeds(), op, oq)):
+                                      forces, b.pressure_maps(depth, forces), depth, slip, op, oq)):
             self.rows[k].append(v)
 
     def arrays(self) -> dict:
@@ -205,6 +209,7 @@ class _Recorder:
 
 
 PHASES = ("approach", "close", "lift", "shake", "hold")
+ROLL_CHUNK = 50                        # physics steps per mujoco.rollout call in an episode's open-loop phases
 
 
 class GripController(Protocol):
@@ -342,12 +347,27 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
             if until_slip and slip.phase is not None:
                 raise _SlippedEarly
 
-    def run(pos_path, quat_path, ctrl, phase, after_step=None):
-        """Step along a hand path with a finger set-point, one physics step per entry."""
+    def run(pos_path, quat_path, ctrl, phase, after_step=None, first=0):
+        """Step along a hand path with a finger set-point, one physics step per entry; the
+        entries are the path's from index ``first`` on (which sets the steps that check)."""
+        if after_step is None and regulator is None and not record:
+            # nothing to do between the steps but the slip checks: the steps run in C, a chunk at
+            # a time (so an until_slip try still ends soon after its slip), and the checks read
+            # the positions after each step that the rollout returns
+            for start in range(0, len(pos_path), ROLL_CHUNK):
+                qpos = bench.roll(pos_path[start:start + ROLL_CHUNK], quat_path[start:start + ROLL_CHUNK], ctrl)
+                if phase < 2:
+                    continue
+                k0 = first + start
+                for k in range(k0 + (-k0) % s.check_every, k0 + len(qpos), s.check_every):
+                    slip.check(phase, qpos[k - k0])
+                    if until_slip and slip.phase is not None:
+                        raise _SlippedEarly
+            return
         for k in range(len(pos_path)):
-            step(pos_path[k], quat_path[k], ctrl, phase, k)
+            step(pos_path[k], quat_path[k], ctrl, phase, first + k)
             if after_step is not None:
-                after_step(k)
+                after_step(first + k)
 
     def still(n):
         return np.repeat(quat[None], n, 0)
@@ -445,7 +465,8 @@ def run_grasp(bench: Bench, grasp: WorldGrasp, force: float | None = None, objec
             if k >= n_lift and (k - n_lift) % 5 == 0:
                 forces.append(bench.pad_normal_forces())
 
-        run(path, still(len(path)), hold_target, 2, after_step=read_forces)
+        run(path[:n_lift], still(n_lift), hold_target, 2)
+        run(path[n_lift:], still(len(path) - n_lift), hold_target, 2, after_step=read_forces, first=n_lift)
         grip_force = np.mean(forces, axis=0) if forces else np.zeros(2)
         lifted = bool(bench.contacts_with_pads(obj).all()
                       and bench.object_pose(obj)[0][2] - object_z0 > 0.5 * s.lift_height)
@@ -509,10 +530,11 @@ class _SlipWatch:
         self.reference = _relative_pose(self.bench, self.obj)
         self.distance, self.angle, self.phase = 0.0, 0.0, None
 
-    def check(self, phase: int) -> None:
+    def check(self, phase: int, qpos: np.ndarray | None = None) -> None:
+        """Update with the object's pose in the hand now, or at the positions ``qpos``."""
         if self.reference is None:
             return
-        p, q = _relative_pose(self.bench, self.obj)
+        p, q = _relative_pose(self.bench, self.obj, qpos)
         self.distance = max(self.distance, float(np.linalg.norm(p - self.reference[0])))
         self.angle = max(self.angle, _angle_between(q, self.reference[1]))
         if self.phase is None and (self.distance > self.s.slip_distance or self.angle > self.s.slip_angle):
