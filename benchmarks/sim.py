@@ -28,7 +28,6 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from mujoco import rollout
 
 from _machine import machine, recorded
 from tvgd.sim import mujoco
@@ -50,7 +49,7 @@ def _episode_rate(bench, grasp, n: int, repeats: int = 3, **kwargs) -> tuple[flo
         for _ in range(n):
             run_grasp(bench, grasp, **kwargs)
         best = min(best, time.perf_counter() - t0)
-    step, roll, physics = mujoco.mj_step, rollout.rollout, [0.0]
+    step, roll, physics = mujoco.mj_step, Bench.roll, [0.0]
 
     def timed(function):
         def call(*args, **kw):
@@ -61,14 +60,14 @@ def _episode_rate(bench, grasp, n: int, repeats: int = 3, **kwargs) -> tuple[flo
         return call
 
     # the physics: every mj_step call, and the rollouts of the lift, shake and hold (Bench.roll)
-    mujoco.mj_step, rollout.rollout = timed(step), timed(roll)
+    mujoco.mj_step, Bench.roll = timed(step), timed(roll)
     try:
         t0 = time.perf_counter()
         for _ in range(n):
             run_grasp(bench, grasp, **kwargs)
         elapsed = time.perf_counter() - t0
     finally:
-        mujoco.mj_step, rollout.rollout = step, roll
+        mujoco.mj_step, Bench.roll = step, roll
     return n / best, elapsed / physics[0]
 
 

@@ -52,6 +52,7 @@ _PAD_FACING = np.array([1.0, -1.0])     # the left pad's face looks along the ha
 # what Bench.roll sets before each step: the actuators' set-points and the hand target's pose
 _ROLL_CONTROL = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
                  | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+_ROLLER = rollout.Rollout(nthread=0)
 
 
 class Bench:
@@ -181,18 +182,22 @@ class Bench:
         m, d = self.model, self.data
         n = len(pos_path)
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        start = np.empty(mujoco.mj_stateSize(m, full))
-        mujoco.mj_getState(m, d, start, full)
-        control = np.empty((n, m.nu + 7 * m.nmocap))      # _ROLL_CONTROL's layout: ctrl, mocap pos, mocap quat
-        control[:, :m.nu] = d.ctrl
-        control[:, :2] = ctrl
+        start = np.empty((1, mujoco.mj_stateSize(m, full)))
+        mujoco.mj_getState(m, d, start[0], full)
+        control = np.empty((1, n, m.nu + 7 * m.nmocap))   # _ROLL_CONTROL's layout: ctrl, mocap pos, mocap quat
+        control[0, :, :m.nu] = d.ctrl
+        control[0, :, :2] = ctrl
         pos = np.repeat(d.mocap_pos[None], n, 0)
         quat = np.repeat(d.mocap_quat[None], n, 0)
         pos[:, self.mocap], quat[:, self.mocap] = pos_path, quat_path
-        control[:, m.nu:m.nu + 3 * m.nmocap] = pos.reshape(n, -1)
-        control[:, m.nu + 3 * m.nmocap:] = quat.reshape(n, -1)
-        states, _ = rollout.rollout(m, d, start, control[None], control_spec=_ROLL_CONTROL,
-                                    initial_warmstart=d.qacc_warmstart[None])
+        control[0, :, m.nu:m.nu + 3 * m.nmocap] = pos.reshape(n, -1)
+        control[0, :, m.nu + 3 * m.nmocap:] = quat.reshape(n, -1)
+        states = np.empty((1, n, start.shape[1]))
+        # every array in the shape and type rollout wants, so its checks (most of a short call's
+        # cost) are skipped; one rollout object for all calls, on the calling thread
+        _ROLLER.rollout([m], [d], start, control, control_spec=_ROLL_CONTROL, skip_checks=True, nstep=n,
+                        initial_warmstart=d.qacc_warmstart[None].copy(), state=states,
+                        sensordata=np.empty((1, n, m.nsensordata)))
         return states[0, :, 1:1 + m.nq]                    # a full-physics state: time, then qpos
 
     def _settle(self) -> None:

@@ -26,6 +26,7 @@ force ramp (``holding_force_ramp``) estimates the same force, less accurately (b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Protocol
@@ -163,17 +164,16 @@ def _relative_pose(bench: Bench, i: int, qpos: np.ndarray | None = None) -> tupl
     else:
         h, o = bench.hand_qpos, bench.object_qpos[i]
         hp, hq, op, oq = qpos[h:h + 3], qpos[h + 3:h + 7], qpos[o:o + 3], qpos[o + 3:o + 7]
-    inv = np.zeros(4)
+    inv, rel_p, rel_q = np.empty(4), np.empty(3), np.empty(4)
     mujoco.mju_negQuat(inv, hq)
-    rel_p = np.zeros(3)
     mujoco.mju_rotVecQuat(rel_p, op - hp, inv)
-    rel_q = np.zeros(4)
     mujoco.mju_mulQuat(rel_q, inv, oq)
     return rel_p, rel_q
 
 
 def _angle_between(q1: np.ndarray, q2: np.ndarray) -> float:
-    return float(2 * np.arccos(np.clip(abs(np.dot(q1, q2)), 0.0, 1.0)))
+    # min / max: np.clip's result, at a tenth of its cost on one number (the slip checks call this often)
+    return float(2 * np.arccos(min(max(abs(np.dot(q1, q2)), 0.0), 1.0)))
 
 
 def nearest_object(bench: Bench, xy) -> int:
@@ -535,7 +535,8 @@ class _SlipWatch:
         if self.reference is None:
             return
         p, q = _relative_pose(self.bench, self.obj, qpos)
-        self.distance = max(self.distance, float(np.linalg.norm(p - self.reference[0])))
+        moved = p - self.reference[0]
+        self.distance = max(self.distance, math.sqrt(moved.dot(moved)))   # np.linalg.norm's own arithmetic
         self.angle = max(self.angle, _angle_between(q, self.reference[1]))
         if self.phase is None and (self.distance > self.s.slip_distance or self.angle > self.s.slip_angle):
             self.phase = PHASES[phase]
