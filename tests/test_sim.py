@@ -139,6 +139,20 @@ def test_an_episode_not_recorded_runs_its_lift_and_shake_in_a_rollout_to_the_sam
     assert outcomes == {"held", "slipped", "dropped"}
 
 
+def test_episodes_on_two_threads_give_what_each_gives_alone():
+    from concurrent.futures import ThreadPoolExecutor
+    benches = [box_bench(mass=0.1, friction=0.6), box_bench(mass=0.2, friction=0.5)]
+
+    def episode(bench):
+        r = run_grasp(bench, across_box(), force=1.5, record=False)
+        return r.outcome, r.slip_distance, r.slip_angle, tuple(r.grip_force)
+
+    alone = [episode(b) for b in benches]
+    with ThreadPoolExecutor(2) as pool:
+        for _ in range(3):
+            assert list(pool.map(episode, benches)) == alone
+
+
 def test_sensors_read_on_demand_equal_those_mj_step_computes_and_leave_the_motion_alone():
     import mujoco
     flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)

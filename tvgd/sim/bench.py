@@ -32,6 +32,8 @@ settled state of that model.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from . import mujoco  # noqa: F401  (sets MUJOCO_GL before the first import)
@@ -52,7 +54,13 @@ _PAD_FACING = np.array([1.0, -1.0])     # the left pad's face looks along the ha
 # what Bench.roll sets before each step: the actuators' set-points and the hand target's pose
 _ROLL_CONTROL = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
                  | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
-_ROLLER = rollout.Rollout(nthread=0)
+_ROLLERS = threading.local()             # a mujoco rollout object per thread, each run on its calling thread
+
+
+def _roller() -> rollout.Rollout:
+    if not hasattr(_ROLLERS, "roller"):
+        _ROLLERS.roller = rollout.Rollout(nthread=0)
+    return _ROLLERS.roller
 
 
 class Bench:
@@ -194,8 +202,8 @@ class Bench:
         control[0, :, m.nu + 3 * m.nmocap:] = quat.reshape(n, -1)
         states = np.empty((1, n, start.shape[1]))
         # every array in the shape and type rollout wants, so its checks (most of a short call's
-        # cost) are skipped; one rollout object for all calls, on the calling thread
-        _ROLLER.rollout([m], [d], start, control, control_spec=_ROLL_CONTROL, skip_checks=True, nstep=n,
+        # cost) are skipped; one rollout object per thread, run on that thread
+        _roller().rollout([m], [d], start, control, control_spec=_ROLL_CONTROL, skip_checks=True, nstep=n,
                         initial_warmstart=d.qacc_warmstart[None].copy(), state=states,
                         sensordata=np.empty((1, n, m.nsensordata)))
         return states[0, :, 1:1 + m.nq]                    # a full-physics state: time, then qpos
