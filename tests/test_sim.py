@@ -102,7 +102,7 @@ def test_bench_roll_makes_the_steps_mj_step_makes_bitwise():
     bench, grasp = box_bench(mass=0.1, friction=0.6), across_box()
     first = run_grasp(bench, grasp, force=5.0, record=False, keep_contact_state=True)
     m, d = bench.model, bench.data
-    n = 70                                                   # more than one ROLL_CHUNK, not a multiple of it
+    n = 70                                                   # steps, in one call
     pos = grasp.position + np.outer(np.linspace(0, 0.03, n), [0, 0, 1])
     quat = np.repeat(yaw_quat(0.2)[None], n, 0)
     ctrl = -5.0 / bench.config.gripper.finger_kp

@@ -158,12 +158,9 @@ def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _relative_pose(bench: Bench, i: int, qpos: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The object's position and orientation in the hand frame, now or at the positions ``qpos``."""
-    if qpos is None:
-        hp, hq = bench.hand_pose()
-        op, oq = bench.object_pose(i)
-    else:
-        h, o = bench.hand_qpos, bench.object_qpos[i]
-        hp, hq, op, oq = qpos[h:h + 3], qpos[h + 3:h + 7], qpos[o:o + 3], qpos[o + 3:o + 7]
+    q = bench.data.qpos if qpos is None else qpos
+    h, o = bench.hand_qpos, bench.object_qpos[i]
+    hp, hq, op, oq = q[h:h + 3], q[h + 3:h + 7], q[o:o + 3], q[o + 3:o + 7]
     inv, rel_p, rel_q = np.empty(4), np.empty(3), np.empty(4)
     mujoco.mju_negQuat(inv, hq)
     mujoco.mju_rotVecQuat(rel_p, op - hp, inv)
