@@ -412,7 +412,7 @@ def test_the_test_step_scores_known_predictions(tmp_path):
     write_text_atomic(tmp_path / "src" / "object_ids.txt", "".join(f"{100 + i:04d} {i}\n" for i in range(5)))
     h5 = build_grasp_dataset(tmp_path / "src", tmp_path / "known.h5",
                              BuildSettings(output_size=64, width_scale=40.0), progress=False, workers=1)
-    module = GraspDetectionModule(FixedMapsNet(), net_config={"name": "ggcnn"}, width_scale=40.0)
+    module = GraspDetectionModule(FixedMapsNet(), net_config={"name": "ggcnn", "force_channels": 1}, width_scale=40.0)
     loader = DataLoader(GraspH5Dataset(h5, with_rectangles=True), batch_size=2,
                         collate_fn=lambda items: normalise_batch(collate_grasps(items)))
     trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False, enable_model_summary=False)
@@ -422,6 +422,37 @@ def test_the_test_step_scores_known_predictions(tmp_path):
     assert s["iou_accuracy"] == pytest.approx(3 / 5)             # images 0, 1 and 3 have the predicted grasp
     assert s["force_accuracy"] == pytest.approx(2 / 3)           # of those, image 1's label is 2 N, not 14.6
     assert s["joint_accuracy"] == pytest.approx(2 / 5)
+    assert s["grasp_force_accuracy"] == pytest.approx(2 / 5)     # 14.6 N is 7.3x image 1's label
+
+
+def test_grasp_force_accuracy_asks_for_a_force_within_a_factor_of_the_label_where_2_n_passes_light_objects():
+    """Three force-labelled images whose top grasp matched, one whose grasp missed: 1.6 N at a
+    0.5 N label is within 2 N (joint) but 3.2x the label; 1.0 N at 1.2 N and 14 N at 13 N are both."""
+    from tvgd.evaluation import EvaluationCounts
+    from tvgd.evaluation.metrics import FORCE_RATIO_BAND
+
+    def record(iou_ok, pred, label):
+        matched = iou_ok and label is not None
+        return {"iou_ok": iou_ok, "labelled": True, "force_ok": abs(pred - label) < 2 if matched else None,
+                "force_error_n": abs(pred - label) if matched else None,
+                "force_ratio": pred / label if matched else None,
+                "force_ratio_ok": FORCE_RATIO_BAND[0] <= pred / label <= FORCE_RATIO_BAND[1] if matched else None}
+    counts = EvaluationCounts()
+    counts.update([record(True, 1.6, 0.5), record(True, 1.0, 1.2), record(True, 14.0, 13.0), record(False, 1.0, None)])
+    s = counts.compute()
+    assert s["joint_accuracy"] == pytest.approx(3 / 4) and s["grasp_force_accuracy"] == pytest.approx(2 / 4)
+
+
+def test_force_models_keep_the_checkpoint_best_on_grasp_force_accuracy_and_fall_back_to_iou_without_labels(tmp_path):
+    from tvgd.pipelines.train import checkpoint_criterion
+    labelled, unlabelled = {"label_force_n": {"grasps": 12}}, {"label_force_n": {"grasps": 0}}
+    cfg = config(tmp_path, "+experiment=ggcnn_force")
+    checkpoint_criterion(cfg, labelled)
+    assert cfg.callbacks.model_checkpoint.monitor == "val/grasp_force_accuracy"
+    checkpoint_criterion(cfg, unlabelled)               # e.g. fine-tuning on real images without force labels
+    assert cfg.callbacks.model_checkpoint.monitor == "val/iou_accuracy"
+    assert "iou" in cfg.callbacks.model_checkpoint.filename
+    assert config(tmp_path, "+experiment=ggcnn").callbacks.model_checkpoint.monitor == "val/iou_accuracy"
 
 
 def test_fine_tuning_starts_from_the_checkpoint_weights_with_a_fresh_optimiser(checkpoint, tiny_h5, tmp_path,

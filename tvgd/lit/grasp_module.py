@@ -162,8 +162,10 @@ class GraspDetectionModule(L.LightningModule):
         gather = self.all_gather if self.trainer.world_size > 1 else None
         summary = self.counts[stage].compute(gather)
         self.counts[stage].reset()
+        if not self.hparams.net_config or not self.hparams.net_config.get("force_channels"):
+            summary["grasp_force_accuracy"] = None       # a network without a force head reads no force
         self.log(f"{stage}/n_images", float(summary["n_images"]), sync_dist=True)
-        for key in ("iou_accuracy", "force_accuracy", "joint_accuracy"):
+        for key in ("iou_accuracy", "force_accuracy", "joint_accuracy", "grasp_force_accuracy"):
             if summary[key] is not None:     # already the same on every process
                 self.log(f"{stage}/{key}", summary[key], prog_bar=key == "iou_accuracy", sync_dist=True)
         return summary

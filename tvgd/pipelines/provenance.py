@@ -9,6 +9,7 @@ of the training grasps (the ``fixed95`` baseline).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -41,12 +42,46 @@ def simulation_record(path) -> dict | None:
             "dataset_version": s.get("dataset_version"), "depth_noise": s.get("depth_noise")}
 
 
+def training_scene_records(path, train_images) -> list[dict] | None:
+    """The simulated source folder's per-scene records (``meta/*.json``) of the training images,
+    or None for real images, or where the source folder is no longer beside the file."""
+    with open_grasp_file(path) as f:
+        root = f.attrs.get("root")
+        if "simulation" not in f.attrs or root is None:
+            return None
+        keep = np.isin(f["image_index"][:], train_images) & (f["copy"][:] == 0)
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["name"][:][keep]]
+    metas = [Path(root, "meta", Path(name).name + ".json") for name in names]
+    if not metas or not all(m.is_file() for m in metas):
+        return None
+    return [json.loads(m.read_text()) for m in metas]
+
+
+def training_label_facts(path, train_images) -> dict:
+    """Of the training images' labelled grasps: the median label force (N) of each material
+    family (what a gripper that knows only an object's material would close with) and the label
+    learnability (the cross-validated R^2 of log label force on family and log volume: the
+    ceiling on what a force read from the image can explain). Empty for real images."""
+    from ..sim.grasp_dataset import label_learnability
+    metas = training_scene_records(path, train_images)
+    if metas is None:
+        return {"median_by_family": None, "learnability_r2": None}
+    by_family: dict[str, list[float]] = {}
+    for m in metas:
+        for g in m["grasps"]:
+            if "label_force" in g:
+                by_family.setdefault(m["objects"][g["object"]]["family"], []).append(float(g["label_force"]))
+    return {"median_by_family": {fam: float(np.median(v)) for fam, v in sorted(by_family.items())} or None,
+            "learnability_r2": label_learnability(metas)["r2_log_force"]}
+
+
 def training_record(path, train_images, fsr: FSRModel) -> dict:
     """The record a checkpoint keeps of its training data: the file, the simulation's families,
-    seed stream and safety factor (None for real images), the training split's label forces and
-    the ``fixed95`` force computed from them."""
+    seed stream and safety factor (None for real images), the training split's label forces (their
+    median overall and per material family) and the ``fixed95`` force computed from them."""
     labels = label_forces(path, train_images, fsr)
     return {"data": str(path), "simulation": simulation_record(path), "train_images": int(len(train_images)),
             "label_force_n": {"grasps": int(len(labels)),
-                              "median": float(np.median(labels)) if len(labels) else None},
+                              "median": float(np.median(labels)) if len(labels) else None,
+                              **training_label_facts(path, train_images)},
             "fixed95_force_n": fixed_force(labels)}

@@ -111,6 +111,25 @@ def init_weights(module, ckpt: dict, path) -> None:
     log.info("network weights from %s", path)
 
 
+FORCE_CRITERION = "val/grasp_force_accuracy"
+
+
+def checkpoint_criterion(cfg: DictConfig, record: dict) -> None:
+    """The force experiments keep the checkpoint best on validation grasp + force accuracy; a run
+    with no force head or no force label has no such figure, so it keeps the best on IoU accuracy
+    instead, and says so."""
+    chosen = (cfg.get("callbacks") or {}).get("model_checkpoint")
+    if not chosen or chosen.get("monitor") != FORCE_CRITERION:
+        return
+    why = ("the network has no force head" if not cfg.model.net.get("force_channels")
+           else "the training images have no force label" if not record["label_force_n"]["grasps"] else None)
+    if why:
+        log.info("%s: the best checkpoint is chosen on val/iou_accuracy, not %s", why, FORCE_CRITERION)
+        with open_dict(cfg):
+            chosen.monitor = "val/iou_accuracy"
+            chosen.filename = "epoch{epoch:03d}-iou{val/iou_accuracy:.3f}"
+
+
 def instantiate_all(group: DictConfig | None) -> list:
     return [hydra.utils.instantiate(c) for c in (group or {}).values() if c is not None and "_target_" in c]
 
@@ -207,6 +226,7 @@ def train(cfg: DictConfig) -> dict:
     module = build_module(cfg, settings, record)
     if start is not None:
         init_weights(module, start, cfg.init_from)
+    checkpoint_criterion(cfg, record)
     callbacks = instantiate_all(cfg.get("callbacks"))
     validate = len(datamodule.split_info.val) > 0
     if not validate:               # e.g. data.val_fraction=0 to fine-tune on every one of a few real images
