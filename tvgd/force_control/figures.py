@@ -35,3 +35,47 @@ def force_figure(trials: list[dict], name: str, out_png, baseline: str = "fixed9
     axes[1].legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return save_figure(fig, out_png)
+
+
+CURVE_STYLE = {"predicted": ("tab:blue", "force read from the image"),
+               "median": ("tab:orange", "training labels' median (constant)"),
+               "oracle": ("tab:green", "oracle: minimal holding force x safety factor")}
+
+
+def tradeoff_figure(summary: dict, out_png) -> Path:
+    """Drop rate against mean set-point force, one curve per regulated force scaled by alpha, on
+    the trials whose ``limit`` grasp kept the object; the 5% line and where each curve meets it."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    from ..io.figures import save_figure
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    n = None
+    for curve, rows in summary["tradeoff"].items():
+        colour, label = CURVE_STYLE[curve]
+        pts = [r for r in rows.values() if r["drop_rate"] is not None]
+        n = n or (pts[0]["trials"] if pts else 0)
+        ax.plot([r["mean_force_n"] for r in pts], [r["drop_rate"] for r in pts], "o-", color=colour, label=label)
+        for r in pts:
+            ax.annotate(f"{r['alpha']:g}", (r["mean_force_n"], r["drop_rate"]), fontsize=6, color=colour,
+                        textcoords="offset points", xytext=(3, 3))
+        force = summary["force_at_5pct_drops"].get(curve)
+        if force is not None:
+            ax.axvline(force, color=colour, linestyle=":", linewidth=0.9)
+    ax.axhline(summary["drop_target"], color="grey", linestyle="--", linewidth=0.8,
+               label=f"{summary['drop_target']:.0%} drops")
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xlabel("mean force set-point (N); labels: alpha")
+    ax.set_ylabel("drop rate")
+    ratio = summary.get("force_ratio_at_5pct_drops")
+    ax.set_title(f"drops against force, {n} trials whose placement held"
+                 + (f"; predicted / median at 5%: {ratio:.2f}" if ratio else ""), fontsize=9)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, out_png)

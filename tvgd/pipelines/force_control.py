@@ -16,6 +16,7 @@ def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
                                    opening_beyond_prediction=setting(fc, "opening_beyond_prediction", float),
                                    force_tolerance=setting(fc, "force_tolerance", float), baseline=str(fc.baseline),
                                    novel_materials=bool(cfg.test.novel_materials),
+                                   alphas=setting(fc, "alphas", (tuple, float)),
                                    precision=str(cfg.precision), seed=setting(fc, "seed", int))
 
 
