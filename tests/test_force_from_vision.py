@@ -3,6 +3,7 @@ fixed95 baseline, and the force-control summary over every trial."""
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -144,6 +145,13 @@ def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(labe
     assert record["fixed95_force_n"] == fixed_force(forces) and np.mean(forces <= record["fixed95_force_n"]) >= 0.95
     sim = record["simulation"]
     assert sim["stream"] == "train" and sim["families"] == sorted(FAMILIES) and sim["safety_factor"] == 1.7
+    # per family, the median of the training image's labels, read from the source folder's scene records
+    meta = json.loads(sorted(Path(root, "meta").glob("*.json"))[0].read_text())
+    by_family = {}
+    for g in meta["grasps"]:
+        if "label_force" in g:
+            by_family.setdefault(meta["objects"][g["object"]]["family"], []).append(g["label_force"])
+    assert record["label_force_n"]["median_by_family"] == {f: pytest.approx(np.median(v)) for f, v in by_family.items()}
 
 
 def _trial(name, k, planned=True, fixed=True, with_=True, limit=True, pred=2.0, fmin=1.5):
@@ -174,7 +182,8 @@ def test_the_summary_pairs_trials_and_counts_an_object_that_always_drops_as_a_fa
     assert s["mean_frr_defined"] == pytest.approx(0.75)
     assert s["held_with_given_held_without"] == pytest.approx(1 / 6)    # 6 trials held without, 1 of them with
     assert s["objects_with_at_most_1_drop_in_10"] == 0 and s["drops_with"] == 6
-    assert s["within_1_to_2x_minimal"] == pytest.approx(3 / 7)           # 2 / 1.5 on 3 ball trials; 1 / 3 on the carton
+    # 2 / 1.5 on 3 ball trials; 1 / 3 on the carton; the unplanned trial is a miss too
+    assert s["within_1_to_2x_minimal"] == pytest.approx(3 / 8) and s["within_1_to_2x_trials"] == 8
     # the carton's four trials were predicted below their minimal force, and all dropped with control
     assert s["predicted_below_minimal"] == pytest.approx(4 / 7)
     assert s["drops_with_when_below_minimal"] == 4 and s["drops_with_when_at_or_above_minimal"] == 1
@@ -186,7 +195,8 @@ def test_the_experiment_refuses_a_checkpoint_trained_on_the_test_stream(monkeypa
     from tvgd.force_control import experiment
     from tvgd.models import checkpoints
     hp = {"net_config": {"name": "ggcnn", "force_channels": 1},
-          "training_data": {"fixed95_force_n": 6.0, "simulation": {"stream": "force_test", "families": sorted(FAMILIES)}}}
+          "training_data": {"fixed95_force_n": 6.0, "label_force_n": {"grasps": 40, "median": 1.6},
+                            "simulation": {"stream": "force_test", "families": sorted(FAMILIES)}}}
     monkeypatch.setattr(checkpoints, "load_checkpoint", lambda path: {"hyper_parameters": hp})
     with pytest.raises(SettingsError, match="seed stream"):
         experiment.run_force_experiment("trained_on_test.ckpt", tmp_path / "out")
