@@ -32,6 +32,11 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 README = HERE / "README.md"
 BLOCK = re.compile(r"<!-- results (\S+) (\S+) -->\n(.*?)<!-- end results -->", re.S)
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")     # a plain file name: no folder, no ".."
+
+
+class RecordError(ValueError):
+    """A bad NAME, RUN_DIR or results folder for ``record``: one line, no traceback."""
 
 
 def render(result: dict, table: str) -> str:
@@ -95,7 +100,15 @@ def record(name: str, run_dir: Path, results_dir: Path = RESULTS, command: str |
     import datetime
 
     from _machine import portable_argument, save_results
+    if not NAME.fullmatch(name) or ".." in name:
+        raise RecordError(f"NAME must be a plain name (letters, digits, '_', '-', '.'; no folder), got {name!r}")
     run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RecordError(f"{run_dir}: RUN_DIR is not a folder (an experiment's run directory was expected)")
+    results = Path(results_dir).resolve()
+    if results == run_dir.resolve() or run_dir.resolve() in results.parents or (results / ".hydra").exists():
+        raise RecordError(f"{results_dir}: a results file is never written into a run folder; record into "
+                          "benchmarks/results/")
     tables = {p.stem: p.read_text() for p in sorted(run_dir.glob("*.md"))}
     if not tables:
         raise FileNotFoundError(f"{run_dir}: no *.md tables; is it an experiment's run directory?")
@@ -124,7 +137,11 @@ def main(argv=None) -> int:
     if a.action:
         if len(a.action) != 3 or a.action[0] != "record":
             ap.error("the only action is: record NAME RUN_DIR")
-        print(record(a.action[1], Path(a.action[2]), a.results, a.command))
+        try:
+            print(record(a.action[1], Path(a.action[2]), a.results, a.command))
+        except (RecordError, FileNotFoundError) as e:
+            print(f"report.py record: {e}", file=sys.stderr)
+            return 2
         return 0
     if a.write:
         print(f"{write(a.readme, a.results)} quoted tables rewritten")

@@ -60,3 +60,20 @@ def test_record_takes_a_run_directorys_tables_and_command(tmp_path):
 def test_the_repository_readme_matches_its_results():
     r = report("--check")
     assert r.returncode == 0, r.stderr
+
+
+def test_record_writes_only_a_plain_name_into_the_results_folder_never_into_a_run(tmp_path):
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / "metrics.md").write_text(TABLE)
+    (run / "metrics.json").write_text('{"kept": 1}')
+    (run / ".hydra" / "overrides.yaml").write_text("- +experiment=force_control\n")
+    for name in ("../../escape", "/tmp/abs", "a/b", "..", ""):
+        r = report("record", name, run, "--results", tmp_path / "results")
+        assert r.returncode == 2 and "NAME must be a plain name" in r.stderr and "Traceback" not in r.stderr, name
+    r = report("record", "ok", tmp_path / "missing", "--results", tmp_path / "results")
+    assert r.returncode == 2 and "RUN_DIR is not a folder" in r.stderr and "Traceback" not in r.stderr
+    r = report("record", "metrics", run, "--results", run)          # would overwrite the run's metrics.json
+    assert r.returncode == 2 and "never written into a run folder" in r.stderr
+    assert (run / "metrics.json").read_text() == '{"kept": 1}'
+    assert not list(tmp_path.rglob("escape.json")) and not (tmp_path / "results").exists()

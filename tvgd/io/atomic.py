@@ -18,6 +18,20 @@ def fsync_path(path) -> None:
         os.close(fd)
 
 
+def current_umask() -> int:
+    """The process's umask, read without changing it (``os.umask`` sets it to read it, which
+    another thread could see), from /proc where there is one."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
@@ -25,6 +39,8 @@ def atomic_path(path, suffix: str | None = None):
     The temporary file is hidden (its name starts with a dot) and keeps the target's suffix, so
     writers that pick a format by extension (OpenCV, h5py) behave the same. It is synced to disk
     before the rename, so ``path`` holds the old content or the whole new one, even after a crash.
+    The file gets an ordinary file's mode (0666 less the umask: 0644 under umask 022), not the
+    owner-only mode of ``mkstemp``, so a shared results folder stays readable to the rest of a lab.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -35,6 +51,7 @@ def atomic_path(path, suffix: str | None = None):
     try:
         yield tmp
         fsync_path(tmp)
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
     finally:
         if tmp.exists():
