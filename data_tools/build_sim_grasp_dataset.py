@@ -18,7 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from tvgd.parallel import cluster
-from tvgd.pipelines.cli import clear_errors, setting
+from tvgd.pipelines.cli import clear_errors, flag, setting
 from tvgd.sim.appearance import AppearanceRandomisation
 from tvgd.sim.bench import CameraConfig
 from tvgd.sim.depth_noise import DepthNoise
@@ -31,9 +31,9 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
     camera = CameraConfig(**{k: setting(cam, k, float) for k in ("height", "fovy", "tilt", "azimuth", "roll")},
                           image_size=setting(cam, "image_size", (tuple, int)), target=setting(cam, "target", (tuple, float)),
                           depth_output=str(cam.depth_output))
-    depth_noise = DepthNoise(**{k: setting(noise, k, float) for k in noise if k != "inpaint"}, inpaint=bool(noise.inpaint))
+    depth_noise = DepthNoise(**{k: setting(noise, k, float) for k in noise if k != "inpaint"}, inpaint=flag(noise, "inpaint"))
     appearance = AppearanceRandomisation(
-        enabled=bool(look.enabled), **{k: setting(look, k, (tuple, int)) for k in ("extra_lights", "distractors")},
+        enabled=flag(look, "enabled"), **{k: setting(look, k, (tuple, int)) for k in ("extra_lights", "distractors")},
         exposure=setting(look, "exposure", (tuple, float)),
         **{k: setting(look, k, float) for k in look if k not in ("enabled", "extra_lights", "distractors", "exposure")})
     return SimDatasetSettings(

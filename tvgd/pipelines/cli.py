@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import functools
 import logging
+import re
 import sys
+from pathlib import Path
 
-from omegaconf.errors import MissingMandatoryValue
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
 from ..errors import DataFormatError, SettingsError
 
@@ -21,6 +24,8 @@ def clear_errors(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            if args and isinstance(args[0], DictConfig):
+                check_booleans(args[0])          # before anything runs
             return fn(*args, **kwargs)
         except (DataFormatError, FileNotFoundError) as e:
             log.error("%s", e)
@@ -36,6 +41,78 @@ def clear_errors(fn):
             log.error("an unexpected error, which is a bug in tvgd: please report it with the traceback below")
             raise
     return wrapper
+
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+# settings that are booleans in conf/ and also take an integer where their tool defines one
+INT_OR_BOOL = frozenset({"trainer.fast_dev_run"})      # Lightning: true, or that many batches
+
+
+def _packages(conf: Path) -> dict[str, set[str]]:
+    """Where each config group's options land besides their own package: ``group@package`` in a
+    primary config's defaults list (``_here_`` is the primary config's root)."""
+    import yaml
+    moved: dict[str, set[str]] = {}
+    for f in conf.glob("*.yaml"):
+        for entry in (yaml.safe_load(f.read_text()) or {}).get("defaults") or []:
+            for key in entry if isinstance(entry, dict) else ():
+                group, _, package = key.lstrip("+").partition("@")
+                if package:
+                    moved.setdefault(group, set()).add("" if package == "_here_" else package)
+    return moved
+
+
+@functools.cache
+def boolean_settings(conf: Path = CONF) -> frozenset[str]:
+    """Every setting of the project's configs (dotted, as on the command line) that is a boolean
+    wherever it is written in ``conf/``: a group option's keys sit under its package (the group,
+    ``# @package``, or where a defaults list puts it)."""
+    import yaml
+    moved = _packages(conf)
+    kinds: dict[str, set[type]] = {}
+    for f in sorted(conf.rglob("*.yaml")):
+        text = f.read_text()
+        group = ".".join(f.parent.relative_to(conf).parts)
+        header = re.search(r"^# @package (\S+)", text, re.M)
+        if header:
+            bases = {{"_global_": "", "_group_": group}.get(header.group(1), header.group(1))}
+        else:
+            bases = {group} | moved.get(group, set())
+
+        def walk(node, path):
+            if isinstance(node, dict):
+                for key, value in node.items():
+                    if not path and key in ("defaults", "hydra"):
+                        continue
+                    walk(value, f"{path}.{key}" if path else str(key))
+            elif not isinstance(node, list):
+                for base in bases:
+                    kinds.setdefault(f"{base}.{path}" if base else path, set()).add(type(node))
+        walk(yaml.safe_load(text) or {}, "")
+    return frozenset(path for path, k in kinds.items() if k == {bool})
+
+
+def check_booleans(cfg: DictConfig) -> None:
+    """Every boolean setting is ``true`` or ``false`` (Hydra's booleans): ``appearance.enabled=no``
+    is the string "no", which ``bool()`` would read as True. Refused in one line."""
+    for path in sorted(boolean_settings()):
+        try:
+            value = OmegaConf.select(cfg, path, default=None, throw_on_missing=False)
+        except OmegaConfBaseException:       # an interpolation another check reports
+            continue
+        if value is None or isinstance(value, (bool, DictConfig, ListConfig)):   # unset, or another tool's section
+            continue
+        if path in INT_OR_BOOL and isinstance(value, int):
+            continue
+        raise SettingsError(f"{path} must be true or false, got {value!r}")
+
+
+def flag(cfg, key: str) -> bool:
+    """``cfg.<key>`` (dotted) as a boolean: only true or false, or a SettingsError naming the key."""
+    value = OmegaConf.select(cfg, key) if isinstance(cfg, DictConfig) else cfg[key]
+    if not isinstance(value, bool):
+        raise SettingsError(f"{key} must be true or false, got {value!r}")
+    return value
 
 
 def route_lightning_logs() -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from ..force_control import ForceExperimentSettings, run_force_experiment
-from .cli import setting
+from .cli import flag, setting
 
 
 def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
@@ -15,7 +15,7 @@ def force_settings(cfg: DictConfig) -> ForceExperimentSettings:
                                    grasp_depth=setting(fc, "grasp_depth", float),
                                    opening_beyond_prediction=setting(fc, "opening_beyond_prediction", float),
                                    force_tolerance=setting(fc, "force_tolerance", float), baseline=str(fc.baseline),
-                                   novel_materials=bool(cfg.test.novel_materials),
+                                   novel_materials=flag(cfg, "test.novel_materials"),
                                    alphas=setting(fc, "alphas", (tuple, float)),
                                    precision=str(cfg.precision), seed=setting(fc, "seed", int))
 

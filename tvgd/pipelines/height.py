@@ -26,7 +26,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from ..io.atomic import write_text_atomic
-from .cli import route_lightning_logs, setting
+from .cli import flag, route_lightning_logs, setting
 from ..errors import SettingsError
 
 log = logging.getLogger(__name__)
@@ -46,7 +46,7 @@ def height_data_settings(d: DictConfig):
                                  patch_size=setting(d, "patch_size", int), patch_metres=setting(d, "patch_metres", float),
                                  pad_grid=setting(d, "pad_grid", (tuple, int)), contact_area=area,
                                  transparent_seen=setting(d, "transparent_seen", float),
-                                 label=str(d.get("label", "held")), sweep=bool(d.get("sweep", True)),
+                                 label=str(d.get("label", "held")), sweep=flag(d, "sweep") if "sweep" in d else True,
                                  candidates=str(d.get("candidates", "ground_truth")),
                                  ckpt_path=str(d.ckpt_path) if d.get("ckpt_path") else None,
                                  seed=setting(d, "seed", int))
