@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 
 from ..io import DataFormatError, atomic_path, write_text_atomic
+from ..io.records import checked_training_record
 from .registry import build_network, check_network_spec
 
 SHARED_KEYS = ("net_config", "data_settings", "width_scale", "fsr")
@@ -115,6 +116,8 @@ def load_checkpoint(path) -> dict:
     hp = ckpt.get("hyper_parameters")
     spec = _checked_spec(hp, path)
     _check_constants(hp, path)
+    if hp.get("training_data") is not None:        # its provenance, before anything reads it
+        hp["training_data"] = checked_training_record(hp["training_data"], path)
     checked_network(spec, {k[len("net."):]: v.shape for k, v in state.items()}, path)
     return ckpt
 
