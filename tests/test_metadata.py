@@ -1,10 +1,16 @@
 """What rides along with the files: the modes outputs get, the names results are recorded under,
 the yes/no settings, and the provenance a checkpoint carries."""
 
+import json
 import os
 import stat
+import subprocess
+import sys
 
+import numpy as np
 import pytest
+
+from tvgd.errors import SettingsError
 
 
 @pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o027, 0o640), (0o002, 0o664)])
@@ -177,3 +183,80 @@ def test_a_checkpoint_with_a_bad_record_is_refused_on_load_before_the_force_expe
     with pytest.raises(DataFormatError, match=r"bad.ckpt: training_data.fixed95_force_n: input should be a finite"):
         experiment.run_force_experiment(bad, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+# ----- one build per output at a time ------------------------------------------------------------
+
+def _chunk(task):
+    path, settings, indices = task
+    from tvgd.io.atomic import atomic_path
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez(tmp, value=np.array(indices))
+
+
+def _join(paths, out, settings):
+    import h5py
+    from tvgd.io.atomic import atomic_path
+    with atomic_path(out, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
+        f.create_dataset("value", data=np.concatenate([np.load(p)["value"] for p in paths]))
+        f.attrs["settings"] = json.dumps(settings)
+
+
+def _chunked_build(out, shard=None):
+    from tvgd.parallel import build_in_chunks
+    settings = {"n": 10}
+    return build_in_chunks(out, settings, 10, 4, _chunk, lambda paths, o: _join(paths, o, settings),
+                           workers=1, shard=shard, progress=False)
+
+
+def test_a_second_build_into_an_output_being_built_is_refused_naming_the_first(tmp_path):
+    from tvgd.datasets.build import build_grasp_dataset
+    from tvgd.io.lock import build_lock
+    from tvgd.sim.grasp_dataset import build_sim_grasp_dataset
+    out_h5, out_folder = tmp_path / "d.h5", tmp_path / "sim"
+    with build_lock(out_h5), build_lock(out_folder):
+        for build in (lambda: _chunked_build(out_h5), lambda: build_grasp_dataset(tmp_path / "cornell", out_h5),
+                      lambda: build_sim_grasp_dataset(out_folder, progress=False)):
+            with pytest.raises(SettingsError, match=f"another build is writing it \\(pid {os.getpid()} on "):
+                build()
+    assert not out_h5.exists() and not (tmp_path / "d.h5.parts").exists() and not out_folder.exists()
+    assert _chunked_build(out_h5) == out_h5                 # released: the build runs
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".d.h5.all.lock", ".sim.all.lock", "d.h5"]
+
+
+def test_the_shards_of_one_build_run_side_by_side(tmp_path):
+    from tvgd.io.lock import build_lock
+    out = tmp_path / "d.h5"
+    with build_lock(out, "0/2"):
+        assert _chunked_build(out, shard="1/2") is None     # its half done, the other shard's lock untouched
+        with pytest.raises(SettingsError, match="another build is writing it"):
+            _chunked_build(out, shard="0/2")
+    assert _chunked_build(out, shard="0/2") == out
+
+
+def test_the_lock_of_a_killed_build_is_taken_over_with_a_warning(tmp_path, caplog):
+    out = tmp_path / "d.h5"
+    # a build killed while it held the lock: the kernel released it, its file still names it
+    killed = subprocess.run([sys.executable, "-c", "import os, sys\nfrom tvgd.io.lock import build_lock\n"
+                             "with build_lock(sys.argv[1]):\n    print(os.getpid(), flush=True)\n"
+                             "    os.kill(os.getpid(), 9)", str(out)], capture_output=True, text=True)
+    assert killed.returncode == -9
+    pid = killed.stdout.strip()
+    assert (tmp_path / ".d.h5.all.lock").read_text().startswith(f"pid {pid} on ")
+    with caplog.at_level("WARNING"):
+        assert _chunked_build(out) == out
+    assert f"taking over the lock a build that did not end left (pid {pid} on " in caplog.text
+    assert (tmp_path / ".d.h5.all.lock").read_text() == ""     # a build that ended leaves it empty
+
+
+def test_stale_temporary_cleaning_leaves_lock_files_alone(tmp_path):
+    from tvgd.io.atomic import remove_stale_temporaries
+    from tvgd.io.lock import build_lock, lock_path
+    names = [lock_path(tmp_path / "x" / "sim", shard).name for shard in (None, "3/8", "100/200", "12345/99999")]
+    for name in names:
+        (tmp_path / name).write_text("")
+    (tmp_path / ".sim.ab12cd34.json").write_text("{")       # a half-written file of atomic_path
+    assert remove_stale_temporaries(tmp_path) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names)
+    with build_lock(tmp_path / "sim", "100/200") as path:
+        assert path.name == ".sim.shard-100-of-200.lock"

@@ -35,6 +35,7 @@ from tqdm.auto import tqdm
 
 from .io.atomic import atomic_path, remove_stale_temporaries
 from .io.errors import DataFormatError, SettingsError
+from .io.lock import build_lock
 
 log = logging.getLogger(__name__)
 _watching = False
@@ -174,26 +175,27 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     check_workers(workers)
     shard_slice(1, shard)                              # a bad shard is refused before any work
     check_output_file(out)
-    if out.is_file():
-        return _existing_output(out, settings)
-    parts = out.with_name(out.name + ".parts")
-    resume_parts(parts, {"settings": settings, "n_items": n_items, "chunk": chunk})
-    chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
-    paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
-    mine = range(len(chunks))[shard_slice(len(chunks), shard)]
-    discard_damaged([paths[c] for c in mine], _readable_npz)
-    todo = [(str(paths[c]), settings, chunks[c]) for c in mine if not paths[c].is_file()]
-    for _ in ordered_map(simulate, todo, workers, desc=f"simulate {out.name}", unit=unit, progress=progress,
-                         total=len(mine), done=len(mine) - len(todo)):
-        pass
-    missing = [p for p in paths if not p.is_file()]
-    if missing:
-        log.info("%d of %d chunks simulated; run the other shards (or without shard=) to finish %s",
-                 len(paths) - len(missing), len(paths), out)
-        return None
-    join(paths, out)
-    shutil.rmtree(parts)
-    return out
+    with build_lock(out, shard):                       # one build per file (and shard) at a time
+        if out.is_file():
+            return _existing_output(out, settings)
+        parts = out.with_name(out.name + ".parts")
+        resume_parts(parts, {"settings": settings, "n_items": n_items, "chunk": chunk})
+        chunks = [list(range(a, min(a + chunk, n_items))) for a in range(0, n_items, chunk)]
+        paths = [parts / f"chunk_{c:05d}.npz" for c in range(len(chunks))]
+        mine = range(len(chunks))[shard_slice(len(chunks), shard)]
+        discard_damaged([paths[c] for c in mine], _readable_npz)
+        todo = [(str(paths[c]), settings, chunks[c]) for c in mine if not paths[c].is_file()]
+        for _ in ordered_map(simulate, todo, workers, desc=f"simulate {out.name}", unit=unit, progress=progress,
+                             total=len(mine), done=len(mine) - len(todo)):
+            pass
+        missing = [p for p in paths if not p.is_file()]
+        if missing:
+            log.info("%d of %d chunks simulated; run the other shards (or without shard=) to finish %s",
+                     len(paths) - len(missing), len(paths), out)
+            return None
+        join(paths, out)
+        shutil.rmtree(parts)
+        return out
 
 
 def resume_parts(parts: Path, manifest: dict) -> None:

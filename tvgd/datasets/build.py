@@ -56,6 +56,7 @@ from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, 
                   load_jacquard_sample)
 from ..io.atomic import atomic_path
 from ..io.errors import check_settings
+from ..io.lock import build_lock
 from ..parallel import check_output_file, check_writable, discard_damaged, ordered_map, resume_parts, shard_slice
 from ..tactile import FSRModel
 
@@ -297,58 +298,59 @@ def build_grasp_dataset(root, out, settings: BuildSettings = BuildSettings(), ob
     order, so the file is identical whatever the number of workers; a killed build resumes.
     """
     out = check_output_path(out)
-    samples, loader = _find(settings, root)
-    object_ids, object_note = object_ids_for(samples, settings.source, root, object_map)
-    indices = list(range(len(samples)))[shard_slice(len(samples), shard)]
-    root_path = str(Path(root).resolve())
-    manifest = {"format_version": FORMAT_VERSION, "settings": settings.to_json(), "root": root_path,
-                "images": [samples[j].name for j in indices], "object_ids": [int(object_ids[j]) for j in indices],
-                "shard": shard or "0/1", "chunk_images": CHUNK_IMAGES}
-    parts = out.with_name(out.name + ".parts")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    resume_parts(parts, manifest)
-    # images are numbered within the shard, so that splits of one file see 0..n-1
-    chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
-    chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
-    discard_damaged(chunk_files, _readable_chunk)
-    todo = [k for k, path in enumerate(chunk_files) if not path.is_file()]
-    if len(todo) < len(chunk_files):
-        log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))
-    tasks = [(i, samples[indices[i]], loader, settings) for k in todo for i in chunk_of[k]]
-    pending: dict[int, list] = {}
-    counts: dict[int, dict] = {}
-    results = ordered_map(_process_image, tasks, workers if len(tasks) >= POOL_MIN_IMAGES else 1,
-                          desc=f"build {out.name}", unit="img", progress=progress, total=len(indices),
-                          done=len(indices) - len(tasks))
-    for image_index, name, nan_skipped, messages, samples_out, plane_failed in results:
-        for m in messages:
-            log.warning(m)
-        k = image_index // CHUNK_IMAGES
-        pending.setdefault(k, []).append((image_index, name, int(object_ids[indices[image_index]]), samples_out))
-        chunk_counts = counts.setdefault(k, dict.fromkeys(COUNTS, 0))
-        chunk_counts["nan_groups_skipped"] += nan_skipped
-        chunk_counts["plane_fit_failures"] += plane_failed
-        if len(pending[k]) == len(chunk_of[k]):
-            _write_chunk(chunk_files[k], settings, pending.pop(k), counts.pop(k))
-    # joined inside .parts (a killed join leaves its temporary there, cleaned on the next run),
-    # then moved onto OUT in one rename
-    joined = parts / "joined.h5"
-    with atomic_path(joined) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(), n_images=len(indices),
-                           root=root_path, object_ids_from=object_note, shard=shard or "0/1")
-            simulated = Path(root, "sim_settings.json")
-            if simulated.is_file():      # a simulated source: its settings go with the data (families, seed stream)
-                f.attrs["simulation"] = simulated.read_text()
-            _create_layout(f, settings.output_size)
-            totals = _join(chunk_files, f)
-            f.attrs["nan_groups_skipped"] = totals["nan_groups_skipped"]
-            if settings.depth_input == "height":     # images where the table was not found in a crop
-                f.attrs["plane_fit_failures"] = totals["plane_fit_failures"]
-                if totals["plane_fit_failures"]:
-                    log.warning("%s: the table was not found in %d of %d images (see the warnings)",
-                                out, totals["plane_fit_failures"], len(indices))
-    os.replace(joined, out)
-    shutil.rmtree(parts)
-    log.info("wrote %s: %d images (%s)", out, len(indices), object_note)
-    return out
+    with build_lock(out, shard):                       # one build per file (and shard) at a time
+        samples, loader = _find(settings, root)
+        object_ids, object_note = object_ids_for(samples, settings.source, root, object_map)
+        indices = list(range(len(samples)))[shard_slice(len(samples), shard)]
+        root_path = str(Path(root).resolve())
+        manifest = {"format_version": FORMAT_VERSION, "settings": settings.to_json(), "root": root_path,
+                    "images": [samples[j].name for j in indices], "object_ids": [int(object_ids[j]) for j in indices],
+                    "shard": shard or "0/1", "chunk_images": CHUNK_IMAGES}
+        parts = out.with_name(out.name + ".parts")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        resume_parts(parts, manifest)
+        # images are numbered within the shard, so that splits of one file see 0..n-1
+        chunk_of = [range(a, min(a + CHUNK_IMAGES, len(indices))) for a in range(0, len(indices), CHUNK_IMAGES)]
+        chunk_files = [parts / f"chunk-{k:06d}.h5" for k in range(len(chunk_of))]
+        discard_damaged(chunk_files, _readable_chunk)
+        todo = [k for k, path in enumerate(chunk_files) if not path.is_file()]
+        if len(todo) < len(chunk_files):
+            log.info("resuming %s: %d of %d chunks done", parts, len(chunk_files) - len(todo), len(chunk_files))
+        tasks = [(i, samples[indices[i]], loader, settings) for k in todo for i in chunk_of[k]]
+        pending: dict[int, list] = {}
+        counts: dict[int, dict] = {}
+        results = ordered_map(_process_image, tasks, workers if len(tasks) >= POOL_MIN_IMAGES else 1,
+                              desc=f"build {out.name}", unit="img", progress=progress, total=len(indices),
+                              done=len(indices) - len(tasks))
+        for image_index, name, nan_skipped, messages, samples_out, plane_failed in results:
+            for m in messages:
+                log.warning(m)
+            k = image_index // CHUNK_IMAGES
+            pending.setdefault(k, []).append((image_index, name, int(object_ids[indices[image_index]]), samples_out))
+            chunk_counts = counts.setdefault(k, dict.fromkeys(COUNTS, 0))
+            chunk_counts["nan_groups_skipped"] += nan_skipped
+            chunk_counts["plane_fit_failures"] += plane_failed
+            if len(pending[k]) == len(chunk_of[k]):
+                _write_chunk(chunk_files[k], settings, pending.pop(k), counts.pop(k))
+        # joined inside .parts (a killed join leaves its temporary there, cleaned on the next run),
+        # then moved onto OUT in one rename
+        joined = parts / "joined.h5"
+        with atomic_path(joined) as tmp:
+            with h5py.File(tmp, "w") as f:
+                f.attrs.update(format=FORMAT, version=FORMAT_VERSION, settings=settings.to_json(), n_images=len(indices),
+                               root=root_path, object_ids_from=object_note, shard=shard or "0/1")
+                simulated = Path(root, "sim_settings.json")
+                if simulated.is_file():      # a simulated source: its settings go with the data (families, seed stream)
+                    f.attrs["simulation"] = simulated.read_text()
+                _create_layout(f, settings.output_size)
+                totals = _join(chunk_files, f)
+                f.attrs["nan_groups_skipped"] = totals["nan_groups_skipped"]
+                if settings.depth_input == "height":     # images where the table was not found in a crop
+                    f.attrs["plane_fit_failures"] = totals["plane_fit_failures"]
+                    if totals["plane_fit_failures"]:
+                        log.warning("%s: the table was not found in %d of %d images (see the warnings)",
+                                    out, totals["plane_fit_failures"], len(indices))
+        os.replace(joined, out)
+        shutil.rmtree(parts)
+        log.info("wrote %s: %d images (%s)", out, len(indices), object_note)
+        return out

@@ -40,6 +40,7 @@ from ..grasp import GraspRectangles, angle_difference, wrap_angle
 from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, SettingsError, check_settings
+from ..io.lock import build_lock
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
 from .assets import load_mesh_library, random_family_mesh_object
@@ -340,36 +341,37 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
                             shard: str | None = None, progress: bool = True) -> Path:
     """Build (or resume) the dataset under ``out``; scenes in parallel, one process per core."""
     out = Path(out)
-    if settings.mesh_objects > 0:
-        load_mesh_library(settings.mesh_library)        # a missing or bad library: one error, before any work
-    indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
-    settings_file = out / "sim_settings.json"
-    # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed.
-    # Scenes are seeded by their index, so only n_scenes may differ: a larger one grows the dataset.
-    wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION,
-                         "dataset_version": SIM_DATASET_VERSION}, indent=1, default=list)
-    if settings_file.is_file():
-        # a setting added since the folder was built has its default there: new settings default to the old behaviour
-        defaults = json.loads(json.dumps(asdict(SimDatasetSettings()), default=list))
-        before = {**defaults, **json.loads(settings_file.read_text())}
-        if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
-            raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
-                                                 "or the same settings (any n_scenes) to resume or grow it")
-        if before["n_scenes"] > settings.n_scenes:
-            wanted = json.dumps({**json.loads(wanted), "n_scenes": before["n_scenes"]}, indent=1)
-    write_text_atomic(settings_file, wanted)
-    remove_stale_temporaries(out)                      # half-written files of a killed run
-    todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
-    if len(todo) < len(indices):
-        log.info("resuming %s: %d of %d scenes done", out, len(indices) - len(todo), len(indices))
-    tasks = [(str(out), i, asdict(settings)) for i in todo]
-    counts = np.zeros(2, dtype=int)
-    for _, n_pos, n_neg in ordered_map(build_scene, tasks, workers, desc=f"simulate {out.name}", unit="scene",
-                                       progress=progress, total=len(indices), done=len(indices) - len(todo)):
-        counts += (n_pos, n_neg)
-    _write_object_ids(out, settings)
-    log.info("simulated %d scenes into %s (%d positive, %d negative grasps this run)", len(todo), out, *counts)
-    return out
+    with build_lock(out, shard):                       # one build per folder (and shard) at a time
+        if settings.mesh_objects > 0:
+            load_mesh_library(settings.mesh_library)        # a missing or bad library: one error, before any work
+        indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
+        settings_file = out / "sim_settings.json"
+        # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed.
+        # Scenes are seeded by their index, so only n_scenes may differ: a larger one grows the dataset.
+        wanted = json.dumps({**asdict(settings), "physics_version": PHYSICS_VERSION,
+                             "dataset_version": SIM_DATASET_VERSION}, indent=1, default=list)
+        if settings_file.is_file():
+            # a setting added since the folder was built has its default there: new settings default to the old behaviour
+            defaults = json.loads(json.dumps(asdict(SimDatasetSettings()), default=list))
+            before = {**defaults, **json.loads(settings_file.read_text())}
+            if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
+                raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
+                                                     "or the same settings (any n_scenes) to resume or grow it")
+            if before["n_scenes"] > settings.n_scenes:
+                wanted = json.dumps({**json.loads(wanted), "n_scenes": before["n_scenes"]}, indent=1)
+        write_text_atomic(settings_file, wanted)
+        remove_stale_temporaries(out)                      # half-written files of a killed run
+        todo = [i for i in indices if not scene_paths(out, i)[2].is_file()]
+        if len(todo) < len(indices):
+            log.info("resuming %s: %d of %d scenes done", out, len(indices) - len(todo), len(indices))
+        tasks = [(str(out), i, asdict(settings)) for i in todo]
+        counts = np.zeros(2, dtype=int)
+        for _, n_pos, n_neg in ordered_map(build_scene, tasks, workers, desc=f"simulate {out.name}", unit="scene",
+                                           progress=progress, total=len(indices), done=len(indices) - len(todo)):
+            counts += (n_pos, n_neg)
+        _write_object_ids(out, settings)
+        log.info("simulated %d scenes into %s (%d positive, %d negative grasps this run)", len(todo), out, *counts)
+        return out
 
 
 def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
