@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -81,6 +82,11 @@ def test_a_restored_memory_makes_the_same_next_decision(tmp_path):
     (tmp_path / "junk.h5").write_bytes(b"not hdf5")
     with pytest.raises(DataFormatError, match="not a readable HDF5 file"):
         InstanceLearner.load(tmp_path / "junk.h5")
+    for bad in ("no", 2, 0.0):                            # never read through bool()
+        with h5py.File(path, "a") as f:
+            f.attrs["last_failed"] = bad
+        with pytest.raises(DataFormatError, match=rf"attribute 'last_failed' must be a boolean .*got {bad!r}"):
+            InstanceLearner.load(path)
 
 
 def test_windowed_rate_and_the_summary():

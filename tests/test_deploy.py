@@ -5,6 +5,8 @@ import warnings
 import numpy as np
 import pytest
 
+from tvgd.errors import DataFormatError
+
 from tvgd.stability.deploy import (TOLERANCE, DeployedModel, DeploymentWarning, OnnxPredictor, export_onnx,
                                    onnx_predictor)
 from tvgd.stability.models import PAPER_MODELS, TUNED_MODELS, make_model
@@ -63,6 +65,21 @@ def test_the_exported_file_runs_on_its_own(tmp_path):
     # the deployed model writes the graph it checked: the same file
     again, why = DeployedModel(model, x[:50]).write_onnx(tmp_path / "deployed.onnx")
     assert why == "" and again.read_bytes() == path.read_bytes()
+    # a truncated or foreign file is refused in one line naming it, not onnxruntime's raw error
+    (tmp_path / "cut.onnx").write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    with pytest.raises(DataFormatError, match=r"cut.onnx: not a stability model onnxruntime can run"):
+        OnnxPredictor.load(tmp_path / "cut.onnx")
+    import onnx
+    from onnx import TensorProto, helper
+    identity = helper.make_model(helper.make_graph(
+        [helper.make_node("Identity", ["x"], ["y"])], "g",
+        [helper.make_tensor_value_info("x", TensorProto.DOUBLE, [None, 3])],
+        [helper.make_tensor_value_info("y", TensorProto.DOUBLE, [None, 3])]), opset_imports=[helper.make_opsetid("", 17)])
+    identity.ir_version = 8
+    (tmp_path / "other.onnx").write_bytes(identity.SerializeToString())
+    with pytest.raises(DataFormatError, match=r"other.onnx: .*one input .* two outputs .* has 1 and 1"):
+        OnnxPredictor.load(tmp_path / "other.onnx")
+    assert onnx.load_from_string(path.read_bytes()).graph.output      # the good file is untouched
 
 
 def test_the_real_biotac_ensemble_exports_exactly(shared_data, tmp_path):

@@ -185,6 +185,9 @@ class InstanceLearner:
             features, actions = f["features"][()], f["actions"][()]
             rewards, parents = f["rewards"][()], f["parents"][()]
         _check_memory_values(path, features, actions, rewards, parents, file_limits)
+        if not isinstance(last_failed, (bool, np.bool_)):      # "no" or 2 would read as True
+            shown = last_failed.tolist() if isinstance(last_failed, np.generic) else last_failed
+            raise DataFormatError(path, f"attribute 'last_failed' must be a boolean (true or false), got {shown!r}")
         file_k = int(file_k)
         expected = {"n_features": (n_features, features.shape[1]), "k": (k, file_k),
                     "limits": (None if limits is None else np.asarray(limits, float), file_limits)}

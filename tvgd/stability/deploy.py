@@ -27,6 +27,7 @@ from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import Pipeline
 
 from ..io.atomic import atomic_path
+from ..io.errors import DataFormatError
 from .models import PlattSVC, stable_column
 
 TOLERANCE = 1e-5            # largest difference from predict_proba allowed for an exported model
@@ -200,6 +201,10 @@ class OnnxPredictor:
         options.inter_op_num_threads = 1
         options.log_severity_level = 3
         self.session = ort.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
+        n_in, n_out = len(self.session.get_inputs()), len(self.session.get_outputs())
+        if n_in != 1 or n_out != 2:
+            raise ValueError("a stability model's graph has one input (the features) and two outputs (label, "
+                             f"probabilities), this one has {n_in} and {n_out}")
         self.column = list(classes).index(1)
         self._input = self.session.get_inputs()[0].name
         self._output = self.session.get_outputs()[1].name
@@ -221,7 +226,13 @@ class OnnxPredictor:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such ONNX model")
-        return cls(path.read_bytes(), classes)
+        try:
+            predictor = cls(path.read_bytes(), classes)
+        except Exception as e:              # onnxruntime's own (InvalidProtobuf, Fail, ...), raw otherwise
+            first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+            raise DataFormatError(path, f"not a stability model onnxruntime can run ({first}); write it again "
+                                        "with the stability experiment") from None
+        return predictor
 
 
 def _exact(model, check: np.ndarray) -> tuple[OnnxPredictor | None, str]:
