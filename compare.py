@@ -6,7 +6,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.compare import compare
 
 
@@ -20,4 +20,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

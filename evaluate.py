@@ -9,7 +9,7 @@
 import hydra
 from omegaconf import DictConfig
 
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.registry import run_pipeline
 
 
@@ -20,4 +20,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 
 from tvgd.datasets import BuildSettings, build_grasp_dataset
 from tvgd.parallel import cluster
-from tvgd.pipelines.cli import clear_errors, setting
+from tvgd.pipelines.cli import check_command_line, clear_errors, setting
 from tvgd.tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -48,4 +48,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

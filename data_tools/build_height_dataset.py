@@ -24,7 +24,7 @@ from tvgd.height.calibration import corrections
 from tvgd.height.dataset import build_height_dataset, load_height_dataset
 from tvgd.height.validation import confusion, grasp_table
 from tvgd.parallel import check_output_file, cluster
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.height import height_data_settings
 
 
@@ -52,4 +52,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

@@ -18,7 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from tvgd.parallel import cluster
-from tvgd.pipelines.cli import clear_errors, flag, setting
+from tvgd.pipelines.cli import check_command_line, clear_errors, flag, setting
 from tvgd.sim.appearance import AppearanceRandomisation
 from tvgd.sim.bench import CameraConfig
 from tvgd.sim.depth_noise import DepthNoise
@@ -65,4 +65,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

@@ -19,7 +19,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from tvgd.parallel import check_output_file, cluster
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.stability import stability_data_settings
 from tvgd.stability.dataset import build_stability_dataset, dataset_summary
 from tvgd.stability.table import read_tactile_table, write_tactile_csv
@@ -50,4 +50,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

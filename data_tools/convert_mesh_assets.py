@@ -14,7 +14,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from tvgd.pipelines.cli import clear_errors, setting
+from tvgd.pipelines.cli import check_command_line, clear_errors, setting
 from tvgd.sim.assets import build_mesh_library
 from tvgd.errors import SettingsError
 
@@ -36,4 +36,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

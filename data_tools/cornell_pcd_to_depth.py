@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 
 from tvgd.io import DataFormatError, pcd_to_depth, write_depth
 from tvgd.parallel import ordered_map
-from tvgd.pipelines.cli import clear_errors
+from tvgd.pipelines.cli import check_command_line, clear_errors
 
 
 def convert(args) -> Path:
@@ -41,4 +41,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_command_line()
     main()

@@ -260,3 +260,27 @@ def test_stale_temporary_cleaning_leaves_lock_files_alone(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names)
     with build_lock(tmp_path / "sim", "100/200") as path:
         assert path.name == ".sim.shard-100-of-200.lock"
+
+
+@pytest.mark.parametrize("override,group", [("logger=null", "logger"), ("camera=null", "camera"),
+                                            ("+logger=None", "logger")])
+def test_a_config_group_set_to_null_is_refused_in_one_line_with_hydras_delete(override, group, capsys):
+    from tvgd.pipelines.cli import check_command_line
+    with pytest.raises(SystemExit) as e:
+        check_command_line([override])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and f"switched off with ~{group}" in err and err.count("\n") == 1
+    check_command_line(["~logger", "logger=tensorboard", "seed=0", "trainer.max_time=null"])   # accepted
+
+
+@pytest.mark.parametrize("override,message", [
+    ("data.depth_input=bogus", r"data.depth_input must be one of \('range', 'height'\).*got 'bogus'"),
+    ("model.net.depth_norm=bogus", r"model.net: depth_norm must be one of \('none', 'peak'\), got 'bogus'")])
+def test_depth_settings_are_checked_at_the_door_before_any_data_is_read(override, message, tmp_path):
+    from hydra import compose, initialize_config_dir
+    from tvgd.pipelines.train import check_config
+    from tvgd.pipelines.cli import CONF
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=["+experiment=ggcnn_force", f"data.path={tmp_path / 'absent.h5'}", override])
+    with pytest.raises(SettingsError, match=message):
+        check_config(cfg)                 # the file does not exist: nothing was read

@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from torch import nn
 
 from .ggcnn import GGCNN
+from .heads import DEPTH_NORMS
 from .grconvnet import GRConvNet
 from .ugnet import UGNet
 from ..errors import SettingsError
@@ -51,6 +52,9 @@ def check_network_spec(spec, source: str = "network config") -> tuple[str, dict]
         if not _plain(value):
             raise SettingsError(f"{source}: argument {key!r} of network {name!r} must be a number, string, "
                                 f"boolean or list of them, got {type(value).__name__}")
+    # a value the constructor would refuse only once the data is built and split
+    if "depth_norm" in kwargs and kwargs["depth_norm"] not in DEPTH_NORMS:
+        raise SettingsError(f"{source}: depth_norm must be one of {DEPTH_NORMS}, got {kwargs['depth_norm']!r}")
     return name, kwargs
 
 

@@ -44,6 +44,22 @@ def clear_errors(fn):
 
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def check_command_line(argv: list[str] | None = None, conf: Path | None = None) -> None:
+    """Refuse, in one line and before Hydra composes anything, an override that sets a config
+    group to null (``logger=null``): Hydra ends that with a traceback of its own. A group is
+    switched off with Hydra's delete, ``~logger``."""
+    conf = conf or CONF
+    groups = {".".join(d.relative_to(conf).parts) for d in conf.rglob("*") if d.is_dir()}
+    for arg in sys.argv[1:] if argv is None else argv:
+        key, eq, value = arg.partition("=")
+        key = key.lstrip("+")
+        if eq and key in groups and value.strip().lower() in ("null", "none", "~", ""):
+            options = ", ".join(sorted(f.stem for f in (conf / key.replace(".", "/")).glob("*.yaml")))
+            print(f"bad setting: {arg}: a config group is switched off with ~{key} (Hydra's delete), not "
+                  f"{key}={value}; its options are {options}", file=sys.stderr)   # Hydra's logging is not set up yet
+            sys.exit(2)
 # settings that are booleans in conf/ and also take an integer where their tool defines one
 INT_OR_BOOL = frozenset({"trainer.fast_dev_run"})      # Lightning: true, or that many batches
 

@@ -19,7 +19,7 @@ from ..models.registry import check_network_spec, network_display_name
 from .cli import route_lightning_logs
 from .default_data import default_grasp_dataset
 from ..errors import SettingsError
-from ..inputs import check_trained_on, recorded_depth_input
+from ..inputs import DEPTH_INPUTS, check_trained_on, recorded_depth_input
 
 log = logging.getLogger(__name__)
 
@@ -147,6 +147,10 @@ def check_config(cfg: DictConfig) -> None:
         raise SettingsError(f"split must be 'image' or 'object', got {cfg.split!r}")
     check_trainer(cfg)
     check_network_spec(OmegaConf.to_container(cfg.model.net, resolve=True), source="model.net")
+    wanted = cfg.data.get("depth_input")
+    if wanted is not None and wanted not in DEPTH_INPUTS:
+        raise SettingsError(f"data.depth_input must be one of {DEPTH_INPUTS} (or null: the dataset's own), "
+                            f"got {wanted!r}")
 
 
 def check_trainer(cfg: DictConfig) -> None:
