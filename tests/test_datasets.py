@@ -7,6 +7,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+
+from tvgd.errors import SettingsError
 import torch
 
 import tvgd.datasets.build as build_module
@@ -226,6 +228,10 @@ def test_bad_settings_stop_before_any_work(cornell_root, tmp_path):
     with pytest.raises(ValueError, match="shard must look like"):
         build(cornell_root, tmp_path / "d.h5", TINY, shard="3/2")
     assert list(tmp_path.iterdir()) == [tmp_path / "cornell"]          # nothing was started
+    # a crop beyond the image would be all padding (a big file of a few positive pixels)
+    with pytest.raises(SettingsError, match=r"source.crop_size=100000 is larger than image .* px\): choose a crop"):
+        build(cornell_root, tmp_path / "big.h5", BuildSettings(**{**TINY.__dict__, "crop_size": 100000}))
+    assert not (tmp_path / "big.h5").exists()
 
 
 def test_bad_dataset_files(tmp_path):

@@ -55,7 +55,7 @@ from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
 from ..io.atomic import atomic_path
-from ..io.errors import check_settings
+from ..io.errors import SettingsError, check_settings
 from ..io.lock import build_lock
 from ..parallel import check_output_file, check_writable, discard_damaged, ordered_map, resume_parts, shard_slice
 from ..tactile import FSRModel
@@ -166,6 +166,10 @@ def _process_image(task):
     plane_failed = False
     size = settings.output_size
     crop = float(settings.crop_size or size)
+    if crop > max(rgb.shape[:2]):        # the crop would be padding on every side: refuse, not shrink
+        which = f"source.crop_size={settings.crop_size:g}" if settings.crop_size else f"output_size={size} (no crop_size)"
+        raise SettingsError(f"{which} is larger than image {data['name']} ({rgb.shape[1]}x{rgb.shape[0]} px): "
+                            f"choose a crop of at most {max(rgb.shape[:2])} source pixels")
     center = clamped_center(rects.centers.mean(axis=0), rgb.shape, crop)
     out = []
     for copy in range(1 + settings.augment_copies):
