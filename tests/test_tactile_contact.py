@@ -170,6 +170,26 @@ def test_labelled_presses_are_checked(tmp_path):
         load_labelled_presses(tmp_path)
     (tmp_path / "csv" / "annotate.csv").write_text("10,20,5\n")
     assert load_labelled_presses(tmp_path).circles.tolist() == [[10, 20, 5]]
+    (tmp_path / "csv" / "annotate.csv").write_bytes(b"\xef\xbb\xbf10,20,5\r\n")      # Excel's "CSV UTF-8"
+    assert load_labelled_presses(tmp_path).circles.tolist() == [[10, 20, 5]]
+    for row, message in [("-5000,1e9,5", r"annotate.csv:1: centre \(-5000, 1e\+09\) of 0000.png lies outside its "
+                                         r"240x320 image"),
+                         ("10,20,1e-300", r"annotate.csv:1: radius 1e-300 of 0000.png must be between 1 px"),
+                         ("10,20,1e300", r"annotate.csv:1: value beyond float32's range"),
+                         ("10,20,1e30", r"annotate.csv:1: radius 1e\+30 of 0000.png must be between"),
+                         ("10,20,nan", r"annotate.csv:1: not a number in center_x,center_y,radius")]:
+        (tmp_path / "csv" / "annotate.csv").write_text(row + "\n")
+        with pytest.raises(DataFormatError, match=message):
+            load_labelled_presses(tmp_path)
+    (tmp_path / "csv" / "annotate.csv").write_text("10,20,5\n")
+    # a huge image is refused from its header, before it is decoded
+    header = b"\x89PNG\r\n\x1a\n" + (13).to_bytes(4, "big") + b"IHDR" + (16000).to_bytes(4, "big") * 2
+    (tmp_path / "qt_images" / "0000.png").write_bytes(header + bytes(20))
+    with pytest.raises(DataFormatError, match=r"0000.png: a 16000x16000 image is far larger .* not decoded"):
+        load_labelled_presses(tmp_path)
+    (tmp_path / "qt_images" / "0000.png").write_bytes(b"GIF89a" + bytes(30))
+    with pytest.raises(DataFormatError, match=r"0000.png: not a PNG image"):
+        load_labelled_presses(tmp_path)
 
 
 def test_a_press_over_the_whole_pad_is_no_larger_than_the_pad():
