@@ -22,6 +22,7 @@ from tvgd.pipelines.cli import check_command_line, clear_errors, flag, setting
 from tvgd.sim.appearance import AppearanceRandomisation
 from tvgd.sim.bench import CameraConfig
 from tvgd.sim.depth_noise import DepthNoise
+from tvgd.sim.assets import load_mesh_library
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
 
 def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
@@ -56,7 +57,10 @@ def main(cfg: DictConfig) -> None:
     settings = settings_from_config(cfg)
     with cluster(cfg.executor):
         out = build_sim_grasp_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard, progress=cfg.progress)
-    print(json.dumps(dataset_summary(out), indent=1))
+    summary = dataset_summary(out)
+    if settings.mesh_objects > 0:            # library objects that could not be simulated, counted
+        summary["mesh_library_left_out"] = len(load_mesh_library(settings.mesh_library).skipped)
+    print(json.dumps(summary, indent=1))
     print(f"dataset: {Path(out).resolve()}")
     if cfg.preview and (Path(out) / "object_ids.txt").read_text().strip():
         from tvgd.sim.figures import dataset_preview

@@ -15,7 +15,7 @@ import hydra
 from omegaconf import DictConfig
 
 from tvgd.pipelines.cli import check_command_line, clear_errors, setting
-from tvgd.sim.assets import build_mesh_library
+from tvgd.sim.assets import MAX_PARTS_LIMIT, build_mesh_library
 from tvgd.errors import SettingsError
 
 
@@ -24,8 +24,9 @@ from tvgd.errors import SettingsError
 def main(cfg: DictConfig) -> None:
     scale = None if cfg.scale is None else setting(cfg, "scale", float)
     max_parts = setting(cfg, "max_parts", int)
-    if max_parts < 1 or (scale is not None and scale <= 0):
-        raise SettingsError(f"max_parts must be at least 1 and scale positive, got {max_parts} and {scale}")
+    if not 1 <= max_parts <= MAX_PARTS_LIMIT or (scale is not None and scale <= 0):
+        raise SettingsError(f"max_parts must be from 1 to {MAX_PARTS_LIMIT} and scale positive, got {max_parts} "
+                            f"and {scale}")
     out = build_mesh_library(cfg.out, cfg.source, scale=scale, max_parts=max_parts, workers=cfg.workers,
                              progress=cfg.progress)
     library = json.loads(Path(out).read_text())

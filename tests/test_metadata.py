@@ -284,3 +284,68 @@ def test_depth_settings_are_checked_at_the_door_before_any_data_is_read(override
         cfg = compose("train", overrides=["+experiment=ggcnn_force", f"data.path={tmp_path / 'absent.h5'}", override])
     with pytest.raises(SettingsError, match=message):
         check_config(cfg)                 # the file does not exist: nothing was read
+
+
+# ---- mesh libraries: every part checked before MuJoCo sees it ----------------------------------
+
+CUBE = [[x, y, z] for x in (-0.02, 0.02) for y in (-0.015, 0.015) for z in (-0.01, 0.01)]
+
+
+def _library(tmp_path, name, objects, max_parts=16):
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps({"format": "tvgd mesh library 1", "source": "test", "licence": "test",
+                                "max_parts": max_parts, "objects": objects, "skipped": {}}))
+    return str(path)
+
+
+def test_a_mesh_library_leaves_out_parts_mujoco_cannot_simulate_by_name(tmp_path):
+    from tvgd.errors import DataFormatError
+    from tvgd.sim.assets import describe_skipped, load_mesh_library, random_mesh_object
+    flat = [[x, y, 0.0] for x, y, _ in CUBE]
+    bad = {"nan": [[[float("nan"), 0, 0]] + CUBE[1:]], "inf": [[[float("inf"), 0, 0]] + CUBE[1:]],
+           "flat": [flat], "speck": [(np.array(CUBE) * 1e-30).tolist()], "too_many_parts": [CUBE] * 17,
+           "too_many_vertices": [CUBE * 200], "huge": [(np.array(CUBE) * 1e4).tolist()], "words": [["a", "b"]]}
+    path = _library(tmp_path, "mixed", {"cube": {"parts": [CUBE]}, **{k: {"parts": v} for k, v in bad.items()}})
+    library = load_mesh_library(path)
+    assert list(library) == ["cube"] and set(library.skipped) == set(bad)
+    assert "not finite" in library.skipped["nan"] and "not finite" in library.skipped["inf"]
+    assert "extent" in library.skipped["flat"] and "extent" in library.skipped["speck"]
+    assert "17 parts, more than the library's max_parts=16" in library.skipped["too_many_parts"]
+    assert "1600 vertices" in library.skipped["too_many_vertices"] and "extent" in library.skipped["huge"]
+    said = describe_skipped(path, library)
+    assert said.startswith(f"{path}: 8 of 9 objects left out") and "(and 5 more)" in said
+    obj = random_mesh_object(np.random.default_rng(0), path, "printed_part")
+    assert obj.asset == "cube"
+    # a thin but solid part passes; a library that says 5,000 parts, or holds nothing usable, is refused
+    thin = [[x, y, z * 0.02] for x, y, z in CUBE]
+    assert "thin" in load_mesh_library(_library(tmp_path, "thin", {"thin": {"parts": [thin]}}))
+    with pytest.raises(DataFormatError, match=r"field 'max_parts' must be an integer from 1 to 64, got 5000"):
+        load_mesh_library(_library(tmp_path, "many", {"cube": {"parts": [CUBE]}}, max_parts=5000))
+    with pytest.raises(DataFormatError, match=r"none of its 1 objects can be simulated \(e.g. 'flat': part 0"):
+        load_mesh_library(_library(tmp_path, "none", {"flat": {"parts": [flat]}}))
+
+
+def test_random_edits_of_a_mesh_library_read_exactly_or_are_left_out_by_name(tmp_path):
+    from hypothesis import HealthCheck, given, settings, strategies as st
+    from tvgd.errors import DataFormatError
+    from tvgd.sim.assets import load_mesh_library
+    counter = iter(range(10**6))
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(vertex=st.integers(0, 7), axis=st.integers(0, 2),
+           value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30),
+                           st.text(max_size=3), st.none(), st.booleans()))
+    def check(vertex, axis, value):
+        part = [list(v) for v in CUBE]
+        part[vertex][axis] = value
+        path = _library(tmp_path, f"edit{next(counter)}", {"cube": {"parts": [CUBE]}, "edited": {"parts": [part]}})
+        try:
+            library = load_mesh_library(path)
+        except DataFormatError:
+            return
+        if "edited" in library:
+            np.testing.assert_array_equal(library["edited"][0], np.asarray(part, dtype=float))
+            assert np.isfinite(library["edited"][0]).all()
+        else:
+            assert library.skipped["edited"].startswith("part 0: ")
+    check()

@@ -80,6 +80,10 @@ def convert_mesh(path, scale: float | None = None, max_parts: int = 16) -> dict:
         return {"skipped": f"{len(pieces)} parts, more than max_parts={max_parts}"}
     approximated = any(abs(p.volume) < 0.95 * p.convex_hull.volume for p in pieces)
     parts = [np.round(p.convex_hull.vertices, 6).tolist() for p in pieces]
+    for k, part in enumerate(parts):          # what the loader would refuse is never written
+        why = part_problem(part)
+        if why:
+            return {"skipped": f"part {k}: {why}"}
     return {"parts": parts, "hull_approximated": bool(approximated), "scale": scale}
 
 
@@ -125,9 +129,75 @@ def build_mesh_library(out, source=None, scale: float | None = None, max_parts: 
     return Path(out)
 
 
+# what a library part may be before MuJoCo sees it: a part below these floors is flat or a speck
+# (Qhull fails on it, MuJoCo crashes on a 1e-30 scale); more parts or vertices than this exhaust
+# a scene's arena memory, and MuJoCo then skips the scene
+MIN_PART_EXTENT_M = 1e-4          # 0.1 mm on each axis
+MIN_PART_VOLUME_M3 = 1e-9         # 1 mm^3, the converter's own floor
+MAX_OBJECT_EXTENT_M = 10.0
+MAX_PARTS_LIMIT = 64              # the most a library's max_parts may say
+MAX_PART_VERTICES = 1024          # MuJoCo keeps a hull of at most this many vertices
+
+
+class MeshLibrary(dict):
+    """``name -> parts`` (tuples of (n, 3) vertex arrays, metres) of a library's valid objects;
+    ``skipped``: ``name -> why`` for each object refused on load."""
+
+    def __init__(self, objects: dict, skipped: dict):
+        super().__init__(objects)
+        self.skipped = skipped
+
+
+def part_problem(vertices, max_vertices: int = MAX_PART_VERTICES) -> str | None:
+    """Why a part's vertices cannot be simulated, or None: finite, between 4 and ``max_vertices``
+    vertices, an extent and a hull volume above the floors."""
+    from scipy.spatial import ConvexHull, QhullError
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        return "not a list of [x, y, z] vertices"
+    if v.ndim != 2 or v.shape[1:] != (3,):
+        return f"not a list of [x, y, z] vertices (shape {v.shape})"
+    if not 4 <= len(v) <= max_vertices:
+        return f"{len(v)} vertices, expected 4 to {max_vertices}"
+    if not np.isfinite(v).all():
+        return "a vertex is not finite"
+    extent = np.ptp(v, axis=0)
+    if extent.min() < MIN_PART_EXTENT_M or extent.max() > MAX_OBJECT_EXTENT_M:
+        return (f"extent {np.round(extent, 6).tolist()} m, expected {MIN_PART_EXTENT_M:g} to "
+                f"{MAX_OBJECT_EXTENT_M:g} m on each axis")
+    try:
+        volume = ConvexHull(v).volume
+    except QhullError:
+        volume = 0.0
+    if volume < MIN_PART_VOLUME_M3:
+        return f"hull volume {volume:.3g} m^3, below {MIN_PART_VOLUME_M3:g} (flat)"
+    return None
+
+
+def _object_problem(entry, max_parts: int) -> tuple[tuple | None, str]:
+    """(parts as arrays, "") of a valid library object, else (None, why)."""
+    parts = entry.get("parts") if isinstance(entry, dict) else None
+    if not isinstance(parts, list) or not parts:
+        return None, "'parts' must be a non-empty list of parts"
+    if len(parts) > max_parts:
+        return None, f"{len(parts)} parts, more than the library's max_parts={max_parts}"
+    for k, part in enumerate(parts):
+        why = part_problem(part)
+        if why:
+            return None, f"part {k}: {why}"
+    arrays = tuple(np.asarray(p, dtype=float) for p in parts)
+    every = np.concatenate(arrays)
+    if np.ptp(every, axis=0).max() > MAX_OBJECT_EXTENT_M:
+        return None, f"larger than {MAX_OBJECT_EXTENT_M:g} m"
+    return arrays, ""
+
+
 @functools.lru_cache(maxsize=4)
-def load_mesh_library(path) -> dict:
-    """The library's objects, ``name -> parts``, checked (cached per process)."""
+def load_mesh_library(path) -> MeshLibrary:
+    """The library's valid objects, ``name -> parts``, every part checked before MuJoCo sees it
+    (``part_problem``); an invalid object is left out by name (``MeshLibrary.skipped``), never
+    silently. Cached per process."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: mesh library not found (make it with data_tools/convert_mesh_assets.py)")
@@ -140,17 +210,32 @@ def load_mesh_library(path) -> dict:
     objects = library.get("objects")
     if not isinstance(objects, dict) or not objects:
         raise DataFormatError(path, "field 'objects' must map names to parts, and hold at least one object")
-    out = {}
+    max_parts = library.get("max_parts", 16)
+    if isinstance(max_parts, bool) or not isinstance(max_parts, int) or not 1 <= max_parts <= MAX_PARTS_LIMIT:
+        raise DataFormatError(path, f"field 'max_parts' must be an integer from 1 to {MAX_PARTS_LIMIT}, "
+                                    f"got {max_parts!r}")
+    good, skipped = {}, {}
     for name, entry in objects.items():
-        parts = entry.get("parts") if isinstance(entry, dict) else None
-        try:
-            arrays = tuple(np.asarray(p, dtype=float) for p in parts)
-        except (TypeError, ValueError):
-            arrays = ()
-        if not arrays or any(a.ndim != 2 or a.shape[1] != 3 or len(a) < 4 for a in arrays):
-            raise DataFormatError(path, f"object {name!r}: 'parts' must be lists of at least 4 [x, y, z] vertices")
-        out[name] = arrays
-    return out
+        arrays, why = _object_problem(entry, max_parts)
+        if arrays is None:
+            skipped[name] = why
+        else:
+            good[name] = arrays
+    if not good:
+        first = next(iter(skipped.items()))
+        raise DataFormatError(path, f"none of its {len(skipped)} objects can be simulated (e.g. {first[0]!r}: "
+                                    f"{first[1]})")
+    return MeshLibrary(good, skipped)
+
+
+def describe_skipped(path, library: MeshLibrary) -> str | None:
+    """One line naming the objects a library load left out (the first few, and how many), or None."""
+    if not library.skipped:
+        return None
+    shown = "; ".join(f"{name}: {why}" for name, why in list(library.skipped.items())[:3])
+    more = f" (and {len(library.skipped) - 3} more)" if len(library.skipped) > 3 else ""
+    return f"{path}: {len(library.skipped)} of {len(library) + len(library.skipped)} objects left out, " \
+           f"not simulable: {shown}{more}"
 
 
 def random_mesh_object(rng: np.random.Generator, library_path, material: str | Material | None = None,

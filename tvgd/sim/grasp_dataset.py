@@ -43,7 +43,7 @@ from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..io.lock import build_lock
 from ..parallel import ordered_map, shard_slice
 from ..tactile import FSRModel
-from .assets import load_mesh_library, random_family_mesh_object
+from .assets import describe_skipped, load_mesh_library, random_family_mesh_object
 from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
 from .depth_noise import DepthNoise
@@ -343,7 +343,10 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
     out = Path(out)
     with build_lock(out, shard):                       # one build per folder (and shard) at a time
         if settings.mesh_objects > 0:
-            load_mesh_library(settings.mesh_library)        # a missing or bad library: one error, before any work
+            # a missing or bad library: one error, before any work; objects it cannot use, named once
+            said = describe_skipped(settings.mesh_library, load_mesh_library(settings.mesh_library))
+            if said:
+                log.warning("%s", said)
         indices = list(range(settings.n_scenes))[shard_slice(settings.n_scenes, shard)]
         settings_file = out / "sim_settings.json"
         # the bench's physics version is part of the settings: a folder labelled under other physics is not resumed.
