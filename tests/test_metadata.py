@@ -310,6 +310,9 @@ def test_a_mesh_library_leaves_out_parts_mujoco_cannot_simulate_by_name(tmp_path
     assert list(library) == ["cube"] and set(library.skipped) == set(bad)
     assert "not finite" in library.skipped["nan"] and "not finite" in library.skipped["inf"]
     assert "extent" in library.skipped["flat"] and "extent" in library.skipped["speck"]
+    tilted = (np.array(flat) @ np.array([[1, 0, 0], [0, 0.6, 0.8], [0, -0.8, 0.6]])).tolist()   # flat, not on an axis
+    assert "thick across its thinnest direction" in load_mesh_library(_library(
+        tmp_path, "tilted", {"cube": {"parts": [CUBE]}, "tilted": {"parts": [tilted]}})).skipped["tilted"]
     assert "17 parts, more than the library's max_parts=16" in library.skipped["too_many_parts"]
     assert "1600 vertices" in library.skipped["too_many_vertices"] and "extent" in library.skipped["huge"]
     said = describe_skipped(path, library)

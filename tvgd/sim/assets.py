@@ -81,7 +81,7 @@ def convert_mesh(path, scale: float | None = None, max_parts: int = 16) -> dict:
     approximated = any(abs(p.volume) < 0.95 * p.convex_hull.volume for p in pieces)
     parts = [np.round(p.convex_hull.vertices, 6).tolist() for p in pieces]
     for k, part in enumerate(parts):          # what the loader would refuse is never written
-        why = part_problem(part)
+        why = part_problem(np.asarray(part))
         if why:
             return {"skipped": f"part {k}: {why}"}
     return {"parts": parts, "hull_approximated": bool(approximated), "scale": scale}
@@ -129,11 +129,10 @@ def build_mesh_library(out, source=None, scale: float | None = None, max_parts: 
     return Path(out)
 
 
-# what a library part may be before MuJoCo sees it: a part below these floors is flat or a speck
+# what a library part may be before MuJoCo sees it: a part below the floor is flat or a speck
 # (Qhull fails on it, MuJoCo crashes on a 1e-30 scale); more parts or vertices than this exhaust
 # a scene's arena memory, and MuJoCo then skips the scene
-MIN_PART_EXTENT_M = 1e-4          # 0.1 mm on each axis
-MIN_PART_VOLUME_M3 = 1e-9         # 1 mm^3, the converter's own floor
+MIN_PART_EXTENT_M = 1e-4          # 0.1 mm: on each axis, and across the part's thinnest direction
 MAX_OBJECT_EXTENT_M = 10.0
 MAX_PARTS_LIMIT = 64              # the most a library's max_parts may say
 MAX_PART_VERTICES = 1024          # MuJoCo keeps a hull of at most this many vertices
@@ -148,49 +147,90 @@ class MeshLibrary(dict):
         self.skipped = skipped
 
 
-def part_problem(vertices, max_vertices: int = MAX_PART_VERTICES) -> str | None:
-    """Why a part's vertices cannot be simulated, or None: finite, between 4 and ``max_vertices``
-    vertices, an extent and a hull volume above the floors."""
-    from scipy.spatial import ConvexHull, QhullError
+def _as_vertices(part) -> tuple[np.ndarray | None, str]:
     try:
-        v = np.asarray(vertices, dtype=float)
+        v = np.asarray(part, dtype=float)
     except (TypeError, ValueError):
-        return "not a list of [x, y, z] vertices"
+        return None, "not a list of [x, y, z] vertices"
     if v.ndim != 2 or v.shape[1:] != (3,):
-        return f"not a list of [x, y, z] vertices (shape {v.shape})"
+        return None, f"not a list of [x, y, z] vertices (shape {v.shape})"
+    return v, ""
+
+
+def part_problem(v: np.ndarray, max_vertices: int = MAX_PART_VERTICES) -> str | None:
+    """Why a part's (n, 3) vertices cannot be simulated, or None: finite, 4 to ``max_vertices``
+    vertices, an extent above the floor on each axis and across its thinnest direction (twice the
+    RMS distance of its vertices from their best plane: 0 for a flat part, however it is tilted)."""
     if not 4 <= len(v) <= max_vertices:
         return f"{len(v)} vertices, expected 4 to {max_vertices}"
     if not np.isfinite(v).all():
         return "a vertex is not finite"
-    extent = np.ptp(v, axis=0)
+    with np.errstate(over="ignore"):                           # +-1e308: an infinite extent, refused
+        extent = np.ptp(v, axis=0)
     if extent.min() < MIN_PART_EXTENT_M or extent.max() > MAX_OBJECT_EXTENT_M:
         return (f"extent {np.round(extent, 6).tolist()} m, expected {MIN_PART_EXTENT_M:g} to "
                 f"{MAX_OBJECT_EXTENT_M:g} m on each axis")
-    try:
-        volume = ConvexHull(v).volume
-    except QhullError:
-        volume = 0.0
-    if volume < MIN_PART_VOLUME_M3:
-        return f"hull volume {volume:.3g} m^3, below {MIN_PART_VOLUME_M3:g} (flat)"
+    centred = v - v.mean(axis=0)
+    thickness = 2.0 * float(np.sqrt(max(np.linalg.eigvalsh(centred.T @ centred / len(v))[0], 0.0)))
+    if thickness < MIN_PART_EXTENT_M:
+        return f"{thickness:.3g} m thick across its thinnest direction, below {MIN_PART_EXTENT_M:g} (flat)"
     return None
 
 
-def _object_problem(entry, max_parts: int) -> tuple[tuple | None, str]:
-    """(parts as arrays, "") of a valid library object, else (None, why)."""
-    parts = entry.get("parts") if isinstance(entry, dict) else None
-    if not isinstance(parts, list) or not parts:
-        return None, "'parts' must be a non-empty list of parts"
-    if len(parts) > max_parts:
-        return None, f"{len(parts)} parts, more than the library's max_parts={max_parts}"
-    for k, part in enumerate(parts):
-        why = part_problem(part)
-        if why:
-            return None, f"part {k}: {why}"
-    arrays = tuple(np.asarray(p, dtype=float) for p in parts)
+def _clearly_fine(arrays: list[np.ndarray]) -> np.ndarray:
+    """Which parts pass ``part_problem``'s geometric tests with a 10% margin, all at once (a
+    library holds thousands of parts: one at a time, the checks would cost more than the JSON).
+    A part not clearly fine is judged by ``part_problem`` itself."""
+    if not arrays:
+        return np.zeros(0, bool)
+    n = np.array([len(a) for a in arrays])
+    start = np.concatenate([[0], np.cumsum(n)[:-1]])
     every = np.concatenate(arrays)
-    if np.ptp(every, axis=0).max() > MAX_OBJECT_EXTENT_M:
-        return None, f"larger than {MAX_OBJECT_EXTENT_M:g} m"
-    return arrays, ""
+    finite = np.logical_and.reduceat(np.isfinite(every).all(axis=1), start)
+    every = np.where(np.isfinite(every), every, 0.0)
+    with np.errstate(over="ignore", invalid="ignore"):       # a 1e300 vertex: not fine, judged below
+        extent = np.maximum.reduceat(every, start) - np.minimum.reduceat(every, start)
+        centred = every - np.repeat(np.add.reduceat(every, start) / n[:, None], n, axis=0)
+        scatter = np.add.reduceat(centred[:, :, None] * centred[:, None, :], start) / n[:, None, None]
+        scatter = np.where(np.isfinite(scatter), scatter, 0.0)
+        thickness = 2.0 * np.sqrt(np.clip(np.linalg.eigvalsh(scatter)[:, 0], 0.0, None))
+    floor, ceiling = 1.1 * MIN_PART_EXTENT_M, MAX_OBJECT_EXTENT_M / 1.1
+    return (finite & (n >= 4) & (n <= MAX_PART_VERTICES) & (extent.min(axis=1) >= floor)
+            & (extent.max(axis=1) <= ceiling) & (thickness >= floor))
+
+
+def _checked_objects(objects: dict, max_parts: int) -> tuple[dict, dict]:
+    """(name -> parts as arrays, name -> why not) over a library's objects."""
+    good, skipped, candidates = {}, {}, {}
+    for name, entry in objects.items():
+        parts = entry.get("parts") if isinstance(entry, dict) else None
+        if not isinstance(parts, list) or not parts:
+            skipped[name] = "'parts' must be a non-empty list of parts"
+        elif len(parts) > max_parts:
+            skipped[name] = f"{len(parts)} parts, more than the library's max_parts={max_parts}"
+        else:
+            arrays = []
+            for k, part in enumerate(parts):
+                v, why = _as_vertices(part)
+                if why:
+                    skipped[name] = f"part {k}: {why}"
+                    break
+                arrays.append(v)
+            else:
+                candidates[name] = arrays
+    flat = [a for arrays in candidates.values() for a in arrays]
+    fine = iter(_clearly_fine(flat))
+    for name, arrays in candidates.items():
+        clear = [next(fine) for _ in arrays]
+        whys = [None if ok else part_problem(v) for ok, v in zip(clear, arrays)]
+        bad = next(((k, why) for k, why in enumerate(whys) if why), None)
+        if bad:
+            skipped[name] = f"part {bad[0]}: {bad[1]}"
+        elif np.ptp(np.concatenate(arrays), axis=0).max() > MAX_OBJECT_EXTENT_M:
+            skipped[name] = f"larger than {MAX_OBJECT_EXTENT_M:g} m"
+        else:
+            good[name] = tuple(arrays)
+    return good, {name: skipped[name] for name in objects if name in skipped}
 
 
 @functools.lru_cache(maxsize=4)
@@ -214,13 +254,7 @@ def load_mesh_library(path) -> MeshLibrary:
     if isinstance(max_parts, bool) or not isinstance(max_parts, int) or not 1 <= max_parts <= MAX_PARTS_LIMIT:
         raise DataFormatError(path, f"field 'max_parts' must be an integer from 1 to {MAX_PARTS_LIMIT}, "
                                     f"got {max_parts!r}")
-    good, skipped = {}, {}
-    for name, entry in objects.items():
-        arrays, why = _object_problem(entry, max_parts)
-        if arrays is None:
-            skipped[name] = why
-        else:
-            good[name] = arrays
+    good, skipped = _checked_objects(objects, max_parts)
     if not good:
         first = next(iter(skipped.items()))
         raise DataFormatError(path, f"none of its {len(skipped)} objects can be simulated (e.g. {first[0]!r}: "
