@@ -352,3 +352,73 @@ def test_random_edits_of_a_mesh_library_read_exactly_or_are_left_out_by_name(tmp
         else:
             assert library.skipped["edited"].startswith("part 0: ")
     check()
+
+
+# ---- the patch VAE's config, in a .safetensors file and inside a height corrector -----------------
+
+@pytest.fixture(scope="module")
+def tiny_corrector(tmp_path_factory):
+    from tvgd.height.corrector import encode, make_height_corrector, save_height_corrector
+    from tvgd.height.regression import make_regressor
+    from tvgd.models.patch_vae import PatchVAE
+    rng = np.random.default_rng(0)
+    vae = PatchVAE(channels=7, size=8, latent=3, width=4).eval()
+    patches = rng.normal(size=(12, 7, 8, 8)).astype(np.float32)
+    target = rng.normal(0, 0.01, 12)
+    regressor = make_regressor("linear", inner_folds=2).fit(encode(vae, patches), 100.0 * target).best_estimator_
+    corrector = make_height_corrector(vae, regressor).fit(patches, target)
+    return save_height_corrector(corrector, tmp_path_factory.mktemp("c") / "corrector.skops"), corrector, patches
+
+
+@pytest.mark.parametrize("edit,message", [
+    (dict(width=200000), r"encode.vae_config.width: input should be less than or equal to 4096, got 200000"),
+    (dict(width=4096, size=512), r"encode.vae_config .* describes a VAE of [\d,]+ parameters, more than 50,000,000"),
+    (dict(size=12), r"encode.vae_config.size: input should be a multiple of 8, got 12"),
+    (dict(latent=True), r"encode.vae_config.latent: input should be a valid integer, got True"),
+    (dict(latent="3"), r"encode.vae_config.latent: input should be a valid integer, got '3'"),
+    (dict(width=5), r"the encoder's arrays do not fit its encode.vae_config"),
+    (dict(extra=1), r"encode.vae_config.extra: extra inputs are not permitted")])
+def test_a_height_corrector_with_a_bad_embedded_vae_is_refused_on_load(tiny_corrector, tmp_path, edit, message):
+    import copy
+    from tvgd.errors import DataFormatError
+    from tvgd.height.corrector import load_height_corrector, save_height_corrector
+    path, corrector, patches = tiny_corrector
+    np.testing.assert_array_equal(load_height_corrector(path).predict(patches), corrector.predict(patches))
+    bad = copy.deepcopy(corrector)
+    bad.steps[0][1].vae_config = {**bad.steps[0][1].vae_config, **edit}
+    with pytest.raises(DataFormatError, match=message):
+        load_height_corrector(save_height_corrector(bad, tmp_path / "bad.skops"))
+
+
+def test_a_height_corrector_with_bad_embedded_arrays_is_refused_on_load(tiny_corrector, tmp_path):
+    import copy
+    from tvgd.errors import DataFormatError
+    from tvgd.height.corrector import load_height_corrector, save_height_corrector
+    _, corrector, _ = tiny_corrector
+    bad = copy.deepcopy(corrector)
+    state = bad.steps[0][1].vae_state
+    state[next(iter(state))] = np.full_like(state[next(iter(state))], np.nan)
+    with pytest.raises(DataFormatError, match=r"encode.vae_state entries .* hold NaN or infinity"):
+        load_height_corrector(save_height_corrector(bad, tmp_path / "nan.skops"))
+
+
+def test_random_edits_of_a_patch_vae_config_read_exactly_or_are_refused():
+    from hypothesis import given, settings, strategies as st
+    from tvgd.errors import DataFormatError
+    from tvgd.models.patch_vae import checked_vae_shapes
+    valid = {"channels": 7, "size": 32, "latent": 16, "width": 32}
+
+    @settings(max_examples=80, deadline=None)
+    @given(key=st.sampled_from(sorted(valid) + ["other"]),
+           value=st.one_of(st.integers(-10, 10**7), st.floats(allow_nan=True), st.booleans(), st.text(max_size=3),
+                           st.none(), st.lists(st.integers(), max_size=2)))
+    def check(key, value):
+        config = {**valid, key: value}
+        try:
+            shapes = checked_vae_shapes(config, "vae.safetensors", "patch_vae")
+        except DataFormatError as e:
+            assert str(e).startswith("vae.safetensors: patch_vae") and "\n" not in str(e)
+            return
+        assert key != "other" and isinstance(value, int) and not isinstance(value, bool)
+        assert shapes["mean.weight"][0] == config["latent"]
+    check()

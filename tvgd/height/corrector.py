@@ -18,7 +18,7 @@ import torch
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.pipeline import Pipeline
 
-from ..errors import SettingsError
+from ..errors import DataFormatError, SettingsError
 from ..io.sklearn_models import load_sklearn_model, save_sklearn_model
 from ..models.patch_vae import PatchVAE
 from .regression import TRUSTED_TYPES, in_metres
@@ -88,5 +88,30 @@ def save_height_corrector(corrector: Pipeline, path):
 
 def load_height_corrector(path) -> Pipeline:
     """A corrector saved by ``save_height_corrector``; refused if it names any type outside
-    ``CORRECTOR_TRUSTED_TYPES``."""
-    return load_sklearn_model(path, CORRECTOR_TRUSTED_TYPES)
+    ``CORRECTOR_TRUSTED_TYPES``, or if its encoder's embedded VAE (config and arrays) is not one
+    that can be built: checked on load, before ``predict`` would allocate the network."""
+    corrector = load_sklearn_model(path, CORRECTOR_TRUSTED_TYPES)
+    steps = corrector.steps if isinstance(corrector, Pipeline) else []
+    for name, step in steps:
+        if isinstance(step, PatchEncoder):
+            _check_encoder(step, path, f"{name}.vae_config")
+    return corrector
+
+
+def _check_encoder(encoder: PatchEncoder, path, field: str) -> None:
+    from ..models.checkpoints import shape_mismatch
+    from ..models.patch_vae import checked_vae_shapes
+    want = checked_vae_shapes(encoder.vae_config, path, field)
+    state = encoder.vae_state
+    if not isinstance(state, dict):
+        raise DataFormatError(path, f"{field[:-len('config')]}state must map tensor names to arrays, "
+                                    f"got {type(state).__name__}")
+    not_arrays = [k for k, v in state.items() if not isinstance(v, np.ndarray) or v.dtype.kind not in "fiu"]
+    if not_arrays:
+        raise DataFormatError(path, f"{field[:-len('config')]}state entries {not_arrays[:3]} are not numeric arrays")
+    mismatch = shape_mismatch(want, {k: v.shape for k, v in state.items()})
+    if mismatch:
+        raise DataFormatError(path, f"the encoder's arrays do not fit its {field} {encoder.vae_config} ({mismatch})")
+    not_finite = [k for k, v in state.items() if not np.isfinite(v).all()]
+    if not_finite:
+        raise DataFormatError(path, f"{field[:-len('config')]}state entries {not_finite[:3]} hold NaN or infinity")

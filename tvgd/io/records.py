@@ -5,6 +5,8 @@ the field, the value and what was expected (``DataFormatError``).
 
 - ``TrainingRecord``: a grasp checkpoint's ``training_data`` (``tvgd.pipelines.provenance``):
   the dataset, its simulation, the training split's label forces and the ``fixed95`` force.
+- ``PatchVAEConfig``: the patch VAE's architecture, in a ``.safetensors`` file's metadata and
+  inside a height corrector (``.skops``); the network it describes is also bounded in size.
 """
 
 from __future__ import annotations
@@ -85,6 +87,15 @@ class TrainingRecord(_Record):
     train_images: Count
     label_force_n: LabelForceRecord
     fixed95_force_n: Force | None = None
+
+
+class PatchVAEConfig(_Record):
+    """``tvgd.models.patch_vae.PatchVAE``'s constructor arguments."""
+
+    channels: Annotated[int, Field(strict=True, ge=1, le=64)]
+    size: Annotated[int, Field(strict=True, ge=8, le=512, multiple_of=8)]      # pixels
+    latent: Annotated[int, Field(strict=True, ge=1, le=4096)]
+    width: Annotated[int, Field(strict=True, ge=1, le=4096)]
 
 
 def _where(loc) -> str:

@@ -8,6 +8,7 @@ mirror image back up. The latent mean is the grasp's representation for the heig
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import torch
@@ -73,6 +74,26 @@ def patch_vae_training_data(path) -> dict | None:
     return json.loads(meta["training_data"]) if "training_data" in meta else None
 
 
+# the largest VAE a file may describe: the paper's is about 0.2 M parameters
+MAX_VAE_PARAMETERS = 50_000_000
+
+
+def checked_vae_shapes(config, path, field: str) -> dict:
+    """The tensor shapes of the VAE ``config`` (read from ``path`` under ``field``) describes,
+    after its schema (``tvgd.io.records.PatchVAEConfig``) and its size are checked: built on the
+    ``meta`` device, so nothing is allocated; a ``DataFormatError`` naming the field otherwise."""
+    from ..io.errors import DataFormatError
+    from ..io.records import PatchVAEConfig, checked_record
+    config = checked_record(PatchVAEConfig, config, path, field).model_dump()
+    with torch.device("meta"):
+        shapes = {k: tuple(v.shape) for k, v in PatchVAE(**config).state_dict().items()}
+    n = sum(math.prod(s) for s in shapes.values())
+    if n > MAX_VAE_PARAMETERS:
+        raise DataFormatError(path, f"{field} {config} describes a VAE of {n:,} parameters, more than "
+                                    f"{MAX_VAE_PARAMETERS:,}: not built")
+    return shapes
+
+
 def load_patch_vae(path) -> PatchVAE:
     """A VAE saved by ``save_patch_vae`` (tensors and integers only: nothing in the file runs).
 
@@ -98,16 +119,7 @@ def load_patch_vae(path) -> PatchVAE:
         config = json.loads(meta["patch_vae"])
     except json.JSONDecodeError as e:
         raise DataFormatError(path, f"patch_vae metadata is not valid JSON ({e})") from None
-    keys = ("channels", "size", "latent", "width")
-    if not isinstance(config, dict) or set(config) != set(keys) or \
-            not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in config.values()):
-        raise DataFormatError(path, f"patch_vae metadata must hold the positive integers channels, size, latent, "
-                                    f"width; got {config}")
-    try:
-        with torch.device("meta"):
-            want = {k: tuple(v.shape) for k, v in PatchVAE(**config).state_dict().items()}
-    except ValueError as e:
-        raise DataFormatError(path, f"patch_vae metadata {config}: {e}") from None
+    want = checked_vae_shapes(config, path, "patch_vae")
     mismatch = shape_mismatch(want, shapes)
     if mismatch:
         raise DataFormatError(path, f"the stored tensors do not fit the patch_vae metadata {config} ({mismatch})")
