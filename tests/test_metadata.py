@@ -422,3 +422,41 @@ def test_random_edits_of_a_patch_vae_config_read_exactly_or_are_refused():
         assert key != "other" and isinstance(value, int) and not isinstance(value, bool)
         assert shapes["mean.weight"][0] == config["latent"]
     check()
+
+
+@pytest.mark.parametrize("simulation,message", [
+    ({"appearance": {"enabled": "no"}}, r"simulation.appearance_enabled: input should be a valid boolean, got 'no'"),
+    ({"safety_factor": float("nan")}, r"simulation.safety_factor: input should be a finite number"),
+    ({"stream": "elsewhere"}, r"simulation.stream: input should be"),
+    ({"exclude_families": "felt"}, r"simulation.exclude_families"),
+    ("[1, 2]", r"attribute 'simulation' must be the JSON object of sim_settings.json"),
+    ("{not json", r"attribute 'simulation' is not the JSON of a simulated source's settings")])
+def test_a_datasets_simulation_record_goes_through_the_schema_not_bool(tmp_path, simulation, message):
+    import h5py
+    from tvgd.datasets.hdf5 import FORMAT, FORMAT_VERSION
+    from tvgd.errors import DataFormatError
+    from tvgd.pipelines.provenance import simulation_record
+    path = tmp_path / "d.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs.update(format=FORMAT, version=FORMAT_VERSION)
+        f.attrs["simulation"] = simulation if isinstance(simulation, str) else json.dumps(simulation)
+    with pytest.raises(DataFormatError, match=message) as e:
+        simulation_record(path)
+    assert str(e.value).startswith(f"{path}: ") and "\n" not in str(e.value)
+    with h5py.File(path, "a") as f:
+        f.attrs["simulation"] = json.dumps({"appearance": {"enabled": True}, "seed": 3, "stream": "train"})
+    record = simulation_record(path)
+    assert record["appearance_enabled"] is True and record["seed"] == 3 and "metal" in record["families"]
+
+
+@pytest.mark.parametrize("text,message", [("{damaged", r"sim_settings.json: not JSON"),
+                                          ("[1]", r"sim_settings.json: must be a JSON object of settings, got list"),
+                                          ('{"seed": 99}', r"sim_settings.json: this folder was built with other")])
+def test_a_damaged_or_other_sim_settings_file_is_refused_before_any_scene(tmp_path, text, message):
+    from tvgd.errors import DataFormatError
+    from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
+    (tmp_path / "sim").mkdir()
+    (tmp_path / "sim" / "sim_settings.json").write_text(text)
+    with pytest.raises(DataFormatError, match=message):
+        build_sim_grasp_dataset(tmp_path / "sim", SimDatasetSettings(n_scenes=1), workers=1, progress=False)
+    assert sorted(p.name for p in (tmp_path / "sim").iterdir()) == ["sim_settings.json"]

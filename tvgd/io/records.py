@@ -76,7 +76,7 @@ class LabelForceRecord(_Record):
     grasps: Count
     median: Force | None = None
     median_by_family: Annotated[dict[Family, Force], Field(max_length=MAX_FAMILIES)] | None = None
-    learnability_r2: _number(-1e3, 1.0) | None = None
+    learnability_r2: _number(-1e9, 1.0) | None = None          # a cross-validated R^2: any negative value
 
 
 class TrainingRecord(_Record):

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets.hdf5 import label_forces, open_grasp_file
+from ..errors import DataFormatError
+from ..io.records import SimulationRecord, checked_record, checked_training_record
 from ..sim.grasp_dataset import training_families
 from ..tactile import FSRModel
 
@@ -34,12 +36,25 @@ def simulation_record(path) -> dict | None:
         text = f.attrs.get("simulation")
     if text is None:
         return None
-    s = json.loads(text)
+    try:
+        s = json.loads(text)
+    except (TypeError, json.JSONDecodeError) as e:
+        raise DataFormatError(path, f"attribute 'simulation' is not the JSON of a simulated source's settings ({e})") \
+            from None
+    appearance = s.get("appearance", {}) if isinstance(s, dict) else None
+    if not isinstance(appearance, dict):
+        raise DataFormatError(path, f"attribute 'simulation' must be the JSON object of sim_settings.json, got {text[:60]!r}")
     excluded = s.get("exclude_families", [])
-    return {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
-            "families": training_families(excluded), "exclude_families": list(excluded),
-            "safety_factor": s.get("safety_factor"), "appearance_enabled": bool(s.get("appearance", {}).get("enabled")),
-            "dataset_version": s.get("dataset_version"), "depth_noise": s.get("depth_noise")}
+    try:
+        families = training_families(excluded)
+    except (TypeError, ValueError) as e:
+        raise DataFormatError(path, f"attribute 'simulation': exclude_families {excluded!r}: {e}") from None
+    record = {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
+              "families": families, "exclude_families": list(excluded),
+              "safety_factor": s.get("safety_factor"), "appearance_enabled": appearance.get("enabled", False),
+              "dataset_version": s.get("dataset_version"), "depth_noise": s.get("depth_noise")}
+    # the schema, not bool(): "no" is refused, never read as True
+    return checked_record(SimulationRecord, record, path, "simulation").model_dump(exclude_unset=True)
 
 
 def training_scene_records(path, train_images) -> list[dict] | None:
@@ -80,8 +95,8 @@ def training_record(path, train_images, fsr: FSRModel) -> dict:
     seed stream and safety factor (None for real images), the training split's label forces (their
     median overall and per material family) and the ``fixed95`` force computed from them."""
     labels = label_forces(path, train_images, fsr)
-    return {"data": str(path), "simulation": simulation_record(path), "train_images": int(len(train_images)),
+    return checked_training_record({"data": str(path), "simulation": simulation_record(path), "train_images": int(len(train_images)),
             "label_force_n": {"grasps": int(len(labels)),
                               "median": float(np.median(labels)) if len(labels) else None,
                               **training_label_facts(path, train_images)},
-            "fixed95_force_n": fixed_force(labels)}
+            "fixed95_force_n": fixed_force(labels)}, path)       # what a checkpoint will be checked against

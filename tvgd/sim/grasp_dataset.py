@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..grasp import GraspRectangles, angle_difference, wrap_angle
+from ..io._text import read_utf8
 from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, SettingsError, check_settings
@@ -356,7 +357,14 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
         if settings_file.is_file():
             # a setting added since the folder was built has its default there: new settings default to the old behaviour
             defaults = json.loads(json.dumps(asdict(SimDatasetSettings()), default=list))
-            before = {**defaults, **json.loads(settings_file.read_text())}
+            try:
+                held = json.loads(read_utf8(settings_file))
+            except json.JSONDecodeError as e:
+                raise DataFormatError(settings_file, f"not JSON ({e}): a damaged settings file; use a new folder, "
+                                                     "or write it again with the settings the folder was built with") from None
+            if not isinstance(held, dict):
+                raise DataFormatError(settings_file, f"must be a JSON object of settings, got {type(held).__name__}")
+            before = {**defaults, **held}
             if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
                 raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
                                                      "or the same settings (any n_scenes) to resume or grow it")
