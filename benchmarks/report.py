@@ -28,6 +28,8 @@ import re
 import sys
 from pathlib import Path
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 README = HERE / "README.md"
@@ -47,11 +49,34 @@ def render(result: dict, table: str) -> str:
             f"{result['tables'][table].strip()}\n")
 
 
+class ResultsFile(BaseModel):
+    """What ``_machine.save_results`` writes: the tables of one run and where they came from."""
+    model_config = ConfigDict(extra="forbid", strict=True)
+    name: str = Field(pattern=NAME.pattern)
+    date: str = Field(pattern=r"\d{4}-\d{2}-\d{2}")
+    machine: str = Field(max_length=1000)
+    command: str = Field(max_length=20000)
+    tables: dict[str, str] = Field(max_length=1000)
+
+
 def load_results(results_dir: Path, name: str) -> dict:
+    """``results_dir/NAME.json``, checked against ``ResultsFile`` (a damaged or edited file is one
+    line naming it and the field: ``FileNotFoundError`` when it is missing, ``KeyError`` otherwise,
+    as ``check`` reports both)."""
     path = results_dir / f"{name}.json"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no results file; run what produces it, then `report.py record`")
-    return json.loads(path.read_text())
+    try:
+        result = ResultsFile.model_validate(json.loads(path.read_text()))
+    except json.JSONDecodeError as e:
+        raise KeyError(f"{path}: not JSON ({e})") from None
+    except ValidationError as e:
+        err = e.errors(include_url=False)[0]
+        where = ".".join(map(str, err["loc"])) or "the file"
+        raise KeyError(f"{path}: {where}: {err['msg']}") from None
+    if result.name != name:
+        raise KeyError(f"{path}: field name is {result.name!r}, not the file's own name {name!r}")
+    return result.model_dump()
 
 
 def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
@@ -64,7 +89,7 @@ def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
         try:
             expected = render(load_results(results_dir, name), table)
         except (FileNotFoundError, KeyError) as e:
-            problems.append(f"{readme.name}:{line}: {e}")
+            problems.append(f"{readme.name}:{line}: {e.args[0] if e.args else e}")
             continue
         if quoted.strip() != expected.strip():
             ours, theirs = quoted.strip().splitlines(), expected.strip().splitlines()

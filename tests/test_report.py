@@ -77,3 +77,18 @@ def test_record_writes_only_a_plain_name_into_the_results_folder_never_into_a_ru
     assert r.returncode == 2 and "never written into a run folder" in r.stderr
     assert (run / "metrics.json").read_text() == '{"kept": 1}'
     assert not list(tmp_path.rglob("escape.json")) and not (tmp_path / "results").exists()
+
+
+def test_a_damaged_or_edited_results_file_is_one_line_naming_it_and_the_field(tmp_path):
+    readme, results = setup(tmp_path)
+    good = json.loads((results / "study.json").read_text())
+    for edit, message in [({"tables": {"cv": 3}}, "study.json: tables.cv: Input should be a valid string"),
+                          ({"date": "yesterday"}, "study.json: date: String should match pattern"),
+                          ({"name": "other"}, "study.json: field name is 'other', not the file's own name 'study'"),
+                          ({"extra": 1}, "study.json: extra: Extra inputs are not permitted")]:
+        (results / "study.json").write_text(json.dumps({**good, **edit}))
+        r = report("--check", "--readme", readme, "--results", results)
+        assert r.returncode == 1 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    (results / "study.json").write_text("{cut")
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "study.json: not JSON" in r.stderr and "Traceback" not in r.stderr
