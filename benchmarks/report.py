@@ -16,6 +16,15 @@ sits between two markers, and ``--check`` compares it with the results file, lin
     | the table, exactly as the run wrote it |
     <!-- end results -->
 
+A single figure in prose or in a summary table is quoted from a cell of a results table: the
+row is named by its first cells (joined by `` / `` where the first cell alone is not unique), the
+column by its header, and ``--check`` compares the text between the markers with that cell:
+
+    <!-- cell NAME TABLE | ROW | COLUMN -->0.86<!-- /cell -->
+
+``--check`` reads ``benchmarks/README.md``, the repository's ``README.md`` and ``docs/*.md``
+(``--readme`` names other files instead).
+
 Nothing here runs a benchmark: ``--write`` only copies tables from results that exist, so a
 figure changes in the README only when somebody ran what produced it.
 """
@@ -33,7 +42,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 README = HERE / "README.md"
+DOCUMENTS = [README, HERE.parent / "README.md", *sorted((HERE.parent / "docs").glob("*.md"))]
 BLOCK = re.compile(r"<!-- results (\S+) (\S+) -->\n(.*?)<!-- end results -->", re.S)
+CELL = re.compile(r"<!-- cell (\S+) (\S+) \| (.+?) \| (.+?) -->(.*?)<!-- /cell -->", re.S)
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")     # a plain file name: no folder, no ".."
 
 
@@ -79,10 +90,44 @@ def load_results(results_dir: Path, name: str) -> dict:
     return result.model_dump()
 
 
-def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
-    """Every quoted table that differs from its results file (or lacks one), as messages."""
+def table_cell(result: dict, table: str, row: str, column: str) -> str:
+    """The text of one cell of a results table (the Markdown table in it, after any caption)."""
+    if table not in result["tables"]:
+        raise KeyError(f"results {result['name']!r} have no table {table!r} (they have {sorted(result['tables'])})")
+    lines = [ln.strip() for ln in result["tables"][table].splitlines() if ln.strip().startswith("|")]
+    split = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
+    if len(split) < 3:
+        raise KeyError(f"results {result['name']!r}/{table} hold no Markdown table")
+    header, rows = split[0], split[2:]
+    if column not in header:
+        raise KeyError(f"results {result['name']!r}/{table} have no column {column!r} (they have {header})")
+    keys = row.split(" / ")
+    found = [r for r in rows if r[:len(keys)] == keys]
+    if len(found) != 1:
+        raise KeyError(f"results {result['name']!r}/{table}: {len(found)} rows start with {keys} (one expected)")
+    return found[0][header.index(column)]
+
+
+def _check_cells(readme: Path, text: str, results_dir: Path) -> list[str]:
     problems = []
+    for m in CELL.finditer(text):
+        name, table, row, column, quoted = m.groups()
+        line = text[:m.start()].count("\n") + 1
+        try:
+            expected = table_cell(load_results(results_dir, name), table, row, column)
+        except (FileNotFoundError, KeyError) as e:
+            problems.append(f"{readme.name}:{line}: {e.args[0] if e.args else e}")
+            continue
+        if quoted.strip() != expected:
+            problems.append(f"{readme.name}:{line}: {name}/{table} [{row} | {column}] differs from "
+                            f"{results_dir.name}/{name}.json\n  quoted:  {quoted.strip()}\n  results: {expected}")
+    return problems
+
+
+def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
+    """Every quoted table or cell that differs from its results file (or lacks one), as messages."""
     text = readme.read_text()
+    problems = _check_cells(readme, text, results_dir)
     for m in BLOCK.finditer(text):
         name, table, quoted = m.groups()
         line = text[:m.start()].count("\n") + 1
@@ -112,6 +157,14 @@ def write(readme: Path = README, results_dir: Path = RESULTS) -> int:
         changed += quoted.strip() != new.strip()
         return f"<!-- results {name} {table} -->\n{new}<!-- end results -->"
     out = BLOCK.sub(replace, text)
+
+    def replace_cell(m):
+        nonlocal changed
+        name, table, row, column, quoted = m.groups()
+        new = table_cell(load_results(results_dir, name), table, row, column)
+        changed += quoted.strip() != new
+        return f"<!-- cell {name} {table} | {row} | {column} -->{new}<!-- /cell -->"
+    out = CELL.sub(replace_cell, out)
     if changed:
         tmp = readme.with_suffix(".md.tmp")
         tmp.write_text(out)
@@ -154,7 +207,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="fail when a quoted table differs from its results")
     ap.add_argument("--write", action="store_true", help="rewrite the quoted tables from the results files")
-    ap.add_argument("--readme", type=Path, default=README)
+    ap.add_argument("--readme", type=Path, action="append",
+                    help="a document to check (repeatable); default: benchmarks/README.md, README.md, docs/*.md")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--command", help="with record: the command, when the run directory has no Hydra overrides")
     ap.add_argument("action", nargs="*", help="record NAME RUN_DIR")
@@ -168,13 +222,15 @@ def main(argv=None) -> int:
             print(f"report.py record: {e}", file=sys.stderr)
             return 2
         return 0
+    documents = a.readme or [d for d in DOCUMENTS if d.is_file()]
     if a.write:
-        print(f"{write(a.readme, a.results)} quoted tables rewritten")
-    problems = check(a.readme, a.results)
+        print(f"{sum(write(d, a.results) for d in documents)} quoted tables and cells rewritten")
+    problems = [p for d in documents for p in check(d, a.results)]
     for p in problems:
         print(p, file=sys.stderr)
-    quoted = len(BLOCK.findall(a.readme.read_text()))
-    print(f"{quoted} quoted tables, {len(problems)} differ from their results")
+    texts = [d.read_text() for d in documents]
+    quoted = sum(len(BLOCK.findall(t)) + len(CELL.findall(t)) for t in texts)
+    print(f"{quoted} quoted tables and cells in {len(documents)} documents, {len(problems)} differ from their results")
     return 1 if problems and (a.check or a.write) else 0
 
 

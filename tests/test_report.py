@@ -92,3 +92,25 @@ def test_a_damaged_or_edited_results_file_is_one_line_naming_it_and_the_field(tm
     (results / "study.json").write_text("{cut")
     r = report("--check", "--readme", readme, "--results", results)
     assert r.returncode == 1 and "study.json: not JSON" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_quoted_cell_is_checked_in_the_readme_and_in_a_docs_page(tmp_path):
+    readme, results = setup(tmp_path)
+    readme.write_text("The ensemble scores <!-- cell study cv | lr | accuracy (%) -->74.3<!-- /cell --> %.\n")
+    page = tmp_path / "docs" / "stability.md"
+    page.parent.mkdir()
+    page.write_text("# Stability\n\n| model | ours |\n|---|---|\n"
+                    "| lr | <!-- cell study cv | lr | accuracy (%) -->74.3<!-- /cell --> |\n")
+    r = report("--check", "--readme", readme, "--readme", page, "--results", results)
+    assert r.returncode == 0 and "2 quoted tables and cells in 2 documents, 0 differ" in r.stdout, r.stderr
+    for stale in (readme, page):
+        good = stale.read_text()
+        stale.write_text(good.replace("-->74.3<", "-->75.0<"))
+        r = report("--check", "--readme", readme, "--readme", page, "--results", results)
+        assert r.returncode == 1 and f"{stale.name}:" in r.stderr and "quoted:  75.0" in r.stderr \
+            and "results: 74.3" in r.stderr, r.stderr
+        assert report("--write", "--readme", stale, "--results", results).returncode == 0
+        assert stale.read_text() == good
+    readme.write_text("<!-- cell study cv | svc | accuracy (%) -->1<!-- /cell -->\n")
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "0 rows start with ['svc']" in r.stderr
