@@ -99,11 +99,11 @@ _DELETE = object()
     (("simulation",), "train", "training_data.simulation: input should be a valid dictionary"),
     (("simulation", "families"), _DELETE, "training_data.simulation.families: field required, got nothing"),
     (("simulation", "families"), ["felt"] * 65, "training_data.simulation.families: list should have at most 64 items"),
-    (("simulation", "stream"), "FORCE_TEST", "training_data.simulation.stream: input should be 'train' or 'force_test'"),
+    (("simulation", "stream"), "FORCE TEST", "training_data.simulation.stream: string should match pattern"),
     (("simulation", "depth_noise", "bogus"), 1.0, "training_data.simulation.depth_noise.bogus: extra inputs are not permitted"),
     (("simulation", "appearance_enabled"), "no", "training_data.simulation.appearance_enabled: input should be a valid boolean"),
     (("label_force_n", "median"), 0.0, "training_data.label_force_n.median: input should be greater than 0"),
-    (("label_force_n", "median_by_family", "plutonium"), 1.0, "training_data.label_force_n.median_by_family.plutonium"),
+    (("label_force_n", "median_by_family", "Plutonium!"), 1.0, "training_data.label_force_n.median_by_family.Plutonium!"),
 ])
 def test_a_bad_training_record_is_refused_in_one_line_naming_the_field(path, value, expected):
     from tvgd.errors import DataFormatError
@@ -182,6 +182,21 @@ def test_a_checkpoint_with_a_bad_record_is_refused_on_load_before_the_force_expe
     torch.save(ckpt, bad)
     with pytest.raises(DataFormatError, match=r"bad.ckpt: training_data.fixed95_force_n: input should be a finite"):
         experiment.run_force_experiment(bad, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
+    # names of the right form that the bench does not know: refused by the experiment, naming the field
+    for path, value, field in [(("simulation", "stream"), "force_tst", "simulation.stream"),
+                               (("simulation", "families"), ["felt", "plutonium"], "simulation.families"),
+                               (("label_force_n", "median_by_family"), {"plutonium": 1.0},
+                                "label_force_n.median_by_family")]:
+        ckpt = torch.load(tiny_force_checkpoint, weights_only=True)
+        node = ckpt["hyper_parameters"]["training_data"]
+        node["simulation"] = node.get("simulation") or {"stream": "train", "families": ["felt"]}
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+        torch.save(ckpt, bad)
+        with pytest.raises(DataFormatError, match=rf"bad.ckpt: training_data.{field}: unknown name\(s\)"):
+            experiment.run_force_experiment(bad, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
 
 
@@ -427,8 +442,9 @@ def test_random_edits_of_a_patch_vae_config_read_exactly_or_are_refused():
 @pytest.mark.parametrize("simulation,message", [
     ({"appearance": {"enabled": "no"}}, r"simulation.appearance_enabled: input should be a valid boolean, got 'no'"),
     ({"safety_factor": float("nan")}, r"simulation.safety_factor: input should be a finite number"),
-    ({"stream": "elsewhere"}, r"simulation.stream: input should be"),
-    ({"exclude_families": "felt"}, r"simulation.exclude_families"),
+    ({"stream": "elsewhere"}, r"simulation.stream: unknown name\(s\) \['elsewhere'\]"),
+    ({"exclude_families": "felt"}, r"simulation.exclude_families: must be a list of family names"),
+    ({"exclude_families": ["plutonium"]}, r"simulation.exclude_families: unknown name\(s\)"),
     ("[1, 2]", r"attribute 'simulation' must be the JSON object of sim_settings.json"),
     ("{not json", r"attribute 'simulation' is not the JSON of a simulated source's settings")])
 def test_a_datasets_simulation_record_goes_through_the_schema_not_bool(tmp_path, simulation, message):

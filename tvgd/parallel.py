@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 
 from .io.atomic import atomic_path, remove_stale_temporaries
 from .io.errors import DataFormatError, SettingsError
-from .io.lock import build_lock
+from .io.lock import build_lock, parse_shard
 
 log = logging.getLogger(__name__)
 _watching = False
@@ -147,12 +147,10 @@ def _connect(client_cls, where, address):
 
 def shard_slice(n: int, shard: str | None) -> slice:
     """``"i/n"``: the i-th of n contiguous parts (0-based), for builds spread over machines."""
-    if shard is None:
+    parts = parse_shard(shard)
+    if parts is None:
         return slice(0, n)
-    m = re.fullmatch(r"(\d+)/(\d+)", str(shard))
-    if not m or not 0 <= int(m.group(1)) < int(m.group(2)):
-        raise SettingsError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
-    i, k = int(m.group(1)), int(m.group(2))
+    i, k = parts
     return slice(i * n // k, (i + 1) * n // k)
 
 

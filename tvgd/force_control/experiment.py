@@ -55,7 +55,7 @@ from ..sim.appearance import AppearanceRandomisation, draw_exposure, expose, jit
 from ..sim.bench import Bench, BenchConfig, Scene
 from ..sim.episodes import WorldGrasp, held, kept, minimal_holding_force, run_grasp
 from ..sim.grasp_dataset import SimDatasetSettings
-from ..sim.families import FAMILIES, FORCE_TEST_OBJECTS, SEED_STREAMS, family_object
+from ..sim.families import FAMILIES, FORCE_TEST_OBJECTS, SEED_STREAMS, check_record_names, family_object
 from ..sim.render import process_renderer
 from ..sim.scenes import place_objects
 from .figures import force_figure, tradeoff_figure
@@ -456,6 +456,7 @@ def checkpoint_facts(ckpt_path: str, settings: ForceExperimentSettings) -> Check
         raise SettingsError(f"{ckpt_path}: this network has no force head; the experiment needs a grasp + force model")
     record = hp.get("training_data") or {}
     sim = record.get("simulation")
+    check_record_names(ckpt_path, record)
     if sim and sim.get("stream") == "force_test":
         raise SettingsError(f"{ckpt_path}: trained on scenes of the force test's seed stream (stream=force_test); "
                             "train on stream=train data")

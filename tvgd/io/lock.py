@@ -8,6 +8,7 @@ import datetime
 import fcntl
 import logging
 import os
+import re
 import socket
 from pathlib import Path
 
@@ -16,11 +17,20 @@ from ..errors import SettingsError
 log = logging.getLogger(__name__)
 
 
+def parse_shard(shard: str | None) -> tuple[int, int] | None:
+    """``"i/n"`` (the i-th of n parts of a build, 0-based) as ``(i, n)``; None for a whole build."""
+    if shard is None:
+        return None
+    m = re.fullmatch(r"(\d+)/(\d+)", str(shard))
+    if not m or not 0 <= int(m.group(1)) < int(m.group(2)):
+        raise SettingsError(f"shard must look like 'i/n' with 0 <= i < n, got {shard!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
 def lock_path(target, shard: str | None = None) -> Path:
     """The lock file of a build of ``target`` (a folder or a file), beside it: hidden, one per
     shard, since the shards of one build (``shard="i/n"``) run side by side by design."""
-    from ..parallel import shard_slice      # here: parallel imports this module
-    shard_slice(1, shard)                   # a malformed shard is refused before any file is made
+    parse_shard(shard)                      # a malformed shard is refused before any file is made
     target = Path(target)
     # a "-" keeps the name out of remove_stale_temporaries' pattern for half-written files
     tag = "all" if shard in (None, "0/1") else "shard-" + str(shard).replace("/", "-of-")

@@ -12,13 +12,11 @@ the field, the value and what was expected (``DataFormatError``).
 from __future__ import annotations
 
 import reprlib
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..errors import DataFormatError
-from ..sim.depth_noise import DepthNoise
-from ..sim.families import FAMILIES, SEED_STREAMS
 
 MAX_TEXT = 4096                   # characters of a path or a name
 MAX_FAMILIES = 64
@@ -33,7 +31,10 @@ def _number(low: float | None = None, high: float | None = None, *, above: float
 
 
 Force = _number(high=1e4, above=0.0)                     # N
-Family = Literal[tuple(sorted(FAMILIES))]
+# a material family's or a seed stream's name; which names exist is the bench's (tvgd.sim.families,
+# a layer above this one): the force experiment checks them against it (known_names)
+Name = Annotated[str, Field(strict=True, pattern=r"^[a-z][a-z0-9_]{0,39}$")]
+Family = Name
 Text = Annotated[str, Field(strict=True, max_length=MAX_TEXT)]
 Count = Annotated[int, Field(strict=True, ge=0, le=10**9)]
 
@@ -43,25 +44,25 @@ class _Record(BaseModel):
 
 
 class DepthNoiseRecord(_Record):
-    """``tvgd.sim.depth_noise.DepthNoise``'s fields as a simulation records them (its defaults
-    where a field is not written); its own checks run again when the camera is built from it."""
+    """``tvgd.sim.depth_noise.DepthNoise``'s fields as a simulation records them (a field not
+    written keeps DepthNoise's default); its own checks run again when a camera is built from it."""
 
-    sigma: _number(0.0, 1.0) = DepthNoise.sigma                         # m
-    sigma_quadratic: _number(0.0, 10.0) = DepthNoise.sigma_quadratic     # 1 / m
-    baseline: _number(0.0, 10.0) = DepthNoise.baseline                   # m
-    disparity_step: _number(0.0, 100.0) = DepthNoise.disparity_step     # pixels
-    edge_dropout: _number(0.0, 1.0) = DepthNoise.edge_dropout
-    edge_jump: _number(0.0, 10.0) = DepthNoise.edge_jump                 # m
-    dark_dropout: _number(0.0, 1.0) = DepthNoise.dark_dropout
-    transparent_dropout: _number(0.0, 1.0) = DepthNoise.transparent_dropout
-    transparent_seen: _number(0.0, 1.0) = DepthNoise.transparent_seen
-    inpaint: bool = DepthNoise.inpaint
+    sigma: _number(0.0, 1.0) | None = None                    # m
+    sigma_quadratic: _number(0.0, 10.0) | None = None         # 1 / m
+    baseline: _number(0.0, 10.0) | None = None                # m
+    disparity_step: _number(0.0, 100.0) | None = None         # pixels
+    edge_dropout: _number(0.0, 1.0) | None = None
+    edge_jump: _number(0.0, 10.0) | None = None               # m
+    dark_dropout: _number(0.0, 1.0) | None = None
+    transparent_dropout: _number(0.0, 1.0) | None = None
+    transparent_seen: _number(0.0, 1.0) | None = None
+    inpaint: bool | None = None
 
 
 class SimulationRecord(_Record):
     """The simulated source's settings that matter downstream (``simulation_record``)."""
 
-    stream: Literal[tuple(SEED_STREAMS)] = "train"
+    stream: Name = "train"
     seed: Count | None = None
     n_scenes: Count | None = None
     families: Annotated[list[Family], Field(max_length=MAX_FAMILIES)]

@@ -16,6 +16,7 @@ import numpy as np
 from ..datasets.hdf5 import label_forces, open_grasp_file
 from ..errors import DataFormatError
 from ..io.records import SimulationRecord, checked_record, checked_training_record
+from ..sim.families import check_record_names
 from ..sim.grasp_dataset import training_families
 from ..tactile import FSRModel
 
@@ -45,10 +46,10 @@ def simulation_record(path) -> dict | None:
     if not isinstance(appearance, dict):
         raise DataFormatError(path, f"attribute 'simulation' must be the JSON object of sim_settings.json, got {text[:60]!r}")
     excluded = s.get("exclude_families", [])
-    try:
-        families = training_families(excluded)
-    except (TypeError, ValueError) as e:
-        raise DataFormatError(path, f"attribute 'simulation': exclude_families {excluded!r}: {e}") from None
+    if not isinstance(excluded, list):
+        raise DataFormatError(path, f"simulation.exclude_families: must be a list of family names, got {excluded!r}")
+    check_record_names(path, {"simulation": {"stream": s.get("stream", "train"), "exclude_families": excluded}}, "")
+    families = training_families(excluded)
     record = {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
               "families": families, "exclude_families": list(excluded),
               "safety_factor": s.get("safety_factor"), "appearance_enabled": appearance.get("enabled", False),

@@ -235,3 +235,20 @@ def object_volume(obj: SimObject) -> float:
     if obj.parts is not None:
         return compound_volume(obj.parts)
     return float(_volume(obj.shape, np.asarray(obj.size), obj.vertices))
+
+
+def check_record_names(path, record: dict, field: str = "training_data") -> None:
+    """A training record's seed stream and family names are the bench's: its schema
+    (``tvgd.io.records``) checks only their form, since these names live here, a layer above the
+    file readers. A ``DataFormatError`` naming the file and the field otherwise."""
+    from ..io.errors import DataFormatError
+    sim = record.get("simulation") or {}
+    prefix = f"{field}." if field else ""
+    names = [(f"{prefix}simulation.stream", [sim["stream"]], SEED_STREAMS)] if "stream" in sim else []
+    names += [(f"{prefix}simulation.{key}", sim.get(key) or [], FAMILIES) for key in ("families", "exclude_families")]
+    names.append((f"{prefix}label_force_n.median_by_family",
+                  list((record.get("label_force_n") or {}).get("median_by_family") or {}), FAMILIES))
+    for where, values, known in names:
+        unknown = [v for v in values if v not in known]
+        if unknown:
+            raise DataFormatError(path, f"{where}: unknown name(s) {unknown[:3]}; the bench knows {sorted(known)}")
