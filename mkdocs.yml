@@ -29,3 +29,8 @@ nav:
   - Glossary: glossary.md
   - Layout: layout.md
   - Credits and citing: credits.md
+hooks:
+  - docs/hooks.py
+exclude_docs: |
+  hooks.py
+  figures.py
