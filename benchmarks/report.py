@@ -91,21 +91,26 @@ def load_results(results_dir: Path, name: str) -> dict:
 
 
 def table_cell(result: dict, table: str, row: str, column: str) -> str:
-    """The text of one cell of a results table (the Markdown table in it, after any caption)."""
+    """The text of one cell of a results table: among the Markdown tables in it (a results table
+    may hold several, with prose between), the one row whose first cells are ``row`` (split on
+    `` / ``) in a table with the column ``column``."""
     if table not in result["tables"]:
         raise KeyError(f"results {result['name']!r} have no table {table!r} (they have {sorted(result['tables'])})")
-    lines = [ln.strip() for ln in result["tables"][table].splitlines() if ln.strip().startswith("|")]
-    split = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
-    if len(split) < 3:
-        raise KeyError(f"results {result['name']!r}/{table} hold no Markdown table")
-    header, rows = split[0], split[2:]
-    if column not in header:
-        raise KeyError(f"results {result['name']!r}/{table} have no column {column!r} (they have {header})")
+    blocks, current = [], []
+    for line in result["tables"][table].splitlines() + [""]:
+        if line.strip().startswith("|"):
+            current.append([c.strip() for c in line.strip().strip("|").split("|")])
+        elif current:
+            blocks.append(current)
+            current = []
     keys = row.split(" / ")
-    found = [r for r in rows if r[:len(keys)] == keys]
+    found = [(rows[0], r) for rows in blocks if len(rows) >= 3 and column in rows[0]
+             for r in rows[2:] if r[:len(keys)] == keys]
     if len(found) != 1:
-        raise KeyError(f"results {result['name']!r}/{table}: {len(found)} rows start with {keys} (one expected)")
-    return found[0][header.index(column)]
+        raise KeyError(f"results {result['name']!r}/{table}: {len(found)} rows start with {keys} in a table with "
+                       f"the column {column!r} (one expected)")
+    header, cells = found[0]
+    return cells[header.index(column)]
 
 
 def _check_cells(readme: Path, text: str, results_dir: Path) -> list[str]:

@@ -113,4 +113,4 @@ def test_a_quoted_cell_is_checked_in_the_readme_and_in_a_docs_page(tmp_path):
         assert stale.read_text() == good
     readme.write_text("<!-- cell study cv | svc | accuracy (%) -->1<!-- /cell -->\n")
     r = report("--check", "--readme", readme, "--results", results)
-    assert r.returncode == 1 and "0 rows start with ['svc']" in r.stderr
+    assert r.returncode == 1 and "0 rows start with ['svc'] in a table with the column" in r.stderr

@@ -400,6 +400,16 @@ def _tradeoff_lines(summary: dict) -> list[str]:
     ratio = summary["force_ratio_at_5pct_drops"]
     lines += ["", f"Mean force at {summary['drop_target']:.0%} drops: " + "; ".join(point(c) for c in names) +
               f". Predicted / median constant: **{_f(ratio, '{:.2f}')}**."]
+    # the same point as a table (what the README quotes), with the ratio in both units: newtons
+    # weigh the heavy grasps, the force over each trial's minimal force weighs every trial alike
+    over_ratio = over["predicted"] / over["median"] if over.get("predicted") and over.get("median") else None
+    target = f"{summary['drop_target']:.0%}"
+    lines += ["", f"| at {target} drops | " + " | ".join(names) + " | predicted / median |",
+              "|---|" + "---|" * (len(names) + 1),
+              f"| mean force (N) | " + " | ".join(_f(f.get(c), '{:.2f}') for c in names) + f" | {_f(ratio, '{:.2f}')} |",
+              f"| mean force over the minimal force | " + " | ".join(_f(over.get(c), '{:.2f}') for c in names) +
+              f" | {_f(over_ratio, '{:.2f}')} |",
+              f"| alpha | " + " | ".join(_f(a.get(c), '{:.2f}') for c in names) + " | |"]
     return lines
 
 
@@ -424,7 +434,9 @@ def table(summary: dict, title: str = "") -> str:
                  f"{_f(summary['within_1_to_2x_minimal'], '{:.0%}')} of {summary['within_1_to_2x_trials']} |")
     lines += ["", "Held is held without slipping; within 1-2x minimal counts a trial with no grasp or no minimal "
               f"holding force as a miss. The `limit` grasp kept the object in {_f(summary['limit_kept_rate'], '{:.0%}')} "
-              "of the trials."]
+              "of the trials.",
+              "", "| placement: the `limit` grasp (40 N) | trials | kept the object |", "|---|---|---|",
+              f"| all trials | {summary['trials']} | {_f(summary['limit_kept_rate'], '{:.0%}')} |"]
     if summary.get("trials_with_minimal_force"):
         lines += ["", f"Of the {summary['trials_with_minimal_force']} trials whose grasp has a minimal holding force, "
                   f"{_f(summary['predicted_below_minimal'], '{:.0%}')} were predicted below it: "
@@ -435,6 +447,13 @@ def table(summary: dict, title: str = "") -> str:
                   f"{_f(summary['log_force_family_median_r2'], '{:.2f}')}, Spearman "
                   f"{_f(summary['log_force_family_median_spearman'], '{:.2f}')}; training labels' learnability R² "
                   f"{_f(summary.get('label_learnability_r2'), '{:.2f}')})."]
+        lines += ["", "| log force against log minimal force | R² | Spearman | trials |", "|---|---|---|---|",
+                  f"| force read from the image | {_f(summary['log_force_r2'], '{:.2f}')} | "
+                  f"{_f(summary['log_force_spearman'], '{:.2f}')} | {summary['log_force_trials']} |",
+                  f"| the family's median training label | {_f(summary['log_force_family_median_r2'], '{:.2f}')} | "
+                  f"{_f(summary['log_force_family_median_spearman'], '{:.2f}')} | {summary['log_force_trials']} |",
+                  f"| training labels' learnability (family + log volume) | "
+                  f"{_f(summary.get('label_learnability_r2'), '{:.2f}')} | | |"]
     lines += ["", "| baseline | mean FRR (all objects) | objects with an FRR | mean FRR of those | drops without control | "
               "held with / held without | kept with / kept without |", "|---|---|---|---|---|---|---|"]
     for name, r in summary["baselines"].items():
