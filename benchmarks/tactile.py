@@ -33,7 +33,7 @@ from _machine import machine, recorded
 
 from tvgd.tactile import ContactArea
 from tvgd.tactile.optical import background_image
-from tvgd.io.digit_presses import load_labelled_presses
+from tvgd.io.digit_presses import LabelledPresses, load_labelled_presses
 from tvgd.tactile.contact import area_ratio, iou_with_circle
 
 CALIBRATION, REPORT = slice(0, 3), slice(3, 5)      # presses 1-3 choose, 4-5 only report
@@ -113,6 +113,18 @@ def labelled(presses) -> dict:
             print(f"| {label} | {m} | {s['median_iou']:.2f} | {100 * s['area_ratio_within_0.8_1.25']:.0f}% | "
                   f"{s['found']}/{s['n']} |")
     result["per_press"] = per
+    # the headline on presses that chose nothing, with a no-contact image that did not see them
+    # either: the per-pixel median of the calibration presses (the folder's derived base is the
+    # median of all five, report presses included)
+    own = LabelledPresses(np.median(np.stack(presses.images[CALIBRATION]), axis=0).astype(np.uint8),
+                          presses.images, presses.names, presses.circles)
+    print("\n| presses (base: median of presses 1-3) | method | median IoU | area ratio in 0.8-1.25 | found |")
+    print("|---|---|---|---|---|")
+    for m, kw in METHODS.items():
+        s = _summary(_scores(own, **kw)[REPORT])
+        result.setdefault("4-5 (report), base from 1-3", {})[m] = s
+        print(f"| 4-5 (report) | {m} | {s['median_iou']:.2f} | {100 * s['area_ratio_within_0.8_1.25']:.0f}% | "
+              f"{s['found']}/{s['n']} |")
     return result
 
 
