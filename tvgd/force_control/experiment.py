@@ -406,7 +406,9 @@ def _tradeoff_lines(summary: dict) -> list[str]:
     target = f"{summary['drop_target']:.0%}"
     lines += ["", f"| at {target} drops | " + " | ".join(names) + " | predicted / median |",
               "|---|" + "---|" * (len(names) + 1),
-              f"| mean force (N) | " + " | ".join(_f(f.get(c), '{:.2f}') for c in names) + f" | {_f(ratio, '{:.2f}')} |",
+              # "≤": reached at the grid's first alpha already, so the true point lies at or below it
+              f"| mean force (N) | " + " | ".join(("≤ " if bound.get(c) else "") + _f(f.get(c), '{:.2f}') for c in names)
+              + f" | {_f(ratio, '{:.2f}')} |",
               f"| mean force over the minimal force | " + " | ".join(_f(over.get(c), '{:.2f}') for c in names) +
               f" | {_f(over_ratio, '{:.2f}')} |",
               f"| alpha | " + " | ".join(_f(a.get(c), '{:.2f}') for c in names) + " | |"]
