@@ -1,6 +1,6 @@
 """Dependencies point one way: a subpackage imports only from the layers below its own.
 
-The order is written here once; the README's Layout section describes it. Every import counts,
+The order is written here once; docs/layout.md describes it. Every import counts,
 including those inside functions (read from the source, nothing is imported).
 """
 

@@ -358,14 +358,15 @@ def test_build_sim_grasp_dataset_cli_with_the_cornell_camera_and_random_looks(tm
 
 
 def test_the_readme_recipe_builds_the_data_the_benchmark_reports():
-    """The README's CPU recipe command and benchmarks/sim_to_real.py's recipe are the same settings."""
+    """The documented CPU recipe command (docs/sim-data.md) and benchmarks/sim_to_real.py's recipe
+    are the same settings."""
     import importlib.util
     import re
     import shlex
     import sys
     from hydra import compose, initialize_config_dir
     repo = Path(__file__).resolve().parents[1]
-    readme = (repo / "README.md").read_text()
+    readme = (repo / "docs" / "sim-data.md").read_text()
     command = re.search(r"python data_tools/build_sim_grasp_dataset\.py out=data/sim_recipe (.*?)\n  python",
                         readme, re.S).group(1).replace("\\\n", " ")
     overrides = shlex.split(command)

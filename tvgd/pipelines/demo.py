@@ -35,7 +35,7 @@ def real_cornell() -> tuple[Path | None, str]:
     return None, "no real Cornell samples found (../shared/data/cornell)"
 
 
-DEMO_STEPS = 600
+DEMO_STEPS = 150         # about 3 minutes of training on 2 cores (AMD EPYC, fp32): 0.8 steps per second
 
 
 def demo_steps() -> int:
