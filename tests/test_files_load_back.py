@@ -239,13 +239,13 @@ def test_oversized_declarations_are_refused_before_allocation(tmp_path):
     huge = _ggcnn_checkpoint(tmp_path / "huge.ckpt", {"name": "ugnet", "widths": [16384] * 5})
     r = _under_memory_limit(f"tvgd.models.checkpoints.load_checkpoint({str(huge)!r})")
     assert r.returncode == 3 and "do not fit the network" in r.stdout, r.stderr[-2000:]
-    # VAE metadata describing a network of more than 8 GB
+    # VAE metadata describing a network of more than 8 GB: refused by its size, before it is built
     from safetensors.torch import save_file
     vae = tmp_path / "vae.safetensors"
     save_file({"w": torch.zeros(3)}, str(vae),
               metadata={"patch_vae": json.dumps({"channels": 7, "size": 256, "latent": 16, "width": 4096})})
     r = _under_memory_limit(f"tvgd.models.patch_vae.load_patch_vae({str(vae)!r})")
-    assert r.returncode == 3 and "do not fit the patch_vae metadata" in r.stdout, r.stderr[-2000:]
+    assert r.returncode == 3 and "parameters, more than 50,000,000: not built" in r.stdout, r.stderr[-2000:]
     # a few kilobytes of HDF5 declaring 10 GiB of features
     table = tmp_path / "table.h5"
     with h5py.File(table, "w") as f:
@@ -262,7 +262,8 @@ def test_bad_vae_files_get_one_line(tmp_path):
     assert load_patch_vae(good).config["width"] == 4
     state = {k: v.contiguous() for k, v in PatchVAE(channels=2, size=8, latent=2, width=4).state_dict().items()}
     cases = {"not json": ("{width: 4", "not valid JSON"),
-             "negative": (json.dumps({"channels": 2, "size": 8, "latent": -2, "width": 4}), "positive integers"),
+             "negative": (json.dumps({"channels": 2, "size": 8, "latent": -2, "width": 4}),
+                          r"patch_vae.latent: input should be greater than or equal to 1, got -2"),
              "not a multiple of 8": (json.dumps({"channels": 2, "size": 12, "latent": 2, "width": 4}), "multiple of 8")}
     for name, (meta, message) in cases.items():
         path = tmp_path / f"{name}.safetensors"
