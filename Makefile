@@ -34,6 +34,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/grasp_metric.py
 	$(BIN)/python benchmarks/datamodule.py
 	$(BIN)/python benchmarks/build.py
+	$(BIN)/python benchmarks/metadata_checks.py
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python benchmarks/sim.py
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python benchmarks/stability.py
 
