@@ -282,3 +282,12 @@ def test_a_force_controlled_grasp_needs_a_seeded_generator():
     bench = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.1, 0.6), (0.0, 0.0)),)), BenchConfig())
     with pytest.raises(SettingsError, match="force_setpoint needs rng"):
         run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=3.0)
+
+
+def test_the_tradeoff_figure_says_so_when_no_placement_held(tmp_path):
+    from tvgd.force_control.figures import tradeoff_figure
+    empty = {"alpha": 1.0, "drop_rate": None, "mean_force_n": None, "mean_force_over_minimal": None, "trials": 0}
+    summary = {"tradeoff": {c: {"1": dict(empty)} for c in ("predicted", "median", "oracle")},
+               "force_at_5pct_drops": {"predicted": None, "median": None, "oracle": None}, "drop_target": 0.05,
+               "force_ratio_at_5pct_drops": None}
+    assert tradeoff_figure(summary, tmp_path / "t.png").stat().st_size > 5_000

@@ -66,6 +66,12 @@ def tradeoff_figure(summary: dict, out_png) -> Path:
             ax.axvline(force, color=colour, linestyle=":", linewidth=0.9)
     ax.axhline(summary["drop_target"], color="grey", linestyle="--", linewidth=0.8,
                label=f"{summary['drop_target']:.0%} drops")
+    if not n:              # no trial's placement held (a tiny or untrained model): nothing to trade off
+        ax.text(0.5, 0.5, "no trial whose limit grasp kept the object:\nno trade-off to draw", ha="center",
+                va="center", transform=ax.transAxes, fontsize=9)
+        ax.set_title("drops against force", fontsize=9)
+        fig.tight_layout()
+        return save_figure(fig, out_png)
     ax.set_xscale("log")
     ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
     ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
