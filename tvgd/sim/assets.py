@@ -135,7 +135,7 @@ def build_mesh_library(out, source=None, scale: float | None = None, max_parts: 
 MIN_PART_EXTENT_M = 1e-4          # 0.1 mm: on each axis, and across the part's thinnest direction
 MAX_OBJECT_EXTENT_M = 10.0
 MAX_PARTS_LIMIT = 64              # the most a library's max_parts may say
-MAX_PART_VERTICES = 1024          # MuJoCo keeps a hull of at most this many vertices
+MAX_PART_VERTICES = 1024          # a converted part is a hull of tens of vertices; far more costs arena memory
 
 
 class MeshLibrary(dict):
