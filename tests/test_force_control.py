@@ -187,11 +187,18 @@ def test_a_predictor_equal_to_the_oracle_beats_the_constant_and_a_constant_predi
     assert curves["predicted"]["1"]["drop_rate"] == 0 and curves["median"]["1"]["drop_rate"] > 0.2
     assert oracle["force_at_5pct_drops"]["predicted"] < oracle["force_at_5pct_drops"]["median"]
     assert 0 < oracle["force_ratio_at_5pct_drops"] < 0.6
+    # in force over the minimal force the oracle sits at the safety factor's 1.5 (times its alpha at 5%),
+    # the constant far above it: the ratio is theirs, hand-checked from the two points
+    over = oracle["force_over_minimal_at_5pct_drops"]
+    assert over["predicted"] == pytest.approx(1.5 * oracle["alpha_at_5pct_drops"]["predicted"], rel=0.05)
+    assert oracle["force_over_minimal_ratio_at_5pct_drops"] == pytest.approx(over["predicted"] / over["median"])
+    assert oracle["force_over_minimal_ratio_at_5pct_drops"] < oracle["force_ratio_at_5pct_drops"]
     assert oracle["log_force_r2"] == pytest.approx(1.0) and oracle["log_force_spearman"] == pytest.approx(1.0)
     assert oracle["log_force_family_median_r2"] is None          # a constant explains none of the spread
     blind = summarise([synthetic_trial(k, f, 1.6) for k, f in enumerate(minimal_forces())])
     assert blind["tradeoff"]["predicted"] == blind["tradeoff"]["median"]
     assert blind["force_ratio_at_5pct_drops"] == pytest.approx(1.0)
+    assert blind["force_over_minimal_ratio_at_5pct_drops"] == pytest.approx(1.0)
 
 
 def test_the_force_at_5_percent_drops_is_interpolated_in_log_alpha():

@@ -347,6 +347,7 @@ def summarise(trials: list[dict], baseline: str = "fixed95", alphas=ALPHAS) -> d
     over_minimal = {c: at_drop_rate(list(rows.values()), "mean_force_over_minimal")
                     for c, rows in (curves or {}).items()}
     force_at = {c: h["mean_force_n"] if h else None for c, h in headline.items()}
+    over_at = {c: h["mean_force_over_minimal"] if h else None for c, h in over_minimal.items()}
     fit, family_fit = log_force_fit(trials, "predicted_force"), log_force_fit(trials, "family_median_force")
     summary.update(
         mean_frr=head["mean_frr"], mean_frr_defined=head["mean_frr_defined"], objects_with_frr=head["objects_with_frr"],
@@ -361,10 +362,13 @@ def summarise(trials: list[dict], baseline: str = "fixed95", alphas=ALPHAS) -> d
         force_at_5pct_drops=force_at,
         alpha_at_5pct_drops={c: h["alpha"] if h else None for c, h in headline.items()},
         force_at_5pct_drops_is_bound={c: bool(h and h["bound"]) for c, h in headline.items()},
-        force_over_minimal_at_5pct_drops={c: h["mean_force_over_minimal"] if h else None
-                                          for c, h in over_minimal.items()},
+        force_over_minimal_at_5pct_drops=over_at,
         force_ratio_at_5pct_drops=force_at["predicted"] / force_at["median"]
         if force_at.get("predicted") and force_at.get("median") else None,
+        # the same in force over each trial's minimal force: newtons weigh the heavy grasps, this
+        # weighs every trial alike (what adapting to the object buys)
+        force_over_minimal_ratio_at_5pct_drops=over_at["predicted"] / over_at["median"]
+        if over_at.get("predicted") and over_at.get("median") else None,
         log_force_r2=fit["r2"], log_force_spearman=fit["spearman"], log_force_trials=fit["trials"],
         log_force_family_median_r2=family_fit["r2"], log_force_family_median_spearman=family_fit["spearman"])
     return summary
@@ -402,7 +406,9 @@ def _tradeoff_lines(summary: dict) -> list[str]:
               f". Predicted / median constant: **{_f(ratio, '{:.2f}')}**."]
     # the same point as a table (what the README quotes), with the ratio in both units: newtons
     # weigh the heavy grasps, the force over each trial's minimal force weighs every trial alike
-    over_ratio = over["predicted"] / over["median"] if over.get("predicted") and over.get("median") else None
+    over_ratio = summary.get("force_over_minimal_ratio_at_5pct_drops")
+    if over_ratio is None and over.get("predicted") and over.get("median"):       # a metrics file from before the key
+        over_ratio = over["predicted"] / over["median"]
     target = f"{summary['drop_target']:.0%}"
     lines += ["", f"| at {target} drops | " + " | ".join(names) + " | predicted / median |",
               "|---|" + "---|" * (len(names) + 1),
