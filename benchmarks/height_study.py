@@ -53,15 +53,18 @@ def step(name: str, args: list[str], timings: dict, skip: bool = False) -> None:
 
 def targets_table(metrics: dict, evaluation: dict, calibration: dict) -> str:
     d, o = evaluation["groups"]["difficult"], evaluation["groups"]["ordinary"]
-    best = min(metrics["regressors"], key=lambda n: metrics["regressors"][n]["mae_m_mean"])
-    mae, base = metrics["regressors"][best]["mae_m_mean"], metrics["baseline_mae_m"]["mean"]
+    # the regressor chosen inside each training fold, scored on that fold's test scenes (nested): the best
+    # of the six by their outer-fold means would be a choice made on the figure it reports
+    nested = metrics["nested_mae_m"]
+    mae, base = nested["mean"], metrics["baseline_mae_m"]["mean"]
+    best = "/".join(dict.fromkeys(c["chosen"] for c in nested["folds"]))
     rows = [("difficult: learnt − heuristic (kept, points)", "≥ +10", 100 * (d["kept_rate_with"] - d["kept_rate_without"]),
              d["kept_rate_with"] - d["kept_rate_without"] >= 0.10),
             ("difficult: learnt − constant (kept, points)", "≥ +5", 100 * (d["kept_rate_with"] - d["kept_rate_constant"]),
              d["kept_rate_with"] - d["kept_rate_constant"] >= 0.05),
             ("ordinary: learnt − heuristic (kept, points)", "≥ 0", 100 * (o["kept_rate_with"] - o["kept_rate_without"]),
              o["kept_rate_with"] >= o["kept_rate_without"]),
-            (f"best regressor ({best}) MAE below the median baseline (%)", "≥ 20", 100 * (1 - mae / base),
+            (f"regressor chosen inside each training fold ({best}): MAE below the median baseline (%)", "≥ 20", 100 * (1 - mae / base),
              mae <= 0.8 * base),
             (f"ordinary objects' median label above the floor, {CALIBRATION_STEP_MM:g} mm sweep to {CALIBRATION_BOTTOM_CM} cm, runs inside it (mm)",
              "within ±2", 1000 * calibration["median_correction_m"], abs(calibration["median_correction_m"]) <= 0.002)]

@@ -207,6 +207,12 @@ def test_regressor_study_learns_a_learnable_target_and_beats_the_mean():
     assert study["mean"]["linear"] < 1e-8
     assert study["mean"]["svr"] < 0.5 * study["baseline"]["mean"]
     assert len(study["folds"]) == 8
+    # the nested choice: in each fold the regressor with the lower inner-CV MAE, scored on that fold
+    for c in study["nested"]["folds"]:
+        rows = {r["regressor"]: r for r in study["folds"] if r["fold"] == c["fold"]}
+        assert c["chosen"] == min(rows, key=lambda n: rows[n]["inner_mae"]) and c["mae"] == rows[c["chosen"]]["mae"]
+    assert {c["chosen"] for c in study["nested"]["folds"]} == {"linear"}       # the target is linear
+    assert study["nested"]["mean"] == pytest.approx(study["mean"]["linear"])
     with pytest.raises(ValueError, match="at least 4 scenes"):
         regressor_study(x[:6], y[:6], groups[:6], names=("linear",), folds=4)
 

@@ -78,7 +78,10 @@ def _fold_task(task) -> dict:
     fitted = in_metres(make_regressor(name, random_state=seed, groups=groups[train])).fit(x[train], y[train])
     search = fitted.regressor_
     error = np.abs(fitted.predict(x[test]) - y[test])
-    return {"regressor": name, "fold": fold, "mae": float(error.mean()), "best_params": {
+    # the grid search's own cross-validated MAE on this fold's training part (cm -> m): what the
+    # nested choice of a regressor may look at, since it never saw the fold's test scenes
+    return {"regressor": name, "fold": fold, "mae": float(error.mean()), "inner_mae": -float(search.best_score_) / 100.0,
+            "best_params": {
         k.removeprefix("model__"): v if isinstance(v, (int, float, str, type(None))) else str(v)
         for k, v in search.best_params_.items()}}
 
@@ -94,7 +97,21 @@ def regressor_study(x: np.ndarray, y: np.ndarray, groups: np.ndarray, names=REGR
     rows = list(ordered_map(_fold_task, tasks, workers, desc="height regressors", unit="fit", progress=progress))
     baseline = [float(np.abs(y[te] - np.median(y[tr])).mean()) for tr, te in splits]
     return {"folds": rows, "mean": {n: float(np.mean([r["mae"] for r in rows if r["regressor"] == n])) for n in names},
+            "nested": nested_choice(rows, len(splits)),
             "baseline": {"folds": baseline, "mean": float(np.mean(baseline))}, "n": int(len(y)), "k": folds}
+
+
+def nested_choice(rows: list[dict], folds: int) -> dict:
+    """The regressor chosen inside each outer fold's training part (the lowest inner
+    cross-validated MAE) and its MAE on that fold's test scenes: the study's figure for "the best
+    regressor" with no choice made on the scenes it is reported on. ``{"folds": [{"fold", "chosen",
+    "mae"}], "mean": mae}``."""
+    chosen = []
+    for k in range(folds):
+        mine = [r for r in rows if r["fold"] == k]
+        pick = min(mine, key=lambda r: r["inner_mae"])
+        chosen.append({"fold": k, "chosen": pick["regressor"], "mae": pick["mae"]})
+    return {"folds": chosen, "mean": float(np.mean([c["mae"] for c in chosen]))}
 
 
 def markdown(study: dict) -> str:
@@ -104,6 +121,10 @@ def markdown(study: dict) -> str:
     for name, mean in study["mean"].items():
         per = [100 * r["mae"] for r in study["folds"] if r["regressor"] == name]
         lines.append(f"| {name} | {' | '.join(f'{v:.3f}' for v in per)} | {100 * mean:.3f} |")
+    nested = study.get("nested")
+    if nested:
+        per = [f"{100 * c['mae']:.3f} ({c['chosen']})" for c in nested["folds"]]
+        lines.append(f"| chosen inside each training fold (nested) | {' | '.join(per)} | {100 * nested['mean']:.3f} |")
     b = study["baseline"]
     lines.append(f"| training median (baseline) | {' | '.join(f'{100 * v:.3f}' for v in b['folds'])} | "
                  f"{100 * b['mean']:.3f} |")

@@ -234,6 +234,7 @@ def run_height_regressor(cfg: DictConfig) -> dict:
                                   "mae_m_mean": study["mean"][n],
                                   "best_params_per_fold": [r["best_params"] for r in study["folds"]
                                                            if r["regressor"] == n]} for n in names},
+               "nested_mae_m": study["nested"],
                "baseline_mae_m": {"folds": study["baseline"]["folds"],
                                   "mean": study["baseline"]["mean"]}, "grasps": int(usable.sum()),
                "label": data.settings.get("label", "argmax"), "no_label": int((~usable).sum()),
