@@ -27,6 +27,13 @@ class SettingsError(ValueError):
     was expected."""
 
 
+def first_line(e: BaseException, limit: int | None = None) -> str:
+    """The first line of a library's exception message (many span several lines of advice), or
+    its type's name when it has none: what a one-line error quotes of it."""
+    text = str(e).strip()
+    return text.splitlines()[0][:limit] if text else type(e).__name__      # limit: at most that many characters
+
+
 def check_settings(settings, checks) -> None:
     """Raise ``SettingsError("<name> must be <expected>, got <value>")`` for the first failed check.
     A check is ``(ok, name, expected)`` or ``(ok, name, expected, value)``; without a value, the

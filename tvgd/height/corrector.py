@@ -102,16 +102,15 @@ def _check_encoder(encoder: PatchEncoder, path, field: str) -> None:
     from ..models.checkpoints import shape_mismatch
     from ..models.patch_vae import checked_vae_shapes
     want = checked_vae_shapes(encoder.vae_config, path, field)
-    state = encoder.vae_state
+    state, state_field = encoder.vae_state, field.removesuffix("config") + "state"
     if not isinstance(state, dict):
-        raise DataFormatError(path, f"{field[:-len('config')]}state must map tensor names to arrays, "
-                                    f"got {type(state).__name__}")
+        raise DataFormatError(path, f"{state_field} must map tensor names to arrays, got {type(state).__name__}")
     not_arrays = [k for k, v in state.items() if not isinstance(v, np.ndarray) or v.dtype.kind not in "fiu"]
     if not_arrays:
-        raise DataFormatError(path, f"{field[:-len('config')]}state entries {not_arrays[:3]} are not numeric arrays")
+        raise DataFormatError(path, f"{state_field} entries {not_arrays[:3]} are not numeric arrays")
     mismatch = shape_mismatch(want, {k: v.shape for k, v in state.items()})
     if mismatch:
         raise DataFormatError(path, f"the encoder's arrays do not fit its {field} {encoder.vae_config} ({mismatch})")
     not_finite = [k for k, v in state.items() if not np.isfinite(v).all()]
     if not_finite:
-        raise DataFormatError(path, f"{field[:-len('config')]}state entries {not_finite[:3]} hold NaN or infinity")
+        raise DataFormatError(path, f"{state_field} entries {not_finite[:3]} hold NaN or infinity")

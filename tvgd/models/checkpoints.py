@@ -19,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from ..errors import first_line
 from ..io import DataFormatError, atomic_path, write_text_atomic
 from ..io.records import checked_training_record
 from .registry import build_network, check_network_spec
@@ -44,7 +45,7 @@ def checked_network(spec: dict, shapes: dict, path, source: str = "net_config") 
         with torch.device("meta"):
             skeleton = build_network(spec, source=source)
     except Exception as e:            # a negative width, a bad option: the constructor's own error
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        first = first_line(e)
         raise DataFormatError(path, f"{source} {spec} does not describe a network that can be built "
                                     f"({first})") from None
     mismatch = shape_mismatch({k: v.shape for k, v in skeleton.state_dict().items()}, shapes)
@@ -98,7 +99,7 @@ def load_checkpoint(path) -> dict:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several kinds here, with multi-line advice
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        first = first_line(e)
         if "Weights only load failed" in first or "weights_only" in str(e):
             raise DataFormatError(path, "holds objects other than tensors and plain data (a pickled model?); "
                                         "refused without running any of it") from None

@@ -48,12 +48,11 @@ def simulation_record(path) -> dict | None:
     excluded = s.get("exclude_families", [])
     if not isinstance(excluded, list):
         raise DataFormatError(path, f"simulation.exclude_families: must be a list of family names, got {excluded!r}")
-    check_record_names(path, {"simulation": {"stream": s.get("stream", "train"), "exclude_families": excluded}}, "")
-    families = training_families(excluded)
     record = {"stream": s.get("stream", "train"), "seed": s.get("seed"), "n_scenes": s.get("n_scenes"),
-              "families": families, "exclude_families": list(excluded),
+              "families": training_families(excluded), "exclude_families": list(excluded),
               "safety_factor": s.get("safety_factor"), "appearance_enabled": appearance.get("enabled", False),
               "dataset_version": s.get("dataset_version"), "depth_noise": s.get("depth_noise")}
+    check_record_names(path, {"simulation": record}, field="")
     # the schema, not bool(): "no" is refused, never read as True
     return checked_record(SimulationRecord, record, path, "simulation").model_dump(exclude_unset=True)
 
@@ -96,8 +95,9 @@ def training_record(path, train_images, fsr: FSRModel) -> dict:
     seed stream and safety factor (None for real images), the training split's label forces (their
     median overall and per material family) and the ``fixed95`` force computed from them."""
     labels = label_forces(path, train_images, fsr)
-    return checked_training_record({"data": str(path), "simulation": simulation_record(path), "train_images": int(len(train_images)),
-            "label_force_n": {"grasps": int(len(labels)),
-                              "median": float(np.median(labels)) if len(labels) else None,
-                              **training_label_facts(path, train_images)},
-            "fixed95_force_n": fixed_force(labels)}, path)       # what a checkpoint will be checked against
+    record = {"data": str(path), "simulation": simulation_record(path), "train_images": int(len(train_images)),
+              "label_force_n": {"grasps": int(len(labels)),
+                                "median": float(np.median(labels)) if len(labels) else None,
+                                **training_label_facts(path, train_images)},
+              "fixed95_force_n": fixed_force(labels)}
+    return checked_training_record(record, path)        # checked as a checkpoint's load will check it

@@ -27,7 +27,7 @@ from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import Pipeline
 
 from ..io.atomic import atomic_path
-from ..io.errors import DataFormatError
+from ..errors import DataFormatError, first_line
 from .models import PlattSVC, stable_column
 
 TOLERANCE = 1e-5            # largest difference from predict_proba allowed for an exported model
@@ -229,9 +229,8 @@ class OnnxPredictor:
         try:
             predictor = cls(path.read_bytes(), classes)
         except Exception as e:              # onnxruntime's own (InvalidProtobuf, Fail, ...), raw otherwise
-            first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
-            raise DataFormatError(path, f"not a stability model onnxruntime can run ({first}); write it again "
-                                        "with the stability experiment") from None
+            raise DataFormatError(path, f"not a stability model onnxruntime can run ({first_line(e, 160)}); "
+                                        "write it again with the stability experiment") from None
         return predictor
 
 
