@@ -19,8 +19,10 @@ procedure.
 
 Derived procedures: a force-controlled grasp at a commanded force, a sweep of one grasp over
 several heights, and the minimal holding force of a grasp (a bracket search over force limits that
-starts at the static estimate m g / (2 mu)), from which the simulated dataset's force labels are made.
-The search's tries resume from the contact state of the first one and stop at the slip; a one-episode
+starts at the static estimate m g / (2 mu)), by force-limited closes or, as the simulated dataset's
+force labels and the force-control experiment's oracle are made, by set-points of the fingertip
+force loop (``loop_noise=``: the controller the force-controlled grasps run). Force-limited tries
+resume from the contact state of the first one; every try stops at the slip; a one-episode
 force ramp (``holding_force_ramp``) estimates the same force, less accurately (benchmarks/holding_force.py).
 """
 
@@ -566,7 +568,8 @@ def static_holding_force(bench: Bench, object_index: int) -> float:
 def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
                           settings: EpisodeSettings | None = None, object_index: int | None = None,
                           high_holds: bool | None = None, resume: np.ndarray | None = None,
-                          guess: float | None = None, spread: float = 0.05) -> tuple[float, float] | None:
+                          guess: float | None = None, spread: float = 0.05,
+                          loop_noise=None) -> tuple[float, float] | None:
     """Forces (lo, hi) with hi / lo <= 1 + ``tolerance``: the grasp holds the object through the lift
     and the shake without slipping at hi, and does not at lo. ``None`` when even ``high`` (default:
     the gripper's maximum) does not hold it; pass ``high_holds`` when that outcome is known.
@@ -578,14 +581,27 @@ def holding_force_bracket(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.
     at a fraction of the physics.
 
     With a ``guess`` (e.g. from ``holding_force_ramp``) the search first tries ``guess`` times and
-    over ``1 + spread``, widening the step geometrically until the two sides differ, then bisects."""
+    over ``1 + spread``, widening the step geometrically until the two sides differ, then bisects.
+
+    With ``loop_noise`` (a seed for ``np.random.default_rng``) the forces are set-points of the
+    fingertip force loop instead of force limits: each try is the grasp a force-controlled trial
+    executes (``run_grasp(force_setpoint=f)``, every try drawing the same FSR noise from that
+    seed), judged as the trial is, so the force found is the set-point that trial needs. Those
+    tries are whole episodes (the guarded close depends on the set-point), still ended at the slip."""
     if not 0 < tolerance < 1:
         raise SettingsError(f"tolerance is relative, in (0, 1), got {tolerance!r}")
+    if loop_noise is not None and resume is not None:
+        raise SettingsError("holding_force_bracket: resume is a force-limited close's contact state; "
+                            "force-loop tries (loop_noise) run whole episodes")
     hi = bench.config.gripper.max_force if high is None else float(high)
     obj = nearest_object(bench, (grasp.x, grasp.y)) if object_index is None else object_index
 
     def holds(f):
         nonlocal resume
+        if loop_noise is not None:
+            r = run_grasp(bench, grasp, force_setpoint=f, rng=np.random.default_rng(loop_noise), settings=settings,
+                          record=False, object_index=obj, until_slip=True)
+            return r.outcome == "held"
         r = run_grasp(bench, grasp, force=f, settings=settings, record=False, object_index=obj,
                       resume=resume, keep_contact_state=resume is None, until_slip=True)
         if resume is None:
@@ -719,9 +735,13 @@ def holding_force_ramp(bench: Bench, grasp: WorldGrasp, start_force: float, rate
 
 def minimal_holding_force(bench: Bench, grasp: WorldGrasp, tolerance: float = 0.02, high: float | None = None,
                           settings: EpisodeSettings | None = None, object_index: int | None = None,
-                          high_holds: bool | None = None, resume: np.ndarray | None = None) -> float | None:
+                          high_holds: bool | None = None, resume: np.ndarray | None = None,
+                          loop_noise=None) -> float | None:
     """The smallest finger force limit (N) at which the grasp holds the object through the lift and
     the shake without slipping, to within ``tolerance`` (relative; the value returned holds, and a
-    force ``1 + tolerance`` times smaller does not). ``None`` when even ``high`` does not hold it."""
-    bracket = holding_force_bracket(bench, grasp, tolerance, high, settings, object_index, high_holds, resume)
+    force ``1 + tolerance`` times smaller does not). ``None`` when even ``high`` does not hold it.
+    With ``loop_noise``, the smallest set-point of the fingertip force loop that does
+    (``holding_force_bracket``)."""
+    bracket = holding_force_bracket(bench, grasp, tolerance, high, settings, object_index, high_holds, resume,
+                                    loop_noise=loop_noise)
     return None if bracket is None else bracket[1]

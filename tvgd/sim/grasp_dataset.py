@@ -5,7 +5,9 @@ executed on the bench. Grasps that lift the object and keep it through the shake
 rectangles; grasps that drop it, or hit the table or an object on the way down, are negatives.
 Each positive carries the two fingertip voltages measured (through the FSR model U = k F + b)
 while holding the object at its minimal holding force (found to ``force_tolerance``) times
-``safety_factor``: the label is measured, not assigned. People grip at about 1.2-2x the force at
+``safety_factor``: the label is measured, not assigned. Every grasp runs the fingertip force loop
+to a set-point, the controller the force-control experiment executes, so a label is a set-point
+that gripper can be given as it is. People grip at about 1.2-2x the force at
 which an object would slip (Johansson & Westling 1984), and the TVGD labels are the forces people
 used, so the default factor is 1.5; the minimal force and its bracket are kept beside the label.
 
@@ -56,8 +58,9 @@ from .scenes import random_scene
 
 log = logging.getLogger(__name__)
 
-# what the labels mean: 2 = material families, labels at safety_factor x the minimal holding force
-SIM_DATASET_VERSION = 2
+# what the labels mean: 2 = material families, labels at safety_factor x the minimal holding force;
+# 3 = that force searched and measured with the fingertip force loop (set-points), as the trials run it
+SIM_DATASET_VERSION = 3
 NEGATIVE_OUTCOMES = ("dropped", "collided")      # a grasp that failed: a negative rectangle
 LABEL_POSITIVES = ("held", "narrow_side")
 LABELLER_ANGLE = np.deg2rad(30)    # how far from across the narrow side a drawn grasp may point (the IoU test's tolerance)
@@ -203,15 +206,25 @@ def grasp_rectangle(bench: Bench, grasp: WorldGrasp, jaw: float | None = None) -
 
 
 def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, fsr: FSRModel) -> list[dict]:
-    """Execute candidate grasps on every object of the scene; one record per executed grasp."""
+    """Execute candidate grasps on every object of the scene; one record per executed grasp.
+
+    Every grasp is the one a force-controlled gripper executes: the fingertip force loop to a
+    set-point (``run_grasp(force_setpoint=...)``), first at ``test_force`` (its outcome makes the
+    rectangle positive or negative), then searched down to the smallest set-point that holds the
+    object through the lift and the shake (``holding_force_bracket(loop_noise=...)``), and measured
+    at ``safety_factor`` x that set-point: the label a force-controlled trial can execute as it is.
+    Each candidate's tries draw the same FSR noise, from a seed the scene's generator gives it."""
     settings = EpisodeSettings()
     records = []
+    max_force = bench.config.gripper.max_force
     for i in range(bench.n_objects):
         for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth, s.opening_beyond_object):
-            # every later try of this grasp starts from the moment its pads touched (the approach and
-            # the close do not depend on the force): the same episodes, step for step, with less physics
-            first = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False,
-                              keep_contact_state=True)
+            noise = int(rng.integers(2 ** 63))
+
+            def loop_grasp(setpoint):
+                return run_grasp(bench, grasp, force_setpoint=setpoint, object_index=i, settings=settings,
+                                 record=False, rng=np.random.default_rng(noise))
+            first = loop_grasp(s.test_force)
             rec = {"object": i, "grasp": asdict(grasp), "outcome": first.outcome}
             if first.collision:
                 rec["collision"] = list(first.collision)
@@ -219,13 +232,10 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
                 rec["slip_phase"] = first.slip_phase
             if first.kept:
                 bracket = holding_force_bracket(bench, grasp, s.force_tolerance, high=s.test_force, settings=settings,
-                                                object_index=i, high_holds=first.outcome == "held",
-                                                resume=first.contact_state)
+                                                object_index=i, high_holds=first.outcome == "held", loop_noise=noise)
                 f_min = None if bracket is None else bracket[1]
-                max_force = bench.config.gripper.max_force
                 f_label = s.test_force if f_min is None else min(f_min * s.safety_factor, max_force)
-                measured = run_grasp(bench, grasp, force=f_label, object_index=i, settings=settings, record=False,
-                                     resume=first.contact_state)
+                measured = loop_grasp(f_label)
                 if not measured.kept:          # the search is not exact: fall back to the first try
                     measured, f_label = first, s.test_force
                 volts = fsr.newtons_to_volts(measured.grip_force) + rng.normal(0, s.voltage_noise, 2)
