@@ -3,6 +3,7 @@
     python benchmarks/report.py record NAME RUN_DIR     # a run's tables -> benchmarks/results/NAME.json
     python benchmarks/report.py --check                  # fails when a quoted table differs from its results
     python benchmarks/report.py --write                  # rewrites the quoted tables from the results
+    python benchmarks/report.py record-trials NAME RUN_DIR...   # force-control runs' trials -> NAME_trials.csv + NAME.json
 
 A results file (``benchmarks/results/NAME.json``) holds the tables of one run as Markdown, with
 the date, the machine and the command that made them. ``record`` takes them from an experiment's
@@ -24,6 +25,13 @@ column by its header, and ``--check`` compares the text between the markers with
 
 ``--check`` reads ``benchmarks/README.md``, the repository's ``README.md`` and ``docs/*.md``
 (``--readme`` names other files instead).
+
+Experiments measured trial by trial keep their trials beside their results: the force-control
+experiment's ``results/NAME_trials.csv`` (one row per grasp, every training seed), from which
+``record-trials`` computes ``NAME.json`` and which ``--check`` recomputes it from, so an edited
+trial fails the check as an edited table does:
+
+    python benchmarks/report.py record-trials NAME RUN_DIR [RUN_DIR ...]   # each run's trials.csv, merged
 
 Nothing here runs a benchmark: ``--write`` only copies tables from results that exist, so a
 figure changes in the README only when somebody ran what produced it.
@@ -150,6 +158,66 @@ def check(readme: Path = README, results_dir: Path = RESULTS) -> list[str]:
     return problems
 
 
+TRIALS_TABLE = "force_control"        # the table a trials file's results hold
+
+
+def _trials_tables(csv_path: Path) -> str:
+    from tvgd.force_control.trials import report_from_csv
+    return report_from_csv(csv_path)[1]
+
+
+def check_trials(results_dir: Path = RESULTS) -> list[str]:
+    """Every ``NAME_trials.csv`` whose tables, recomputed, differ from ``NAME.json``'s."""
+    from tvgd.errors import DataFormatError
+    problems = []
+    for csv_path in sorted(Path(results_dir).glob("*_trials.csv")):
+        name = csv_path.name[:-len("_trials.csv")]
+        try:
+            stored = load_results(results_dir, name)["tables"].get(TRIALS_TABLE)
+            recomputed = _trials_tables(csv_path)
+        except (FileNotFoundError, KeyError, DataFormatError, ValueError) as e:
+            problems.append(f"{csv_path.name}: {e.args[0] if e.args else e}")
+            continue
+        if stored is None or stored.strip() != recomputed.strip():
+            ours, theirs = (stored or "").strip().splitlines(), recomputed.strip().splitlines()
+            k = next((i for i, (a, b) in enumerate(zip(ours, theirs)) if a != b), min(len(ours), len(theirs)))
+            problems.append(f"{csv_path.name}: the tables recomputed from it differ from {name}.json/{TRIALS_TABLE}\n"
+                            f"  results:    {ours[k] if k < len(ours) else '(missing)'}\n"
+                            f"  recomputed: {theirs[k] if k < len(theirs) else '(missing)'}")
+    return problems
+
+
+def record_trials(name: str, run_dirs: list[Path], results_dir: Path = RESULTS) -> Path:
+    """Force-control run directories (one per training seed) -> ``NAME_trials.csv``, their trials
+    merged, and ``NAME.json``, its tables computed from that file."""
+    import datetime
+
+    import yaml
+
+    from _machine import portable_argument, save_results
+    from tvgd.force_control.trials import read_trials_csv, write_trials_csv
+    if not NAME.fullmatch(name) or ".." in name:
+        raise RecordError(f"NAME must be a plain name (letters, digits, '_', '-', '.'; no folder), got {name!r}")
+    rows, commands, seeds = [], [], {}
+    for run_dir in map(Path, run_dirs):
+        csv_path = run_dir / "trials.csv"
+        if not csv_path.is_file():
+            raise RecordError(f"{run_dir}: no trials.csv; is it a force-control run directory?")
+        these = read_trials_csv(csv_path)
+        for seed in {r.seed for r in these}:
+            if seed in seeds:
+                raise RecordError(f"{run_dir}: training seed {seed} is in {seeds[seed]} too; one run per seed")
+            seeds[seed] = run_dir
+        rows += these
+        overrides = run_dir / ".hydra" / "overrides.yaml"
+        args = [a for a in yaml.safe_load(overrides.read_text()) if not a.startswith("hydra.")] if overrides.is_file() else []
+        commands.append("python evaluate.py " + " ".join(map(portable_argument, args)))
+    csv_path = write_trials_csv(Path(results_dir) / f"{name}_trials.csv", rows)
+    stamp = max((Path(d) / "trials.csv").stat().st_mtime for d in run_dirs)
+    return Path(save_results(name, {TRIALS_TABLE: _trials_tables(csv_path)}, " && ".join(commands),
+                             datetime.date.fromtimestamp(stamp).isoformat(), results_dir))
+
+
 def write(readme: Path = README, results_dir: Path = RESULTS) -> int:
     """Rewrite every quoted table from its results file; returns how many changed."""
     text = readme.read_text()
@@ -216,26 +284,33 @@ def main(argv=None) -> int:
                     help="a document to check (repeatable); default: benchmarks/README.md, README.md, docs/*.md")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--command", help="with record: the command, when the run directory has no Hydra overrides")
-    ap.add_argument("action", nargs="*", help="record NAME RUN_DIR")
+    ap.add_argument("action", nargs="*", help="record NAME RUN_DIR, or record-trials NAME RUN_DIR [RUN_DIR ...]")
     a = ap.parse_args(argv)
     if a.action:
-        if len(a.action) != 3 or a.action[0] != "record":
-            ap.error("the only action is: record NAME RUN_DIR")
+        if not ((a.action[0] == "record" and len(a.action) == 3) or
+                (a.action[0] == "record-trials" and len(a.action) >= 3)):
+            ap.error("the actions are: record NAME RUN_DIR; record-trials NAME RUN_DIR [RUN_DIR ...]")
+        from tvgd.errors import DataFormatError
         try:
-            print(record(a.action[1], Path(a.action[2]), a.results, a.command))
-        except (RecordError, FileNotFoundError) as e:
-            print(f"report.py record: {e}", file=sys.stderr)
+            if a.action[0] == "record":
+                print(record(a.action[1], Path(a.action[2]), a.results, a.command))
+            else:
+                print(record_trials(a.action[1], [Path(d) for d in a.action[2:]], a.results))
+        except (RecordError, FileNotFoundError, DataFormatError, ValueError) as e:
+            print(f"report.py {a.action[0]}: {e}", file=sys.stderr)
             return 2
         return 0
     documents = a.readme or [d for d in DOCUMENTS if d.is_file()]
     if a.write:
         print(f"{sum(write(d, a.results) for d in documents)} quoted tables and cells rewritten")
-    problems = [p for d in documents for p in check(d, a.results)]
+    problems = check_trials(a.results) + [p for d in documents for p in check(d, a.results)]
     for p in problems:
         print(p, file=sys.stderr)
     texts = [d.read_text() for d in documents]
     quoted = sum(len(BLOCK.findall(t)) + len(CELL.findall(t)) for t in texts)
-    print(f"{quoted} quoted tables and cells in {len(documents)} documents, {len(problems)} differ from their results")
+    n_trials = len(list(Path(a.results).glob("*_trials.csv")))
+    print(f"{quoted} quoted tables and cells in {len(documents)} documents, {len(problems)} differ from their results "
+          f"({n_trials} trials files recomputed)")
     return 1 if problems and (a.check or a.write) else 0
 
 

@@ -74,8 +74,9 @@ class ObjectTopNet(torch.nn.Module):
         return {"q": q, "cos2": full, "sin2": full * 0, "width": full * 0.5, "force": full * self.force_target}
 
 
-def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeypatch):
+def test_the_experiment_calibrates_then_tests_and_writes_every_grasp(tmp_path, monkeypatch):
     from tvgd.force_control import experiment as force_control
+    from tvgd.force_control.trials import read_trials_csv, report_from_csv
     from tvgd.planning import GraspPlanner
     from tvgd.sim.bench import CameraConfig
 
@@ -86,141 +87,162 @@ def test_the_experiment_runs_end_to_end_and_reports_fq_and_frr(tmp_path, monkeyp
     planner = GraspPlanner(ObjectTopNet(target), output_size=336, width_scale=width_scale, device="cpu",
                            precision="32")
     monkeypatch.setattr(force_control, "_planner", lambda path, precision: planner)
-    facts = force_control.CheckpointFacts(fixed95=12.0, families=tuple(sorted(FAMILIES)), median_label=2.0)
+    facts = force_control.CheckpointFacts(fixed95=12.0, families=tuple(sorted(FAMILIES)), median_label=2.0,
+                                          training_seed=7)
     monkeypatch.setattr(force_control, "checkpoint_facts", lambda path, settings: facts)
-    regulated = []                     # (grasp, set-point, reset) of every force-regulated grasp
-
-    def spy(bench, grasp, *args, **kwargs):
-        if kwargs.get("force_setpoint") is not None:
-            regulated.append((grasp, kwargs["force_setpoint"], kwargs.get("reset", True)))
-        return run_grasp(bench, grasp, *args, **kwargs)
-    monkeypatch.setattr(force_control, "run_grasp", spy)
     settings = force_control.ForceExperimentSettings(objects=("tennis_ball", "lego_brick"), trials_per_object=2,
-                                                     alphas=(0.5, 1.0))
+                                                     calibration_trials_per_object=1, alphas=(0.5, 1.0))
     r = force_control.run_force_experiment("stand-in", tmp_path, settings, workers=1, progress=False)
-    trials = json.loads((tmp_path / "trials.json").read_text())
-    # per trial: with, median and oracle at alpha 1 (reused by the curves) and each at alpha 0.5, all at the
-    # trial's one planned grasp, from a reset bench
-    assert len(regulated) == 6 * len(trials)
-    for k, t in enumerate(trials):
-        mine = regulated[6 * k: 6 * k + 6]
-        assert all(g == force_control.WorldGrasp(**t["grasp"]) and reset for g, _, reset in mine)
-        setpoints = sorted(f for _, f, _ in mine)
-        assert setpoints == pytest.approx(sorted([5.0, 2.5, 2.0, 1.0, t["regulated_force"]["oracle"],
-                                                  0.5 * t["regulated_force"]["oracle"]]), rel=0.01)
-        oracle = 40.0 if t["minimal_force"] is None else 1.5 * t["minimal_force"]
-        assert t["regulated_force"]["oracle"] == pytest.approx(oracle)
+    rows = read_trials_csv(tmp_path / "trials.csv")
+    assert {(x.split, x.object, x.trial) for x in rows} == {
+        ("calibration", o, 0) for o in ("tennis_ball", "lego_brick")} | {
+        ("test", o, k) for o in ("tennis_ball", "lego_brick") for k in (0, 1)}
+    assert {x.seed for x in rows} == {7}
+    for x in rows:
+        if x.policy == "median":
+            assert x.setpoint_n == pytest.approx(2.0 * x.alpha)       # the constant, whatever the object
+        if x.policy == "predicted":
+            assert x.setpoint_n == pytest.approx(5.0 * x.alpha, rel=0.01)
+        if x.policy == "oracle":
+            assert x.split == "test" and x.setpoint_n == pytest.approx(1.5 * x.minimal_n * x.alpha)
+        if x.policy == "fixed95":
+            assert x.setpoint_n == 12.0 and x.alpha == 1.0
+    in_curves = [x for x in rows if x.policy == "median"]
+    # the calibration runs the two calibrated policies only; the test adds the oracle on the whole grid
+    assert {x.policy for x in rows if x.split == "calibration"} <= {"fixed95", "limit", "predicted", "median"}
+    assert in_curves, "no trial entered the curves: the stand-in planner should hold these objects"
+    # every figure comes from the file as written: recomputed, the same tables
+    assert report_from_csv(tmp_path / "trials.csv")[1] == (tmp_path / "force_control.md").read_text() == r["table"]
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert {"mean_frr", "objects_with_frr", "held_with_given_held_without", "within_1_to_2x_minimal", "drops_with",
-            "drops_without", "baselines", "fixed95_force_n", "objects"} <= set(metrics)
-    assert set(metrics["objects"]) == {"tennis_ball", "lego_brick"} and set(metrics["baselines"]) == {"fixed95", "limit", "median"}
-    for row in metrics["objects"].values():
-        assert {"fq_without", "fq_with", "paired_trials", "frr", "drops_without", "drops_with", "force_over_minimal",
-                "held_with_given_held_without", "within_1_to_2x_minimal"} <= set(row)
-    ball = metrics["objects"]["tennis_ball"]
-    assert ball["planned"] == 2 and ball["predicted_force"] == pytest.approx(5.0, rel=0.01)
-    # with force control the pads hold about the prediction; without, the fixed95 force of the checkpoint
-    assert ball["fq_with"] == pytest.approx(1.0, abs=0.1)
-    assert ball["fq_without"] == pytest.approx(12.0 / 5.0, rel=0.1)
-    assert ball["frr"] == pytest.approx(1 - ball["fq_with"] / ball["fq_without"])
-    # known answer: holding 5 N instead of 12 N saves 1 - 5/12 of the force
-    assert ball["frr"] == pytest.approx(1 - 5.0 / 12.0, abs=0.06)
-    assert metrics["baselines"]["limit"]["mean_frr"] > metrics["baselines"]["fixed95"]["mean_frr"]
-    assert metrics["mean_frr"] == metrics["baselines"]["fixed95"]["mean_frr"] and "| **all 2** |" in r["table"]
-    assert (tmp_path / "force_sequences_tennis_ball.png").is_file()
-    assert (tmp_path / "force_tradeoff.png").is_file() and "Predicted / median constant" in r["table"]
-    assert set(metrics["tradeoff"]) == {"predicted", "median", "oracle"}
-    assert set(metrics["tradeoff"]["median"]) == {"0.5", "1"}
-    # the median phase's set-point is the constant, whatever the object
-    assert metrics["tradeoff"]["median"]["1"]["mean_force_n"] == pytest.approx(2.0)
-    assert metrics["baselines"]["median"]["mean_frr"] is not None and metrics["median_label_n"] == 2.0
+    assert metrics["fixed95_force_n"] == 12.0 and metrics["median_label_n"] == 2.0
+    assert set(metrics["calibration"]["7"]) == {"predicted", "median"}
+    assert (tmp_path / "force_tradeoff.png").is_file() and (tmp_path / "force_sequences_tennis_ball.png").is_file()
 
 
-def synthetic_trial(k: int, f_min: float | None, predicted: float, median: float = 1.6, planned: bool = True,
-                    outcome_at_limit: str = "held", safety: float = 1.5) -> dict:
-    """A trial as ``run_trial`` writes it, from a bench where a grasp drops exactly when its force
-    is below the minimal holding force (and slips within 10% above it)."""
-    from tvgd.force_control.experiment import ALPHAS, CURVES
-    if not planned:
-        return {"object": "tennis_ball", "trial": k, "planned": False, "family_median_force": median}
+def synthetic_rows(minimal: dict, predicted: dict, median: float = 1.6, alphas=(0.5, 0.7, 1.0, 1.4, 2.0),
+                   split="test", seed=0, safety=1.5, placement_lost=(), planned_not=(), family_median=1.6,
+                   measured=lambda setpoint: setpoint):
+    """Trial rows from a bench where a force-loop grasp drops exactly when its set-point is below the
+    trial's minimal holding set-point (and slips within 10% above it); ``minimal[(object, trial)]``
+    None: no set-point holds."""
+    from tvgd.force_control.trials import TrialRow
 
-    def outcome(force):
+    def outcome(f, f_min):
+        return "dropped" if f_min is None or f < f_min else "slipped" if f < 1.1 * f_min else "held"
+    rows = []
+    for (obj, k), f_min in minimal.items():
+        common = dict(seed=seed, split=split, object=obj, trial=k, family_median_n=family_median)
+        if (obj, k) in planned_not:
+            rows += [TrialRow(**common, planned=False, predicted_n=None, minimal_n=None, policy=p, alpha=1.0,
+                              setpoint_n=None, measured_n=None, outcome=None) for p in ("fixed95", "limit")]
+            continue
+        f_min = None if (obj, k) in placement_lost else f_min
+        facts = dict(planned=True, predicted_n=predicted[(obj, k)], minimal_n=f_min)
+        fixed = "dropped" if (obj, k) in placement_lost else "held"
+        rows += [TrialRow(**common, **facts, policy="fixed95", alpha=1.0, setpoint_n=20.0,
+                          measured_n=None if fixed == "dropped" else 20.0, outcome=fixed),
+                 TrialRow(**common, **facts, policy="limit", alpha=1.0, setpoint_n=40.0,
+                          measured_n=None if fixed == "dropped" else 40.0, outcome=fixed)]
         if f_min is None:
-            return outcome_at_limit if force >= 40 else "dropped"
-        return "dropped" if force < f_min else "slipped" if force < 1.1 * f_min else "held"
-
-    def phase(force):
-        return {"outcome": outcome(force), "dropped": outcome(force) == "dropped", "fq": force / predicted,
-                "mean_force": force, "series": {"time": [], "force": []}}
-    regulated = {"with": predicted, "median": median, "oracle": 40.0 if f_min is None else safety * f_min}
-    scaled = {curve: {f"{a:g}": {"setpoint": min(a * regulated[key], 40.0), "outcome": outcome(min(a * regulated[key], 40.0))}
-                      for a in ALPHAS} for key, curve in CURVES.items()}
-    return {"object": "tennis_ball", "trial": k, "planned": True, "predicted_force": predicted, "minimal_force": f_min,
-            "family_median_force": median, "regulated_force": regulated, "limit": phase(40.0), "fixed95": phase(20.0),
-            **{key: phase(f) for key, f in regulated.items()}, "scaled": scaled}
+            continue
+        base = {"predicted": predicted[(obj, k)], "median": median, "oracle": safety * f_min}
+        for p in ("predicted", "median") + (("oracle",) if split == "test" else ()):
+            for a in alphas:
+                f = a * base[p]
+                o = outcome(f, f_min)
+                rows.append(TrialRow(**common, **facts, policy=p, alpha=a, setpoint_n=f,
+                                     measured_n=None if o == "dropped" else measured(f), outcome=o))
+    return rows
 
 
-def minimal_forces(n=60, seed=0):
-    return np.exp(np.random.default_rng(seed).normal(0.0, 0.8, n))
+def minimal_forces(objects=("tennis_ball", "lego_brick", "tetra_pak", "brain_toy"), n=40, seed=0):
+    rng = np.random.default_rng(seed)
+    return {(o, k): float(np.exp(rng.normal(0.0, 0.8))) for o in objects for k in range(n)}
 
 
-def test_a_predictor_equal_to_the_oracle_beats_the_constant_and_a_constant_predictor_is_the_median_curve():
-    from tvgd.force_control import summarise
-    oracle = summarise([synthetic_trial(k, f, 1.5 * f) for k, f in enumerate(minimal_forces())])
-    curves = oracle["tradeoff"]
-    assert curves["predicted"] == curves["oracle"]
-    # wherever the constant drops at most a quarter of the objects, the oracle predictor has a point that
-    # drops no more of them with no more force on average (at alpha 0.5 it drops all: under-scaled, no
-    # prediction holds; only the constant's low set-points keep the lightest objects there)
-    for row in curves["median"].values():
-        if row["drop_rate"] <= 0.25:
-            assert any(p["drop_rate"] <= row["drop_rate"] and p["mean_force_n"] <= row["mean_force_n"]
-                       for p in curves["predicted"].values()), row
-    assert curves["predicted"]["1"]["drop_rate"] == 0 and curves["median"]["1"]["drop_rate"] > 0.2
-    assert oracle["force_at_5pct_drops"]["predicted"] < oracle["force_at_5pct_drops"]["median"]
-    assert 0 < oracle["force_ratio_at_5pct_drops"] < 0.6
-    # in force over the minimal force the oracle sits at the safety factor's 1.5 (times its alpha at 5%),
-    # the constant far above it: the ratio is theirs, hand-checked from the two points
-    over = oracle["force_over_minimal_at_5pct_drops"]
-    assert over["predicted"] == pytest.approx(1.5 * oracle["alpha_at_5pct_drops"]["predicted"], rel=0.05)
-    assert oracle["force_over_minimal_ratio_at_5pct_drops"] == pytest.approx(over["predicted"] / over["median"])
-    assert oracle["force_over_minimal_ratio_at_5pct_drops"] < oracle["force_ratio_at_5pct_drops"]
-    assert oracle["log_force_r2"] == pytest.approx(1.0) and oracle["log_force_spearman"] == pytest.approx(1.0)
-    assert oracle["log_force_family_median_r2"] is None          # a constant explains none of the spread
-    blind = summarise([synthetic_trial(k, f, 1.6) for k, f in enumerate(minimal_forces())])
-    assert blind["tradeoff"]["predicted"] == blind["tradeoff"]["median"]
-    assert blind["force_ratio_at_5pct_drops"] == pytest.approx(1.0)
-    assert blind["force_over_minimal_ratio_at_5pct_drops"] == pytest.approx(1.0)
+def test_calibration_picks_the_smallest_alpha_at_5_percent_and_never_reads_the_test_split():
+    from tvgd.force_control.trials import analyse, calibrate, group_trials
+    cal_min, test_min = minimal_forces(seed=1), minimal_forces(seed=2)
+    # a prediction 1.2x the minimal force everywhere: alpha 1 holds every trial, 0.7 drops most
+    rows = synthetic_rows(cal_min, {k: 1.2 * f for k, f in cal_min.items()}, split="calibration")
+    rows += synthetic_rows(test_min, {k: 1.2 * f for k, f in test_min.items()})
+    c = calibrate(group_trials([r for r in rows if r.split == "calibration"]), "predicted", (0.5, 0.7, 1.0, 1.4, 2.0))
+    assert c["alpha"] == 1.0 and c["reached"] and c["dropped_rates"][0.7] > 0.05 >= c["dropped_rates"][1.0]
+    with pytest.raises(ValueError, match="calibration trials only"):
+        calibrate(group_trials(rows), "predicted", (1.0,))
+    # changing every test outcome leaves the calibrated alphas as they were
+    flipped = [r if r.split == "calibration" else
+               type(r)(**{**r.__dict__, "outcome": "dropped", "measured_n": None}) for r in rows]
+    assert analyse(rows, 50)["alpha"] == analyse(flipped, 50)["alpha"]
+    assert analyse(rows, 50)["alpha"][0]["predicted"] == 1.0
+    # the constant needs a larger alpha to hold the heavy objects
+    assert analyse(rows, 50)["alpha"][0]["median"] > 1.0
 
 
-def test_the_force_at_5_percent_drops_is_interpolated_in_log_alpha():
-    from tvgd.force_control.experiment import at_drop_rate
-    rows = [{"alpha": 0.5, "drop_rate": 0.5, "mean_force_n": 1.0}, {"alpha": 1.0, "drop_rate": 0.1, "mean_force_n": 2.0},
-            {"alpha": 2.0, "drop_rate": 0.0, "mean_force_n": 4.0}]
-    # half-way from 10% to 0% drops, half-way from alpha 1 to 2 in log alpha: alpha sqrt(2), 2 sqrt(2) N
-    hit = at_drop_rate(rows)
-    assert hit["alpha"] == pytest.approx(np.sqrt(2)) and hit["mean_force_n"] == pytest.approx(2 * np.sqrt(2))
-    assert not hit["bound"]
-    # it must stay at or under the target: a dip at alpha 0.5 does not count
-    dip = [{**rows[0], "drop_rate": 0.0}] + rows[1:]
-    assert at_drop_rate(dip)["alpha"] == pytest.approx(np.sqrt(2))
-    assert at_drop_rate([{**r, "drop_rate": 0.0} for r in rows]) == {"alpha": 0.5, "mean_force_n": 1.0, "bound": True}
-    assert at_drop_rate([{**r, "drop_rate": 0.2} for r in rows]) is None
+def test_a_constant_against_itself_has_frr_0_and_an_interval_containing_it():
+    from tvgd.force_control.trials import analyse
+    m = minimal_forces()
+    rows = synthetic_rows(m, {k: 1.6 for k in m}, split="calibration") + synthetic_rows(m, {k: 1.6 for k in m})
+    s = analyse(rows, 200)["test"]["mean"]
+    point, lo, hi = s["frr"]
+    assert point == pytest.approx(0.0) and lo <= 0.0 <= hi
+    assert s["geometric_mean_force_ratio"][0] == pytest.approx(1.0)
+    assert s["dropped_rate_difference"][0] == pytest.approx(0.0)
 
 
-def test_within_1_to_2x_counts_every_trial_and_held_means_no_slip():
-    from tvgd.force_control import summarise
-    trials = [synthetic_trial(0, 1.0, 1.5), synthetic_trial(1, 1.0, 3.0), synthetic_trial(2, None, 1.5),
-              synthetic_trial(3, None, 1.0, planned=False)]
-    s = summarise(trials)
-    # only trial 0 is within 1-2x: a prediction 3x the minimal, no minimal force and no grasp are misses
-    assert s["within_1_to_2x_minimal"] == pytest.approx(1 / 4) and s["within_1_to_2x_trials"] == 4
-    assert s["trials_with_minimal_force"] == 2
-    assert s["limit_kept_rate"] == pytest.approx(3 / 4)
-    # at 1.05x the minimal force the object slips: kept, not held
-    slipping = summarise([synthetic_trial(0, 1.0, 1.05), synthetic_trial(1, 1.0, 1.5)])
-    assert slipping["held_with_given_held_without"] == pytest.approx(1 / 2)
-    assert slipping["kept_with_given_kept_without"] == pytest.approx(1.0)
+def test_an_oracle_predictor_beats_the_constant_with_an_interval_and_the_paired_test():
+    from tvgd.force_control.trials import analyse, tables
+    cal, test = minimal_forces(seed=3), minimal_forces(seed=4)
+    rows = (synthetic_rows(cal, {k: 1.5 * f for k, f in cal.items()}, split="calibration") +
+            synthetic_rows(test, {k: 1.5 * f for k, f in test.items()}))
+    s = analyse(rows, 300)
+    t = s["test"]["mean"]
+    assert t["frr"][0] > 0.3 and t["geometric_mean_force_ratio"][2] < 1        # less force, and the interval says so
+    assert t["log_error_difference"][2] < 0                                      # the image told more than the family
+    assert t["dropped_rate_oracle"][0] == 0.0
+    # hand-checked FRR of one object: 1 - mean measured with the prediction / with the constant
+    a = s["alpha"][0]
+    o = "tennis_ball"
+    pairs = [(a["predicted"] * 1.5 * f, a["median"] * 1.6) for (obj, k), f in test.items() if obj == o
+             and a["predicted"] * 1.5 * f >= f and a["median"] * 1.6 >= f]
+    assert s["objects"][o]["frr"] == pytest.approx(1 - np.mean([p for p, _ in pairs]) / np.mean([c for _, c in pairs]))
+    text = tables(s)
+    assert "| **mean of 1 seed** |" in text and "FRR against the median" in text
+
+
+def test_a_trial_without_a_minimal_force_or_placement_leaves_every_curve_and_is_counted_by_reason():
+    from tvgd.force_control.trials import analyse
+    m = minimal_forces(n=10)
+    m[("tennis_ball", 0)] = None                          # no set-point holds it
+    lost, unplanned = {("tennis_ball", 1)}, {("lego_brick", 2)}
+    pred = {k: 1.5 * (f or 1.0) for k, f in m.items()}
+    rows = synthetic_rows(m, pred, split="calibration") + synthetic_rows(m, pred, placement_lost=lost,
+                                                                        planned_not=unplanned)
+    s = analyse(rows, 50)
+    c = s["counts"][(0, "test")]
+    assert (c["no_minimal"], c["placement"], c["not_planned"], c["curves"]) == (1, 1, 1, len(m) - 3)
+    assert c["placement_kept_rate"] == pytest.approx((len(m) - 2) / len(m))
+    assert sum(r["trials"] for r in s["objects"].values()) == len(m) - 3
+    assert all(r["trials"] == len(m) - 3 for p in s["tradeoff"].values() for r in p.values())
+
+
+def test_the_trials_csv_round_trips_and_refuses_a_bad_field(tmp_path):
+    from tvgd.errors import DataFormatError
+    from tvgd.force_control.trials import read_trials_csv, write_trials_csv
+    m = minimal_forces(n=3)
+    rows = synthetic_rows(m, {k: 1.5 * f for k, f in m.items()}, planned_not={("lego_brick", 1)})
+    path = write_trials_csv(tmp_path / "t.csv", rows)
+    assert read_trials_csv(path) == rows
+    text = path.read_text().splitlines()
+    for bad, match in (("1_0", "column setpoint_n"), ("-1", "column setpoint_n"), ("nan", "column setpoint_n")):
+        fields = text[1].split(",")
+        fields[10] = bad
+        (tmp_path / "bad.csv").write_text("\n".join([text[0], ",".join(fields)] + text[2:]) + "\n")
+        with pytest.raises(DataFormatError, match=f"bad.csv:2: {match}"):
+            read_trials_csv(tmp_path / "bad.csv")
+    (tmp_path / "head.csv").write_text("seed,split\n")
+    with pytest.raises(DataFormatError, match="the header must be"):
+        read_trials_csv(tmp_path / "head.csv")
 
 
 def test_the_experiment_refuses_a_checkpoint_without_a_median_label_in_one_line(monkeypatch):
@@ -252,26 +274,26 @@ def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp
     def run(ckpt, out):
         return subprocess.run([sys.executable, "evaluate.py", "+experiment=force_control", f"ckpt_path={ckpt}",
                                "force_control.objects=[tennis_ball,lego_brick]", "force_control.trials_per_object=1",
+                               "force_control.calibration_trials_per_object=1",
                                "force_control.alphas=[0.7,1.0,1.4]", "workers=1",
                                f"hydra.run.dir={out}", "progress=false"], cwd=REPO, capture_output=True, text=True,
                               timeout=300)
     r = run(ckpts["ggcnn_force"], tmp_path / "run")
     assert r.returncode == 0, r.stderr
-    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert {"mean_frr", "objects_with_frr", "held_with_given_held_without", "within_1_to_2x_minimal", "drops_with",
-            "drops_without", "baselines", "fixed95_force_n"} <= set(metrics)
-    assert set(metrics["objects"]) == {"tennis_ball", "lego_brick"} and metrics["objects"]["lego_brick"]["trials"] == 1
-    # the fixed95 force is the one the checkpoint computed from its training labels
+    run_dir = tmp_path / "run"
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    # the fixed95 force and the median constant are the ones the checkpoint computed from its training labels
     from tvgd.models.checkpoints import load_checkpoint
     record = load_checkpoint(ckpts["ggcnn_force"])["hyper_parameters"]["training_data"]
     assert metrics["fixed95_force_n"] == record["fixed95_force_n"] is not None
-    # the trade-off against the training median the checkpoint recorded
     assert metrics["median_label_n"] == record["label_force_n"]["median"] is not None
-    assert {"tradeoff", "force_at_5pct_drops", "force_ratio_at_5pct_drops", "log_force_r2", "log_force_spearman",
-            "limit_kept_rate", "within_1_to_2x_trials", "kept_with_given_kept_without"} <= set(metrics)
-    assert set(metrics["tradeoff"]["predicted"]) == {"0.7", "1", "1.4"}
-    assert (tmp_path / "run" / "force_tradeoff.png").is_file()
-    assert "Drops against force" in (tmp_path / "run" / "force_control.md").read_text()
+    # the calibration, the test, the trials file and the figure, whatever the tiny model managed to hold
+    from tvgd.force_control.trials import read_trials_csv
+    rows = read_trials_csv(run_dir / "trials.csv")
+    assert {x.split for x in rows} == {"calibration", "test"} and {x.object for x in rows} == {"tennis_ball", "lego_brick"}
+    assert {"calibration", "counts", "alphas"} <= set(metrics) and metrics["alphas"] == [0.7, 1.0, 1.4]
+    assert "Calibration:" in (run_dir / "force_control.md").read_text()
+    assert (run_dir / "force_tradeoff.png").is_file()
     bad = run(ckpts["ggcnn"], tmp_path / "bad")
     assert bad.returncode == 2 and "has no force head" in bad.stderr + bad.stdout
 
@@ -283,13 +305,9 @@ def test_a_force_controlled_grasp_needs_a_seeded_generator():
         run_grasp(bench, WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04), force_setpoint=3.0)
 
 
-def test_the_tradeoff_figure_says_so_when_no_placement_held(tmp_path):
+def test_the_tradeoff_figure_says_so_when_no_trial_is_in_the_curves(tmp_path):
     from tvgd.force_control.figures import tradeoff_figure
-    empty = {"alpha": 1.0, "drop_rate": None, "mean_force_n": None, "mean_force_over_minimal": None, "trials": 0}
-    summary = {"tradeoff": {c: {"1": dict(empty)} for c in ("predicted", "median", "oracle")},
-               "force_at_5pct_drops": {"predicted": None, "median": None, "oracle": None}, "drop_target": 0.05,
-               "force_ratio_at_5pct_drops": None}
-    assert tradeoff_figure(summary, tmp_path / "t.png").stat().st_size > 5_000
+    assert tradeoff_figure({"tradeoff": {}, "alpha": {}}, tmp_path / "t.png").stat().st_size > 5_000
 
 
 def test_settling_time_is_when_the_force_stays_inside_the_band():
@@ -300,3 +318,20 @@ def test_settling_time_is_when_the_force_stays_inside_the_band():
     assert settling_time(Rec, 5.0, band=0.15) == pytest.approx(0.2)       # 4.0 at 0.1 s is outside 15%, 5.6 inside
     Rec.series = {"fsr_force": np.array([[0.0, 1.0, 1.0], [0.1, 1.0, 1.0]])}
     assert settling_time(Rec, 5.0) == float("inf")
+
+
+@pytest.mark.parametrize("noise_seed", [0, 1, 2])
+def test_the_minimal_set_point_is_searched_with_the_controller_the_trial_runs(noise_seed):
+    """The label search and the trial share the controller: on one bench grasp, the force loop at
+    1.5x the minimal set-point found keeps the object, and at 0.8x it does not hold it."""
+    from tvgd.sim.episodes import minimal_holding_force
+    bench = Bench(Scene((PlacedObject(SimObject("box", (0.02, 0.03, 0.03), 0.2, 0.4), (0.0, 0.0)),)), BenchConfig())
+    grasp = WorldGrasp(0.0, 0.0, 0.03, 0.0, 0.04)
+    noise = [noise_seed, 5]
+    f_min = minimal_holding_force(bench, grasp, 0.05, object_index=0, loop_noise=noise)
+    assert f_min is not None and 0.2 * 9.81 / (2 * 0.4) < f_min < 40
+
+    def loop(f):
+        return run_grasp(bench, grasp, object_index=0, force_setpoint=f, rng=np.random.default_rng(noise), record=False)
+    assert loop(1.5 * f_min).kept and loop(f_min).outcome == "held"
+    assert loop(0.8 * f_min).outcome != "held"

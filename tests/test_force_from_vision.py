@@ -154,43 +154,6 @@ def test_fixed95_is_the_force_at_or_above_95_percent_of_the_training_labels(labe
     assert record["label_force_n"]["median_by_family"] == {f: pytest.approx(np.median(v)) for f, v in by_family.items()}
 
 
-def _trial(name, k, planned=True, fixed=True, with_=True, limit=True, pred=2.0, fmin=1.5):
-    def phase(held, force):
-        return {"outcome": "held" if held else "dropped", "dropped": not held, "fq": force / pred if held else None,
-                "mean_force": force if held else None}
-    if not planned:
-        return {"object": name, "trial": k, "planned": False}
-    return {"object": name, "trial": k, "planned": True, "predicted_force": pred, "minimal_force": fmin,
-            "fixed95": phase(fixed, 8.0), "limit": phase(limit, 40.0), "with": phase(with_, pred)}
-
-
-def test_the_summary_pairs_trials_and_counts_an_object_that_always_drops_as_a_failure():
-    from tvgd.force_control.experiment import summarise, table
-    trials = [_trial("tennis_ball", 0), _trial("tennis_ball", 1, with_=False), _trial("tennis_ball", 2, fixed=False),
-              _trial("tennis_ball", 3, planned=False)]
-    trials += [_trial("tetra_pak", k, with_=False, pred=1.0, fmin=3.0) for k in range(4)]
-    s = summarise(trials, "fixed95")
-    ball, pak = s["objects"]["tennis_ball"], s["objects"]["tetra_pak"]
-    # only trial 0 kept the ball in both phases: FQ without and with come from it alone
-    assert ball["paired_trials"] == 1 and ball["fq_without"] == pytest.approx(4.0) and ball["fq_with"] == 1.0
-    assert ball["frr"] == pytest.approx(0.75)
-    assert ball["drops_with"] == 2 and ball["drops_without"] == 2        # the unplanned trial drops in both
-    assert ball["held_with_given_held_without"] == pytest.approx(0.5)   # trials 0 and 1 held without; 0 with
-    # the carton dropped every time with control: no FRR, counted as 0 in the mean over both objects
-    assert pak["frr"] is None and pak["drops_with"] == 4
-    assert s["mean_frr"] == pytest.approx(0.75 / 2) and s["objects_with_frr"] == 1
-    assert s["mean_frr_defined"] == pytest.approx(0.75)
-    assert s["held_with_given_held_without"] == pytest.approx(1 / 6)    # 6 trials held without, 1 of them with
-    assert s["objects_with_at_most_1_drop_in_10"] == 0 and s["drops_with"] == 6
-    # 2 / 1.5 on 3 ball trials; 1 / 3 on the carton; the unplanned trial is a miss too
-    assert s["within_1_to_2x_minimal"] == pytest.approx(3 / 8) and s["within_1_to_2x_trials"] == 8
-    # the carton's four trials were predicted below their minimal force, and all dropped with control
-    assert s["predicted_below_minimal"] == pytest.approx(4 / 7)
-    assert s["drops_with_when_below_minimal"] == 4 and s["drops_with_when_at_or_above_minimal"] == 1
-    assert set(s["baselines"]) == {"fixed95", "limit"} and s["baselines"]["limit"]["mean_frr"] > s["mean_frr"]
-    assert "failure (no paired trial)" in table(s)
-
-
 def test_the_experiment_refuses_a_checkpoint_trained_on_the_test_stream(monkeypatch, tmp_path):
     from tvgd.force_control import experiment
     from tvgd.models import checkpoints
@@ -209,7 +172,7 @@ def test_the_experiment_refuses_a_checkpoint_trained_on_the_test_stream(monkeypa
     facts = experiment.checkpoint_facts("unseen.ckpt", settings)
     assert facts.fixed95 == 6.0 and not set(facts.families) & set(FORCE_TEST_FAMILIES)
     hp["training_data"]["fixed95_force_n"] = None
-    with pytest.raises(SettingsError, match="baseline=limit"):
+    with pytest.raises(SettingsError, match="old.ckpt: no fixed95 force on record.*placement of every trial"):
         experiment.checkpoint_facts("old.ckpt", experiment.ForceExperimentSettings())
     assert set(FORCE_TEST_OBJECTS) == {"tennis_ball", "brain_toy", "banana_toy", "plastic_bottle", "tetra_pak",
                                        "metal_t_part", "printed_part", "lego_brick"}

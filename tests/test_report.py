@@ -114,3 +114,39 @@ def test_a_quoted_cell_is_checked_in_the_readme_and_in_a_docs_page(tmp_path):
     readme.write_text("<!-- cell study cv | svc | accuracy (%) -->1<!-- /cell -->\n")
     r = report("--check", "--readme", readme, "--results", results)
     assert r.returncode == 1 and "0 rows start with ['svc'] in a table with the column" in r.stderr
+
+
+def test_record_trials_computes_the_tables_from_the_trials_and_check_fails_on_one_changed_outcome(tmp_path):
+    sys.path.insert(0, str(REPO / "tests"))
+    from test_force_control import minimal_forces, synthetic_rows
+    from tvgd.force_control.trials import write_trials_csv
+    runs = []
+    for seed in (0, 1):
+        run = tmp_path / f"run{seed}"
+        (run / ".hydra").mkdir(parents=True)
+        (run / ".hydra" / "overrides.yaml").write_text(f"- +experiment=force_control\n- ckpt_path=s{seed}.ckpt\n")
+        m = minimal_forces(n=6, seed=seed)
+        write_trials_csv(run / "trials.csv", synthetic_rows(m, {k: 1.5 * f for k, f in m.items()}, split="calibration",
+                                                           seed=seed) +
+                         synthetic_rows(m, {k: 1.4 * f for k, f in m.items()}, seed=seed))
+        runs.append(run)
+    results, readme = tmp_path / "results", tmp_path / "README.md"
+    readme.write_text("no quotes\n")
+    r = report("record-trials", "fc", *runs, "--results", results)
+    assert r.returncode == 0, r.stderr
+    saved = json.loads((results / "fc.json").read_text())
+    assert "| **mean of 2 seeds** |" in saved["tables"]["force_control"]
+    assert saved["command"] == ("python evaluate.py +experiment=force_control ckpt_path=s0.ckpt && "
+                                "python evaluate.py +experiment=force_control ckpt_path=s1.ckpt")
+    assert report("--check", "--readme", readme, "--results", results).returncode == 0
+    csv_path = results / "fc_trials.csv"
+    lines = csv_path.read_text().splitlines()
+    k = next(i for i, line in enumerate(lines) if ",test," in line and ",predicted," in line and line.endswith(",held"))
+    fields = lines[k].split(",")
+    fields[-2:] = ["", "dropped"]                          # one trial's outcome changed, its force with it
+    csv_path.write_text("\n".join(lines[:k] + [",".join(fields)] + lines[k + 1:]) + "\n")
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "fc_trials.csv: the tables recomputed from it differ from fc.json" in r.stderr
+    # the same seed twice is refused in one line
+    r = report("record-trials", "fc2", runs[0], runs[0], "--results", results)
+    assert r.returncode == 2 and "training seed 0" in r.stderr and "Traceback" not in r.stderr

@@ -7,7 +7,9 @@ import pytest
 from tvgd.sim.episodes import OUTCOMES, Outcome, held, kept
 
 # what each method's summary may call a rate
-RATES = {"held_rate", "kept_rate", "lifted_rate", "found_rate"}
+# (dropped_rate: the force-control trials' share not kept, all of them dropped: a trial whose
+# approach collided never enters the comparison, since every policy shares that approach)
+RATES = {"held_rate", "kept_rate", "lifted_rate", "found_rate", "dropped_rate"}
 
 
 def _keys(tree):
@@ -79,15 +81,16 @@ def test_contact_learning_counts_lifted_blocks():
     assert metrics["random"]["lifted_rate"] == 0.75 and metrics["random"]["final_window_lifted_rate"] == 1.0
 
 
-def test_force_control_counts_drops_over_every_trial():
-    from tvgd.force_control.experiment import summarise
-    phase = {"outcome": "dropped", "dropped": True, "fq": None, "mean_force": None}
-    trials = [{"object": "tennis_ball", "trial": 0, "planned": True, "predicted_force": 2.0, "minimal_force": 1.0,
-               "fixed95": dict(phase), "limit": dict(phase), "with": dict(phase)},
-              {"object": "tennis_ball", "trial": 1, "planned": False}]
-    summary = summarise(trials)
-    _check_words(summary)
-    assert summary["objects"]["tennis_ball"]["drops_with"] == 2
+def test_force_control_names_its_rates_for_what_they_count():
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_force_control import minimal_forces, synthetic_rows
+    from tvgd.force_control.trials import analyse, metrics
+    m = minimal_forces(n=5)
+    rows = synthetic_rows(m, {k: 1.5 * f for k, f in m.items()}, split="calibration") + \
+        synthetic_rows(m, {k: 1.5 * f for k, f in m.items()})
+    _check_words(metrics(analyse(rows, 20)))
 
 
 # ---- one place for each thing -------------------------------------------------------------------
