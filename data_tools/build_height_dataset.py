@@ -23,7 +23,7 @@ from omegaconf import DictConfig
 from tvgd.height.calibration import corrections
 from tvgd.height.dataset import build_height_dataset, load_height_dataset
 from tvgd.height.validation import confusion, grasp_table
-from tvgd.parallel import check_output_file, cluster
+from tvgd.parallel import check_output_file, cluster, own_hdf5
 from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.height import height_data_settings
 
@@ -32,7 +32,7 @@ from tvgd.pipelines.height import height_data_settings
 @clear_errors
 def main(cfg: DictConfig) -> None:
     settings = height_data_settings(cfg)
-    check_output_file(cfg.out)                     # checked before the simulation
+    check_output_file(cfg.out, ours=own_hdf5, kind="an HDF5 dataset with its build settings")   # before the simulation
     with cluster(cfg.executor):
         out = build_height_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard,
                                    progress=cfg.progress)

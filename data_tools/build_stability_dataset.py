@@ -18,20 +18,20 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tvgd.parallel import check_output_file, cluster
+from tvgd.parallel import check_output_file, cluster, own_hdf5
 from tvgd.pipelines.cli import check_command_line, clear_errors
 from tvgd.pipelines.stability import stability_data_settings
 from tvgd.stability.dataset import build_stability_dataset, dataset_summary
-from tvgd.stability.table import read_tactile_table, write_tactile_csv
+from tvgd.stability.table import read_tactile_table, write_tactile_csv, written_tactile_csv
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="build_stability_dataset")
 @clear_errors
 def main(cfg: DictConfig) -> None:
     settings = stability_data_settings(cfg)
-    check_output_file(cfg.out)                     # every output is checked before the simulation
+    check_output_file(cfg.out, ours=own_hdf5, kind="an HDF5 dataset with its build settings")   # before the simulation
     if cfg.csv:
-        check_output_file(cfg.csv, "csv")
+        check_output_file(cfg.csv, "csv", ours=written_tactile_csv, kind="a tactile table this builder wrote")
     with cluster(cfg.executor):
         out = build_stability_dataset(cfg.out, settings, workers=cfg.workers, shard=cfg.shard,
                                       progress=cfg.progress)

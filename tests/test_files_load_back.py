@@ -371,7 +371,7 @@ def test_a_chunked_build_checks_its_output_before_simulating(tmp_path):
     assert not (tmp_path / "a_folder.parts").exists()
     truncated = tmp_path / "truncated.h5"
     truncated.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 10)
-    with pytest.raises(DataFormatError, match="not a readable HDF5 dataset"):
+    with pytest.raises(DataFormatError, match="truncated.h5: exists and is not an HDF5 dataset.*never replaced"):
         _build(truncated)
     blocked = tmp_path / "a_file"
     blocked.write_text("")
@@ -458,3 +458,33 @@ def test_one_resume_policy_discards_parts_made_for_another_build(tmp_path, caplo
     out = _build(tmp_path / "finished.h5")
     with pytest.raises(DataFormatError, match="exists and was built with other settings"):
         _build(out, settings={"scale": 5})
+
+
+def test_out_never_replaces_a_file_the_builder_did_not_write(tmp_path):
+    """A user's CSV at out= stays as it was, for every builder; a builder's own earlier output is
+    still replaced (the grasp builder) or resumed (the chunked and the folder builders)."""
+    from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
+    from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset
+    from tvgd.stability.table import written_tactile_csv
+    users = tmp_path / "grasps.csv"
+    users.write_text("object,stable,t0\nmug,1,0.5\n")
+    before = users.read_bytes()
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=2, seed=1)
+    settings = BuildSettings(output_size=32, crop_size=64)
+    with pytest.raises(DataFormatError, match="grasps.csv: exists and is not a tvgd grasp dataset.*never replaced"):
+        build_grasp_dataset(root, users, settings, progress=False, workers=1)
+    with pytest.raises(DataFormatError, match="grasps.csv: exists and is not an HDF5 dataset"):
+        _build(users)
+    with pytest.raises(DataFormatError, match="grasps.csv: exists and is a file; out= names the folder"):
+        build_sim_grasp_dataset(users, SimDatasetSettings(n_scenes=1), workers=1, progress=False)
+    theirs = tmp_path / "photos"
+    theirs.mkdir()
+    (theirs / "a.png").write_bytes(b"x")
+    with pytest.raises(DataFormatError, match="photos: is a folder of other files"):
+        build_sim_grasp_dataset(theirs, SimDatasetSettings(n_scenes=1), workers=1, progress=False)
+    assert users.read_bytes() == before and [p.name for p in theirs.iterdir()] == ["a.png"]
+    # its own output is replaced as documented
+    out = build_grasp_dataset(root, tmp_path / "g.h5", settings, progress=False, workers=1)
+    assert build_grasp_dataset(root, out, settings, progress=False, workers=1) == out
+    # the stability builder's csv= recognises the table it writes, and nothing else
+    assert written_tactile_csv(users) and not written_tactile_csv(root / "01" / "pcd0100cpos.txt")

@@ -172,7 +172,7 @@ def build_in_chunks(out, settings: dict, n_items: int, chunk: int, simulate: Cal
     out = Path(out)
     check_workers(workers)
     shard_slice(1, shard)                              # a bad shard is refused before any work
-    check_output_file(out)
+    check_output_file(out, ours=own_hdf5, kind="an HDF5 dataset with its build settings")
     with build_lock(out, shard):                       # one build per file (and shard) at a time
         if out.is_file():
             return _existing_output(out, settings)
@@ -260,14 +260,50 @@ def _readable_npz(path: Path) -> bool:
         return False
 
 
-def check_output_file(out, setting: str = "out") -> None:
-    """An output file's path must not be a folder, and its folder must be writable."""
+def check_output_file(out, setting: str = "out", ours: Callable[[Path], bool] | None = None,
+                      kind: str = "a file") -> None:
+    """An output file's path must not be a folder, and its folder must be writable. An existing
+    file is replaced only where ``ours(path)`` says it is ``kind``, the command's own earlier
+    output: a file it did not write (a user's CSV at ``out=``) is never overwritten."""
     out = Path(out)
     if out.exists() and not out.is_file():
         what = " (it is a folder)" if out.is_dir() else ""
         raise DataFormatError(out, f"exists and is not a file{what}; {setting}= names the file to write")
+    if out.is_file() and ours is not None and not ours(out):
+        raise DataFormatError(out, f"exists and is not {kind}, which this command writes; it is never replaced: "
+                                   f"move it, or name another file with {setting}=")
     if not out.exists():
         check_writable(out.parent, setting)
+
+
+def is_hdf5_with(path: Path, attribute: str, value: str | None = None) -> bool:
+    """Whether ``path`` is an HDF5 file whose root has ``attribute`` (equal to ``value`` if given):
+    how a builder recognises its own earlier output."""
+    import h5py
+    try:
+        if not h5py.is_hdf5(path):
+            return False
+        with h5py.File(path, "r") as f:
+            return attribute in f.attrs and (value is None or f.attrs[attribute] == value)
+    except OSError:
+        return False
+
+
+def own_hdf5(path: Path) -> bool:
+    """A dataset a chunked builder writes (``join``): HDF5 with its ``settings`` attribute."""
+    return is_hdf5_with(path, "settings")
+
+
+def check_output_folder(out, setting: str = "out", marker: str = "sim_settings.json") -> None:
+    """A folder builder's output: a new or empty folder, or one it built before (``marker`` in
+    it, which it resumes). A file there, or a folder of other files, is refused: it is not the
+    builder's, and nothing of it is replaced."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise DataFormatError(out, f"exists and is a file; {setting}= names the folder to build")
+    if out.is_dir() and not (out / marker).is_file() and any(out.iterdir()):
+        raise DataFormatError(out, f"is a folder of other files (no {marker}: this command did not build it); "
+                                   f"name a new or empty folder with {setting}=")
 
 
 def check_writable(folder, setting: str) -> None:

@@ -57,7 +57,8 @@ from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, 
 from ..io.atomic import atomic_path
 from ..io.errors import SettingsError, check_settings
 from ..io.lock import build_lock
-from ..parallel import check_output_file, check_writable, discard_damaged, ordered_map, resume_parts, shard_slice
+from ..parallel import (check_output_file, check_writable, discard_damaged, is_hdf5_with, ordered_map, resume_parts,
+                        shard_slice)
 from ..tactile import FSRModel
 
 log = logging.getLogger(__name__)
@@ -286,10 +287,11 @@ def _readable_chunk(path: Path) -> bool:
 
 
 def check_output_path(out) -> Path:
-    """The dataset file to write: not a folder, in a folder that can be made and written (the
-    build replaces an existing file)."""
+    """The dataset file to write: not a folder, in a folder that can be made and written. The
+    build replaces an existing grasp dataset (``attrs["format"] == "tvgd-grasp"``), and refuses any
+    other file there."""
     out = Path(out)
-    check_output_file(out)
+    check_output_file(out, ours=lambda p: is_hdf5_with(p, "format", "tvgd-grasp"), kind="a tvgd grasp dataset (HDF5)")
     check_writable(out.parent, "out")
     return out
 

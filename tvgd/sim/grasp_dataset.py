@@ -44,7 +44,7 @@ from ..io.atomic import remove_stale_temporaries, write_text_atomic
 from ..io.cornell import write_cornell_sample
 from ..io.errors import DataFormatError, SettingsError, check_settings
 from ..io.lock import build_lock
-from ..parallel import ordered_map, shard_slice
+from ..parallel import check_output_folder, ordered_map, shard_slice
 from ..tactile import FSRModel
 from .assets import describe_skipped, load_mesh_library, random_family_mesh_object
 from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
@@ -352,6 +352,7 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
                             shard: str | None = None, progress: bool = True) -> Path:
     """Build (or resume) the dataset under ``out``; scenes in parallel, one process per core."""
     out = Path(out)
+    check_output_folder(out)                           # a file, or a folder of other files, is never built into
     with build_lock(out, shard):                       # one build per folder (and shard) at a time
         if settings.mesh_objects > 0:
             # a missing or bad library: one error, before any work; objects it cannot use, named once

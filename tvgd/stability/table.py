@@ -277,6 +277,17 @@ def _attr_names(f, count: int) -> list[str]:
     return names if len(names) == count else []
 
 
+def written_tactile_csv(path, label_column: str = "stable", group_column: str = "object") -> bool:
+    """Whether ``path`` starts as ``write_tactile_csv`` writes (the group and label columns, then
+    taxels): the builder replaces its own earlier table, never another file."""
+    try:
+        with open(path, encoding="utf-8", newline="") as f:
+            header = next(csv.reader([f.readline()]), [])
+    except (OSError, UnicodeDecodeError):
+        return False
+    return header[:2] == [group_column, label_column] and len(header) > 2
+
+
 def write_tactile_csv(table: TactileTable, path, label_column: str = "stable", group_column: str = "object") -> Path:
     """The table as CSV (``group, label, taxels...``), readable by ``read_tactile_table``; written
     atomically."""
