@@ -252,3 +252,30 @@ def test_the_depth_unit_check_samples_a_camera_frame_and_falls_back_to_every_pix
     sparse = np.zeros((480, 640))                # almost nothing valid: too few in the sample, all pixels read
     sparse[::97, ::89] = 650.0
     assert "650 looks like millimetres" in depth_unit_problem(sparse)
+
+
+@pytest.mark.parametrize("value", ["2_50", "1_000_000", "0x1p3", " 12 3", "infinity"])
+def test_numbers_are_read_as_the_published_formats_write_them(tmp_path, value):
+    """Python's float() reads digit separators ("2_50" is 250) and hexadecimal; no published
+    format writes them: the Cornell rectangles and a tactile CSV refuse them, naming the line."""
+    from tvgd.io.cornell import read_cornell_rectangles
+    from tvgd.stability.table import read_tactile_table
+    rect = tmp_path / "pcd0100cpos.txt"
+    rect.write_text(f"{value.split()[0] if value.strip() != '12 3' else '12_3'} 20\n50 20\n50 40\n30 40\n")
+    with pytest.raises(DataFormatError, match="pcd0100cpos.txt:1: (not a number|infinite)"):
+        read_cornell_rectangles(rect)
+    table = tmp_path / "grasps.csv"
+    table.write_text(f"object,stable,t0,t1\nmug,1,0.5,{value}\nmug,0,0.1,0.2\n")
+    with pytest.raises(DataFormatError, match="grasps.csv"):
+        read_tactile_table(table, group_column="object")
+
+
+def test_the_number_parser_takes_decimals_exponents_and_nan_only():
+    from tvgd.io._text import parse_number
+    assert [parse_number(t) for t in ("12", "-0.5", "+.5", "1e-3", "3.", "2E+2")] == [12, -0.5, 0.5, 1e-3, 3.0, 200.0]
+    assert np.isnan(parse_number("NaN"))
+    for bad in ("1_0", "", "1e", "e3", "0x10", "inf", "1,5", " 1"):
+        with pytest.raises(ValueError):
+            parse_number(bad)
+    with pytest.raises(ValueError):
+        parse_number("nan", allow_nan=False)

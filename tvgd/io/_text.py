@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,24 @@ from .errors import DataFormatError
 
 # the largest finite value a reading may hold: models and files keep readings as float32
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+# what the published text formats write: decimal digits with an optional point and exponent. Python's
+# float() also takes digit separators ("2_50" is 250), "infinity" and surrounding spaces, which no
+# published format does
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NAN = re.compile(r"[+-]?nan", re.IGNORECASE)
+_INFINITY = re.compile(r"[+-]?inf(?:inity)?", re.IGNORECASE)
+
+
+def parse_number(text: str, allow_nan: bool = True, allow_infinity: bool = False) -> float:
+    """One number of a text format, exactly as the published formats write it (``12``, ``-0.5``,
+    ``1e-3``, and ``NaN`` where ``allow_nan``); anything else is a ``ValueError``. An infinity is
+    read only with ``allow_infinity``, for a reader that refuses it with its own message."""
+    if _NUMBER.fullmatch(text) or (allow_nan and _NAN.fullmatch(text)) or \
+            (allow_infinity and _INFINITY.fullmatch(text)):
+        return float(text)
+    raise ValueError(f"not a number as text formats write one: {text!r}")
 
 
 def read_utf8(path) -> str:
@@ -42,9 +61,10 @@ def read_number_rows(path, columns: int, sep: str | None = None) -> list[tuple[i
         if len(parts) != columns:
             raise DataFormatError(path, f"expected {columns} numbers, got {len(parts)}: {line.strip()!r}", lineno)
         try:
-            values = [float(p) for p in parts]
+            values = [parse_number(p.strip(), allow_infinity=True) for p in parts]
         except ValueError:
-            raise DataFormatError(path, f"not a number in {line.strip()!r}", lineno) from None
+            raise DataFormatError(path, f"not a number in {line.strip()!r} (decimal digits, a point and an exponent; "
+                                        "no digit separators)", lineno) from None
         if any(np.isinf(v) for v in values):
             raise DataFormatError(path, f"infinite value in {line.strip()!r}", lineno)
         if any(abs(v) > FLOAT32_MAX for v in values):

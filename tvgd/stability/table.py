@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io._text import FLOAT32_MAX, read_utf8
+from ..io._text import FLOAT32_MAX, parse_number, read_utf8
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError, SettingsError
 from ..io.limits import check_hdf5_declared
@@ -74,7 +74,7 @@ MAX_TAXELS = 1 << 16
 
 def _number(text: str) -> float | None:
     try:
-        return float(text)
+        return parse_number(text.strip())
     except ValueError:
         return None
 
