@@ -298,6 +298,33 @@ def test_bad_checkpoints_get_one_line(tmp_path):
         load_checkpoint(_ggcnn_checkpoint(tmp_path / "k0.ckpt", fsr={"k": 0.0}))
 
 
+@pytest.mark.parametrize("damage,match", [
+    (lambda t: torch.full_like(t, float("nan")), r"has \d+ of \d+ values NaN or infinite"),
+    (lambda t: t.to(torch.int64), "is int64, expected a floating type"),
+    (lambda t: torch.where(torch.arange(t.numel()).reshape(t.shape) == 0, torch.tensor(float("inf")), t),
+     "has 1 of"),
+])
+def test_weights_that_cannot_compute_are_refused_on_load(tmp_path, damage, match):
+    """A checkpoint whose weights are NaN, infinite or cast to integers evaluated to IoU 0.0 and
+    exit 0; it is refused on load, naming the weight, for .ckpt and .safetensors alike."""
+    from tvgd.planning import export_safetensors
+    from tvgd.models.checkpoints import load_safetensors
+    good = _ggcnn_checkpoint(tmp_path / "good.ckpt")
+    ckpt = torch.load(good, weights_only=True)
+    name = next(k for k, v in ckpt["state_dict"].items() if v.dim() > 1)
+    ckpt["state_dict"][name] = damage(ckpt["state_dict"][name])
+    torch.save(ckpt, tmp_path / "bad.ckpt")
+    with pytest.raises(DataFormatError, match=f"bad.ckpt: weight {name} " + match):
+        load_checkpoint(tmp_path / "bad.ckpt")
+    exported, _ = export_safetensors(good, tmp_path / "w.safetensors")
+    from safetensors.torch import load_file, save_file
+    state = load_file(str(exported))
+    state[name[len("net."):]] = damage(state[name[len("net."):]]).contiguous()
+    save_file(state, str(exported))
+    with pytest.raises(DataFormatError, match="w.safetensors: weight .* " + match):
+        load_safetensors(exported)
+
+
 def test_train_refuses_a_text_file_as_checkpoint_before_any_data(tmp_path):
     notes = tmp_path / "notes.txt"
     notes.write_text("not a checkpoint\n")

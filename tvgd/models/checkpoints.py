@@ -110,6 +110,7 @@ def load_checkpoint(path) -> dict:
     not_tensors = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
     if not_tensors:
         raise DataFormatError(path, f"state_dict entries {not_tensors[:3]} are not tensors")
+    check_weights_compute(state, path)
     others = [k for k in state if not str(k).startswith("net.")]
     if others:
         raise DataFormatError(path, f"state_dict holds entries {others[:3]} besides the network's (net.*): "
@@ -121,6 +122,22 @@ def load_checkpoint(path) -> dict:
         hp["training_data"] = checked_training_record(hp["training_data"], path)
     checked_network(spec, {k[len("net."):]: v.shape for k, v in state.items()}, path)
     return ckpt
+
+
+def check_weights_compute(state: dict, path) -> None:
+    """Weights that can compute: every tensor a floating type, every value finite. A file whose
+    weights are NaN or were cast to integers would otherwise evaluate to normal-looking zeros.
+    Integer buffers a network keeps (a batch-norm's step count) are the one exception."""
+    for name, tensor in state.items():
+        if not torch.is_floating_point(tensor):
+            if str(name).endswith("num_batches_tracked"):
+                continue
+            raise DataFormatError(path, f"weight {name} is {str(tensor.dtype).replace('torch.', '')}, expected a "
+                                        "floating type (float32, float16 or bfloat16)")
+        if tensor.numel() and not bool(torch.isfinite(tensor).all()):
+            bad = int((~torch.isfinite(tensor)).sum())
+            raise DataFormatError(path, f"weight {name} has {bad} of {tensor.numel()} values NaN or infinite: these "
+                                        "weights cannot compute a prediction")
 
 
 def _load_weights(net: torch.nn.Module, state: dict, path: Path) -> torch.nn.Module:
@@ -177,4 +194,5 @@ def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
         state = load_file(str(path))
     except (SafetensorError, OSError) as e:
         raise DataFormatError(path, f"not a safetensors file ({e})") from None
+    check_weights_compute(state, path)
     return _load_weights(net, state, path), meta

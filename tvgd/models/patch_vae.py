@@ -123,6 +123,9 @@ def load_patch_vae(path) -> PatchVAE:
     mismatch = shape_mismatch(want, shapes)
     if mismatch:
         raise DataFormatError(path, f"the stored tensors do not fit the patch_vae metadata {config} ({mismatch})")
+    from .checkpoints import check_weights_compute
+    state = load_file(str(path))
+    check_weights_compute(state, path)
     vae = PatchVAE(**config)
-    vae.load_state_dict(load_file(str(path)))
+    vae.load_state_dict(state)
     return vae.eval()
