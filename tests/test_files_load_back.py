@@ -515,3 +515,61 @@ def test_out_never_replaces_a_file_the_builder_did_not_write(tmp_path):
     assert build_grasp_dataset(root, out, settings, progress=False, workers=1) == out
     # the stability builder's csv= recognises the table it writes, and nothing else
     assert written_tactile_csv(users) and not written_tactile_csv(root / "01" / "pcd0100cpos.txt")
+
+
+GOOD_DATA_SETTINGS = {"source": "cornell", "output_size": 64, "crop_size": 256.0, "width_scale": 40.0,
+                      "depth_input": "range"}
+GOOD_DATAMODULE = {"path": "data/x.h5", "batch_size": 8, "split": "object", "test_fraction": 0.1, "val_fraction": 0.1,
+                   "folds": None, "fold": 0, "seed": 0, "online_augment": True, "use_stored_copies": True,
+                   "rotations_deg": [0.0, 90.0], "zoom_range": [1.0, 1.0], "num_workers": 0, "pin_memory": None,
+                   "persistent_workers": True}
+
+
+@pytest.mark.parametrize("where,change,match", [
+    ("data_settings", {"output_size": 100000}, r"data_settings.output_size: input should be less than or equal to 2048"),
+    ("data_settings", {"output_size": -3}, r"data_settings.output_size: input should be greater than or equal to 16"),
+    ("data_settings", {"crop_size": float("nan")}, r"data_settings.crop_size"),
+    ("data_settings", {"colour": "blue"}, r"data_settings.colour: extra inputs are not permitted"),
+    ("datamodule", {"test_fraction": 5}, r"datamodule_hyper_parameters.test_fraction: input should be less than 1"),
+    ("datamodule", {"val_fraction": -0.5}, r"datamodule_hyper_parameters.val_fraction: input should be greater"),
+    ("datamodule", {"test_fraction": 0.6, "val_fraction": 0.5}, r"datamodule_hyper_parameters: test_fraction \+ val_fraction must leave images to train on \(sum below 1\), got 0.6 \+ 0.5"),
+    ("datamodule", {"seed": "zero"}, r"datamodule_hyper_parameters.seed: input should be a valid integer"),
+    ("datamodule", {"extra": 1}, r"datamodule_hyper_parameters.extra: extra inputs are not permitted"),
+    ("datamodule", {"folds": 3, "fold": 5}, r"datamodule_hyper_parameters: fold must be below folds \(3\), got 5"),
+])
+def test_a_checkpoints_records_go_through_their_schema_on_load(tmp_path, where, change, match):
+    """data_settings (the planner resizes to them) and datamodule_hyper_parameters (evaluate.py
+    rebuilds the test split from them) are refused in one line, naming the field."""
+    good = {"data_settings": dict(GOOD_DATA_SETTINGS)}
+    path = _ggcnn_checkpoint(tmp_path / "good.ckpt", **good)
+    ckpt = torch.load(path, weights_only=True)
+    ckpt["datamodule_hyper_parameters"] = dict(GOOD_DATAMODULE)
+    torch.save(ckpt, path)
+    assert load_checkpoint(path)["hyper_parameters"]["data_settings"]["output_size"] == 64
+    if where == "data_settings":
+        ckpt["hyper_parameters"]["data_settings"].update(change)
+    else:
+        ckpt["datamodule_hyper_parameters"].update(change)
+    torch.save(ckpt, tmp_path / "bad.ckpt")
+    with pytest.raises(DataFormatError, match=f"bad.ckpt: {match}") as e:
+        load_checkpoint(tmp_path / "bad.ckpt")
+    assert "\n" not in str(e.value)
+
+
+def test_a_grasp_file_with_an_impossible_image_index_is_refused_before_allocating(tmp_path):
+    from tvgd.datasets import BuildSettings, GraspDataModule, build_grasp_dataset, write_synthetic_cornell
+    from tvgd.errors import SettingsError
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=4, seed=2)
+    h5 = build_grasp_dataset(root, tmp_path / "g.h5", BuildSettings(output_size=32, crop_size=64), progress=False,
+                             workers=1)
+    for value in (2 ** 31 - 2, -1):
+        with h5py.File(h5, "a") as f:
+            f["image_index"][0] = value
+        with pytest.raises(DataFormatError, match=r"g.h5: image_index holds values in .*expected whole numbers"):
+            GraspDataModule(str(h5)).setup("fit")
+    for bad, match in ((dict(test_fraction=1.5), "data.test_fraction must be a fraction in"),
+                       (dict(val_fraction=-0.5), "data.val_fraction must be a fraction in"),
+                       (dict(test_fraction=0.5, val_fraction=0.5), "sum below 1"),
+                       (dict(seed=-1), "seed must be a whole number, 0 or more")):
+        with pytest.raises(SettingsError, match=match):
+            GraspDataModule(str(h5), **bad)

@@ -12,7 +12,7 @@ from torch.utils.data import DataLoader
 
 from .hdf5 import GraspH5Dataset, collate_grasps, normalise_batch, open_grasp_file
 from .splits import Split, split_images
-from ..errors import SettingsError
+from ..errors import DataFormatError, SettingsError
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +41,19 @@ class GraspDataModule(L.LightningDataModule):
             raise SettingsError(f"split must be 'image' or 'object', got {split!r}")
         if batch_size < 1:
             raise SettingsError(f"data.batch_size must be at least 1, got {batch_size!r}")
+        # test_fraction 1 is evaluation's "every image of the file" (evaluate.py test_fraction=1)
+        for name, value, top in (("test_fraction", test_fraction, 1), ("val_fraction", val_fraction, 0.999999)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= top:
+                raise SettingsError(f"data.{name} must be a fraction in [0, 1{']' if top == 1 else ')'}, got {value!r}")
+        if test_fraction < 1 and test_fraction + val_fraction >= 1:
+            raise SettingsError(f"data.test_fraction + data.val_fraction must leave images to train on (sum below 1), "
+                                f"got {test_fraction} + {val_fraction}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise SettingsError(f"seed must be a whole number, 0 or more, got {seed!r}")
+        if folds is not None and (isinstance(folds, bool) or not isinstance(folds, int) or folds < 2
+                                  or not 0 <= fold < folds):
+            raise SettingsError(f"data.folds must be a whole number of at least 2 and fold in [0, folds), got folds="
+                                f"{folds!r}, fold={fold!r}")
         self.save_hyperparameters()
         self.split_info: Split | None = None
         self.datasets: dict[str, GraspH5Dataset] = {}
@@ -50,6 +63,16 @@ class GraspDataModule(L.LightningDataModule):
             image_index = f["image_index"][:]
             copy = f["copy"][:]
             object_id = f["object_id"][:]
+        # every source image has at least one row, so its index is below the row count: checked
+        # before an array of that size is made (one index of 2**31 would ask for 16 GiB)
+        if len(image_index) and (image_index.min() < 0 or image_index.max() >= len(image_index)
+                                 or not np.issubdtype(image_index.dtype, np.integer)):
+            raise DataFormatError(self.hparams.path, f"image_index holds values in [{image_index.min()}, "
+                                                     f"{image_index.max()}], expected whole numbers in [0, "
+                                                     f"{len(image_index)}) (one per source image, below the rows)")
+        if not len(copy) == len(object_id) == len(image_index):
+            raise DataFormatError(self.hparams.path, f"image_index, copy and object_id have {len(image_index)}, "
+                                                     f"{len(copy)} and {len(object_id)} rows; one per sample expected")
         n_images = int(image_index.max()) + 1 if len(image_index) else 0
         per_image_object = np.full(n_images, -1)
         per_image_object[image_index] = object_id

@@ -7,14 +7,18 @@ the field, the value and what was expected (``DataFormatError``).
   the dataset, its simulation, the training split's label forces and the ``fixed95`` force.
 - ``PatchVAEConfig``: the patch VAE's architecture, in a ``.safetensors`` file's metadata and
   inside a height corrector (``.skops``); the network it describes is also bounded in size.
+- ``DataSettingsRecord``: a grasp checkpoint's (or exported config's) ``data_settings``, the
+  pre-processing the planner repeats: sizes bounded before any image is resized to them.
+- ``DataModuleRecord``: a checkpoint's ``datamodule_hyper_parameters``, which ``evaluate.py``
+  rebuilds the test split from: fractions in [0, 1) that leave images to train on, no unknown key.
 """
 
 from __future__ import annotations
 
 import reprlib
-from typing import Annotated
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import DataFormatError
 
@@ -99,6 +103,51 @@ class PatchVAEConfig(_Record):
     width: Annotated[int, Field(strict=True, ge=1, le=4096)]
 
 
+Pixels = Annotated[int, Field(strict=True, ge=16, le=2048)]          # a network input's side
+Fraction = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, lt=1.0)]
+Flag = Annotated[bool, Field(strict=True)]
+
+
+class DataSettingsRecord(_Record):
+    """The pre-processing a grasp checkpoint was trained with (``data_settings``)."""
+
+    source: Annotated[str, Field(strict=True, max_length=64)]
+    output_size: Pixels
+    crop_size: _number(high=8192, above=0.0) | None = None        # pixels of the source image
+    width_scale: _number(high=1e5, above=0.0)
+    depth_input: Literal["range", "height"] | None = None
+
+
+class DataModuleRecord(_Record):
+    """``tvgd.datasets.GraspDataModule``'s arguments, as a checkpoint keeps them."""
+
+    path: Text
+    batch_size: Annotated[int, Field(strict=True, ge=1, le=4096)] = 8
+    split: Literal["image", "object"] = "image"
+    test_fraction: Fraction = 0.1
+    val_fraction: Fraction = 0.1
+    folds: Annotated[int, Field(strict=True, ge=2, le=1000)] | None = None
+    fold: Annotated[int, Field(strict=True, ge=0, le=999)] = 0
+    seed: Count = 0
+    online_augment: Flag = False
+    use_stored_copies: Flag = True
+    rotations_deg: tuple[_number(-360.0, 360.0), ...] | list[_number(-360.0, 360.0)] = Field(default=(0.0,), max_length=64)
+    zoom_range: tuple[_number(above=0.0, high=4.0), _number(above=0.0, high=4.0)] | \
+        Annotated[list[_number(above=0.0, high=4.0)], Field(min_length=2, max_length=2)] = (0.5, 1.0)
+    num_workers: Annotated[int, Field(strict=True, ge=0, le=1024)] = 0
+    pin_memory: Flag | None = None
+    persistent_workers: Flag = True
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.test_fraction + self.val_fraction >= 1:
+            raise ValueError(f"test_fraction + val_fraction must leave images to train on (sum below 1), got "
+                             f"{self.test_fraction} + {self.val_fraction}")
+        if self.folds is not None and self.fold >= self.folds:
+            raise ValueError(f"fold must be below folds ({self.folds}), got {self.fold}")
+        return self
+
+
 def _where(loc) -> str:
     return ".".join(str(part) for part in loc)
 
@@ -111,8 +160,10 @@ def checked_record(schema: type[BaseModel], record, path, field: str):
     except ValidationError as e:
         err = e.errors(include_url=False)[0]
         key = _where((field, *err["loc"]))
-        got = _short.repr(err.get("input")) if err["type"] != "missing" else "nothing"
         msg = err["msg"].rstrip(".")
+        if err["type"] == "value_error":          # a check across fields: its message names the values
+            raise DataFormatError(path, f"{key}: {msg.removeprefix('Value error, ')}") from None
+        got = _short.repr(err.get("input")) if err["type"] != "missing" else "nothing"
         raise DataFormatError(path, f"{key}: {msg[:1].lower() + msg[1:]}, got {got}") from None
 
 
@@ -121,3 +172,18 @@ def checked_training_record(record, path) -> dict | None:
     if record is None:
         return None
     return checked_record(TrainingRecord, record, path, "training_data").model_dump(exclude_unset=True)
+
+
+def checked_data_settings(record, path) -> dict | None:
+    """A checkpoint's ``data_settings`` checked (None where it has none), as plain data."""
+    if record is None:
+        return None
+    return checked_record(DataSettingsRecord, record, path, "data_settings").model_dump(exclude_unset=True)
+
+
+def checked_datamodule_record(record, path) -> dict | None:
+    """A checkpoint's ``datamodule_hyper_parameters`` checked (None where it has none), as plain data."""
+    if record is None:
+        return None
+    return checked_record(DataModuleRecord, dict(record), path, "datamodule_hyper_parameters").model_dump(
+        exclude_unset=True)

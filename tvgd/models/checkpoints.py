@@ -21,7 +21,7 @@ import torch
 
 from ..errors import first_line
 from ..io import DataFormatError, atomic_path, write_text_atomic
-from ..io.records import checked_training_record
+from ..io.records import checked_data_settings, checked_datamodule_record, checked_training_record
 from .registry import build_network, check_network_spec
 
 SHARED_KEYS = ("net_config", "data_settings", "width_scale", "fsr")
@@ -120,6 +120,10 @@ def load_checkpoint(path) -> dict:
     _check_constants(hp, path)
     if hp.get("training_data") is not None:        # its provenance, before anything reads it
         hp["training_data"] = checked_training_record(hp["training_data"], path)
+    if hp.get("data_settings") is not None:        # the planner resizes to these: bounded before any allocation
+        hp["data_settings"] = checked_data_settings(hp["data_settings"], path)
+    if ckpt.get("datamodule_hyper_parameters") is not None:   # evaluate.py rebuilds the test split from these
+        ckpt["datamodule_hyper_parameters"] = checked_datamodule_record(ckpt["datamodule_hyper_parameters"], path)
     checked_network(spec, {k[len("net."):]: v.shape for k, v in state.items()}, path)
     return ckpt
 
@@ -187,6 +191,8 @@ def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
         raise DataFormatError(config, f"not valid JSON ({e})") from None
     spec = _checked_spec(meta, config)
     _check_constants(meta, config)
+    if meta.get("data_settings") is not None:
+        meta["data_settings"] = checked_data_settings(meta["data_settings"], config)
     try:
         with safe_open(str(path), "pt") as f:
             shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
