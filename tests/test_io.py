@@ -242,6 +242,18 @@ def test_depth_in_millimetres_is_named(tmp_path):
         read_depth(tmp_path / "d.tiff")
 
 
+@pytest.mark.parametrize("depth,share", [(np.zeros((6, 8)), "100%"), (-np.full((6, 8), 0.7), "100%"),
+                                         (np.full((6, 8), 1e30), "100%")])
+def test_depth_that_cannot_be_a_scene_is_refused_with_the_share_of_bad_pixels(tmp_path, depth, share):
+    write_depth(tmp_path / "d.tiff", depth.astype(np.float32))
+    with pytest.raises(DataFormatError, match=rf"d.tiff: {share} of its depth pixels lie outside \(0, 20\] m"):
+        read_depth(tmp_path / "d.tiff")
+    holes = np.full((6, 8), 0.7, np.float32)
+    holes[:2] = 0.0                              # a third of the frame in holes: a raw sensor's, accepted
+    write_depth(tmp_path / "holes.tiff", holes)
+    assert read_depth(tmp_path / "holes.tiff").shape == (6, 8)
+
+
 def test_the_depth_unit_check_samples_a_camera_frame_and_falls_back_to_every_pixel():
     from tvgd.io.images import depth_unit_problem
     rng = np.random.default_rng(0)

@@ -82,18 +82,28 @@ def test_a_tactile_table_is_read_exactly_or_refused(case):
     assert table.feature_names == [f"t{j}" for j in range(values.shape[1])]
 
 
-LABEL_DEFECTS = [None, "bom", "crlf", "text", "one_number", "missing_line", "inf", "huge", "latin1"]
+LABEL_DEFECTS = [None, "bom", "crlf", "text", "one_number", "missing_line", "inf", "huge", "latin1",
+                 "collapsed", "crossed", "far"]        # the last three: well-formed numbers, no grasp
 
 
 @st.composite
 def rectangle_files(draw):
+    """Rectangles as labellers draw them (centre, angle, opening and jaw of 2 px or more, corners
+    in order, to the file's 3 decimals), one of them perhaps made defective."""
     k = draw(st.integers(1, 6))
-    corners = draw(st.lists(st.lists(st.tuples(st.integers(-50_000, 700_000), st.integers(-50_000, 500_000)),
-                                     min_size=4, max_size=4), min_size=k, max_size=k))
+    corners = []
+    for _ in range(k):
+        cx, cy = draw(st.integers(-50_000, 700_000)) / 1000, draw(st.integers(-50_000, 500_000)) / 1000
+        a = draw(st.floats(-np.pi, np.pi))
+        w, h = draw(st.floats(2.0, 200.0)), draw(st.floats(2.0, 100.0))
+        u, v = np.array([np.cos(a), np.sin(a)]) * w / 2, np.array([-np.sin(a), np.cos(a)]) * h / 2
+        corners.append(np.round([[cx, cy] - u - v, [cx, cy] + u - v, [cx, cy] + u + v, [cx, cy] - u + v], 3))
     nan_groups = draw(st.lists(st.booleans(), min_size=k, max_size=k))
     defect = draw(st.sampled_from(LABEL_DEFECTS))
     line = draw(st.integers(0, 4 * k - 1))
-    return np.array(corners, dtype=np.float64) / 1000.0, nan_groups, defect, line
+    if defect in ("collapsed", "crossed", "far") and nan_groups[line // 4]:
+        defect = None                          # a NaN group is skipped whole: its shape is never read
+    return np.array(corners, dtype=np.float64), nan_groups, defect, line
 
 
 @SETTINGS
@@ -116,6 +126,16 @@ def test_a_cornell_rectangle_file_is_read_exactly_or_refused(case):
         lines[bad_line] = "1e39 3.0"
     elif defect == "latin1":
         lines[bad_line] += " \u00b0"
+    elif defect in ("collapsed", "crossed", "far"):
+        g = 4 * (bad_line // 4)
+        c = corners[bad_line // 4].copy()
+        if defect == "collapsed":
+            c[2], c[3] = c[1], c[0]
+        elif defect == "crossed":
+            c[[1, 2]] = c[[2, 1]]
+        else:
+            c[bad_line % 4] = [2e5, 3.0]
+        lines[g:g + 4] = [f"{x:.3f} {y:.3f}" for x, y in c]
     text = ("\r\n" if defect == "crlf" else "\n").join(lines) + "\n"
     data = ("\ufeff" + text).encode() if defect == "bom" else text.encode("latin-1" if defect == "latin1" else "utf-8")
     with tempfile.TemporaryDirectory() as d:

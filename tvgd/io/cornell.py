@@ -40,6 +40,7 @@ def read_cornell_rectangles(path, allow_empty: bool = False,
         if has_nan:
             skipped += 1
             continue
+        check_rectangle_shape(block, path, lineno)
         if image_shape is not None:
             check_inside_image(block, image_shape, path, lineno)
         kept.append(block)
@@ -51,6 +52,29 @@ def read_cornell_rectangles(path, allow_empty: bool = False,
 def write_cornell_rectangles(path, rectangles: GraspRectangles) -> None:
     text = "".join(f"{x:.3f} {y:.3f}\n" for c in rectangles.corners for x, y in c)
     write_text_atomic(path, text)
+
+
+MAX_CORNER = 1e5        # px: no camera image is this large; beyond it a corner is not a pixel coordinate
+MIN_AREA = 1.0          # px^2: a rectangle must cover at least a pixel
+
+
+def check_rectangle_shape(corners: np.ndarray, path, lineno: int) -> None:
+    """Four corners that can be a grasp: pixel coordinates (|x|, |y| <= ``MAX_CORNER``), a convex
+    quadrilateral in corner order (no self-crossing: every turn the same way) and an area of at
+    least ``MIN_AREA``."""
+    c = np.asarray(corners, dtype=np.float64)
+    if np.abs(c).max() > MAX_CORNER:
+        raise DataFormatError(path, f"rectangle corner at {np.abs(c).max():.4g} px: not a pixel coordinate "
+                                    f"(at most {MAX_CORNER:g})", lineno)
+    edges = np.roll(c, -1, axis=0) - c
+    turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    area = abs(float(np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1]))) / 2
+    if area < MIN_AREA:
+        raise DataFormatError(path, f"rectangle has an area of {area:.3g} px^2 (at least {MIN_AREA:g} expected: "
+                                    "its corners collapse onto a line or a point)", lineno)
+    if not ((turns > 0).all() or (turns < 0).all()):
+        raise DataFormatError(path, "rectangle's corners cross over themselves (four corners in order around "
+                                    "the rectangle expected)", lineno)
 
 
 def check_inside_image(corners: np.ndarray, image_shape, path, lineno: int) -> None:

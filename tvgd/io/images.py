@@ -52,10 +52,28 @@ def read_depth(path, allow_invalid: bool = False) -> np.ndarray:
     if not allow_invalid and not np.isfinite(img).all():
         raise DataFormatError(path, f"{int((~np.isfinite(img)).sum())} non-finite depth pixels; "
                                     "inpaint them first (data_tools/cornell_pcd_to_depth.py does)")
-    problem = depth_unit_problem(img)
+    problem = depth_unit_problem(img) or depth_range_problem(img)
     if problem:
         raise DataFormatError(path, f"{problem}; convert the file to metres")
     return img
+
+
+# the most of an image that may lie outside (0, MAX_PLAUSIBLE_DEPTH] m: a raw sensor frame has holes
+# (zeros) on dark, shiny and shadowed surfaces, never over half of a scene
+MAX_OUT_OF_RANGE_SHARE = 0.5
+
+
+def depth_range_problem(depth: np.ndarray) -> str | None:
+    """Why ``depth`` cannot be a scene in metres (more than half of its finite pixels at or below
+    0 m or beyond ``MAX_PLAUSIBLE_DEPTH``: an all-zero, negated or 1e30 image), or None."""
+    finite = np.asarray(depth)[np.isfinite(depth)]
+    if not finite.size:
+        return "no finite depth pixel"
+    bad = float(np.mean((finite <= 0) | (finite > MAX_PLAUSIBLE_DEPTH)))
+    if bad > MAX_OUT_OF_RANGE_SHARE:
+        return (f"{bad:.0%} of its depth pixels lie outside (0, {MAX_PLAUSIBLE_DEPTH:g}] m (at most "
+                f"{MAX_OUT_OF_RANGE_SHARE:.0%} may: holes); it cannot be a scene's depth in metres")
+    return None
 
 
 # a depth camera over a table sees it from well under this; a larger median means other units
@@ -75,7 +93,7 @@ def depth_unit_problem(depth: np.ndarray) -> str | None:
     if valid.size < 100:
         valid = flat[np.isfinite(flat) & (flat > 0)]
     median = float(np.median(valid)) if valid.size else 0.0
-    if median > MAX_PLAUSIBLE_DEPTH:
+    if MAX_PLAUSIBLE_DEPTH < median <= 1000 * MAX_PLAUSIBLE_DEPTH:     # beyond: no unit at all (depth_range_problem)
         return f"median depth {median:.4g} looks like millimetres, not metres (depth is expected in metres)"
     return None
 
