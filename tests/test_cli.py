@@ -147,3 +147,26 @@ def test_the_patch_datamodule_serves_its_split():
     assert [len(b) for b in train] == [3, 3]                       # the incomplete last batch is dropped
     val = np.concatenate([b[0].numpy() for b in dm.val_dataloader()])
     np.testing.assert_array_equal(val, patches[7:])
+
+
+@pytest.mark.parametrize("override,match", [
+    ({"seed": -1}, "seed must be a whole number, 0 or more, got -1"),
+    ({"seed": 1.5}, "seed must be a whole number"),
+    ({"force_control": {"calibration_seed": -2}}, "force_control.calibration_seed must be a whole number"),
+    ({"workers": 0}, "workers must be a positive number of processes"),
+    ({"preview": -3}, "preview must be a whole number of images, 0 or more"),
+    ({"n_scenes": 0}, "n_scenes must be a whole number, at least 1"),
+    ({"model": {"lr": -1.0}}, "model.lr must be above 0"),
+    ({"grasp_depth": float("nan")}, "grasp_depth must be a finite number, got nan"),
+    ({"camera": {"fov": float("inf")}}, "camera.fov must be a finite number"),
+])
+def test_settings_that_failed_after_work_started_are_refused_at_the_door(override, match):
+    from omegaconf import OmegaConf
+    from tvgd.errors import SettingsError
+    from tvgd.pipelines.cli import check_at_the_door
+    good = {"seed": 0, "workers": None, "preview": 4, "n_scenes": 3, "model": {"lr": 1e-3}, "grasp_depth": 0.015,
+            "camera": {"fov": 45.0}, "force_control": {"calibration_seed": 1}, "num_workers": 0}
+    check_at_the_door(OmegaConf.create(good))
+    bad = OmegaConf.merge(OmegaConf.create(good), OmegaConf.create(override))
+    with pytest.raises(SettingsError, match=match):
+        check_at_the_door(bad)

@@ -26,6 +26,7 @@ def clear_errors(fn):
         try:
             if args and isinstance(args[0], DictConfig):
                 check_booleans(args[0])          # before anything runs
+                check_at_the_door(args[0])
             return fn(*args, **kwargs)
         except (DataFormatError, FileNotFoundError) as e:
             log.error("%s", e)
@@ -132,6 +133,54 @@ def check_booleans(cfg: DictConfig) -> None:
         if path in INT_OR_BOOL and isinstance(value, int):
             continue
         raise SettingsError(f"{path} must be true or false, got {value!r}")
+
+
+# settings every pipeline reads alike, checked before any work wherever they sit in a config:
+# counts of things where 0 would mean nothing to do, and rates
+SEED_KEYS = {"seed", "calibration_seed"}
+COUNT_KEYS = {"n_scenes", "trials_per_object", "calibration_trials_per_object", "attempts", "runs", "batch_size",
+              "candidates_per_object", "views_per_set", "n_images"}
+POSITIVE_KEYS = {"lr", "learning_rate"}
+
+
+def _leaves(node, prefix=""):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _leaves(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _leaves(v, f"{prefix}{i}.")
+    else:
+        yield prefix[:-1], node
+
+
+def check_at_the_door(cfg: DictConfig) -> None:
+    """The settings that, wrong, failed only after work had started (in a build's workers, after
+    a dataset was written, inside numpy or torch), refused before anything runs, in one line:
+    seeds are whole numbers 0 or more; ``workers`` a positive number or null; ``preview`` 0 or
+    more; counts of things at least 1; learning rates above 0; and every number finite."""
+    import math
+    try:
+        tree = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+    except OmegaConfBaseException:            # an interpolation the pipeline reports in its own words
+        return
+    for path, value in _leaves(tree):
+        if value is None or isinstance(value, str) or path.startswith("hydra."):
+            continue
+        key = path.rsplit(".", 1)[-1]
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SettingsError(f"{path} must be a finite number, got {value!r}")
+        if key in SEED_KEYS and not (number and isinstance(value, int) and value >= 0):
+            raise SettingsError(f"{path} must be a whole number, 0 or more, got {value!r}")
+        if key == "workers" and not (number and isinstance(value, int) and value >= 1):
+            raise SettingsError(f"{path} must be a positive number of processes, or null for all cores; got {value!r}")
+        if key == "preview" and not (number and isinstance(value, int) and value >= 0):
+            raise SettingsError(f"{path} must be a whole number of images, 0 or more, got {value!r}")
+        if key in COUNT_KEYS and number and not (isinstance(value, int) and value >= 1):
+            raise SettingsError(f"{path} must be a whole number, at least 1, got {value!r}")
+        if key in POSITIVE_KEYS and number and not value > 0:
+            raise SettingsError(f"{path} must be above 0, got {value!r}")
 
 
 def flag(cfg, key: str) -> bool:
