@@ -152,6 +152,18 @@ def test_pcd_to_depth_distance_and_inpainting(tmp_path):
     p.write_text(header.replace("FIELDS x y z rgb index", "FIELDS x y z rgb idx") + "\n".join(rows))
     with pytest.raises(DataFormatError, match="no 'index' field"):
         pcd_to_depth(p, (h, w))
+    # a blank header line is skipped; an infinite point, a Latin-1 byte, a fractional index are refused
+    p.write_text(header.replace("VERSION .7\n", "VERSION .7\n\n") + "\n".join(rows) + "\n")
+    assert pcd_to_depth(p, (h, w))[0, 3] == pytest.approx(0.603)
+    p.write_text(header + "\n".join(["inf 0 600 0 0"] + rows[1:]) + "\n")
+    with pytest.raises(DataFormatError, match=r"pcd0100.txt:11: 1 points with an infinite value"):
+        pcd_to_depth(p, (h, w))
+    p.write_bytes((header.replace("Point Cloud", "Point Cloud \xb0") + "\n".join(rows)).encode("latin-1"))
+    with pytest.raises(DataFormatError, match="byte 0xb0 is not UTF-8"):
+        pcd_to_depth(p, (h, w))
+    p.write_text(header + "\n".join(["0 0 600 0 0.5"] + rows[1:]) + "\n")
+    with pytest.raises(DataFormatError, match="non-integer pixel numbers"):
+        pcd_to_depth(p, (h, w))
 
 
 def test_real_cornell_samples(shared_data):

@@ -2,38 +2,50 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from ._text import read_utf8
 from .errors import DataFormatError
 
 
 def read_pcd(path) -> dict[str, np.ndarray]:
-    """The fields of an ASCII PCD file as 1-D arrays, keyed by field name."""
+    """The fields of an ASCII PCD file as 1-D arrays, keyed by field name. The file is UTF-8 (or
+    ASCII); blank lines in the header are skipped; an infinite value is refused, naming its line."""
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, "point cloud not found")
+    lines = read_utf8(path).splitlines()
     fields, data_line = None, None
-    with path.open() as f:
-        for lineno, line in enumerate(f, start=1):
-            key, *rest = line.split()
-            if key == "FIELDS":
-                fields = rest
-            elif key == "DATA":
-                if rest != ["ascii"]:
-                    raise DataFormatError(path, f"only ASCII PCD is supported, got DATA {' '.join(rest)}", lineno)
-                data_line = lineno
-                break
+    for lineno, line in enumerate(lines, start=1):
+        words = line.split()
+        if not words or words[0].startswith("#"):
+            continue
+        key, *rest = words
+        if key == "FIELDS":
+            fields = rest
+        elif key == "DATA":
+            if rest != ["ascii"]:
+                raise DataFormatError(path, f"only ASCII PCD is supported, got DATA {' '.join(rest)}", lineno)
+            data_line = lineno
+            break
     if fields is None or data_line is None:
         raise DataFormatError(path, "not a PCD file (no FIELDS / DATA header)")
     try:
-        values = np.loadtxt(path, skiprows=data_line, ndmin=2)
+        values = np.loadtxt(io.StringIO("\n".join(lines[data_line:])), ndmin=2)
     except ValueError as e:
         raise DataFormatError(path, f"unparsable point data: {e}") from None
+    if values.size == 0:
+        values = np.zeros((0, len(fields)))
     if values.shape[1] != len(fields):
         raise DataFormatError(path, f"header names {len(fields)} fields but rows have {values.shape[1]} values")
+    infinite = np.isinf(values).any(axis=1)
+    if infinite.any():
+        raise DataFormatError(path, f"{int(infinite.sum())} points with an infinite value (a point is finite, or NaN "
+                                    "for missing)", data_line + 1 + int(np.argmax(infinite)))
     return {name: values[:, i] for i, name in enumerate(fields)}
 
 
@@ -53,6 +65,10 @@ def pcd_to_depth(path, shape: tuple[int, int] = (480, 640), unit_scale: float = 
         if f not in pts:
             raise DataFormatError(path, f"PCD has no '{f}' field (fields: {', '.join(pts)})")
     h, w = shape
+    keep = np.isfinite(pts["x"]) & np.isfinite(pts["y"]) & np.isfinite(pts["z"]) & np.isfinite(pts["index"])
+    pts = {k: v[keep] for k, v in pts.items()}             # NaN: a point the camera did not see
+    if (pts["index"] != np.round(pts["index"])).any():
+        raise DataFormatError(path, "the index field holds non-integer pixel numbers")
     idx = pts["index"].astype(np.int64)
     if idx.size and (idx.min() < 0 or idx.max() >= h * w):
         raise DataFormatError(path, f"pixel index {int(idx.max())} outside a {w}x{h} image")
