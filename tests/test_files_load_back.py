@@ -47,6 +47,27 @@ def test_every_stability_model_loads_back_and_predicts_the_same(tmp_path, n_feat
         np.testing.assert_array_equal(loaded.predict_proba(x), model.predict_proba(x), err_msg=name)
 
 
+def test_a_model_fitted_on_another_width_or_poisoned_with_nan_is_refused_on_load(tmp_path):
+    from tvgd.stability.deploy import OnnxPredictor, to_onnx_bytes
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=(40, 6)), np.arange(40) % 2
+    model = make_model("lr").fit(x, y)
+    path = save_model(model, tmp_path / "model.skops")
+    assert load_model(path, features=6) is not None
+    with pytest.raises(DataFormatError, match="model.skops: the model takes 6 features, but this pipeline gives it 64"):
+        load_model(path, features=64)
+    step = model.steps[-1][1] if hasattr(model, "steps") else model
+    step.coef_[0, 2] = np.nan
+    save_model(model, tmp_path / "poisoned.skops")
+    with pytest.raises(DataFormatError, match=r"poisoned.skops: .*coef_ holds NaN or infinite values"):
+        load_model(tmp_path / "poisoned.skops")
+    onnx = tmp_path / "model.onnx"
+    onnx.write_bytes(to_onnx_bytes(make_model("lr").fit(x, y), 6))
+    assert OnnxPredictor.load(onnx, features=6).features == 6
+    with pytest.raises(DataFormatError, match="model.onnx: the graph takes 6 features, but this pipeline gives it 64"):
+        OnnxPredictor.load(onnx, features=64)
+
+
 def test_the_height_regressors_load_back(tmp_path):
     from tvgd.height.regression import REGRESSOR_NAMES, TRUSTED_TYPES, make_regressor
     from tvgd.io.sklearn_models import load_sklearn_model, save_sklearn_model

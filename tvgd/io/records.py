@@ -111,10 +111,10 @@ Flag = Annotated[bool, Field(strict=True)]
 class DataSettingsRecord(_Record):
     """The pre-processing a grasp checkpoint was trained with (``data_settings``)."""
 
-    source: Annotated[str, Field(strict=True, max_length=64)]
-    output_size: Pixels
+    source: Annotated[str, Field(strict=True, max_length=64)] | None = None
+    output_size: Pixels | None = None                            # None: the planner's default
     crop_size: _number(high=8192, above=0.0) | None = None        # pixels of the source image
-    width_scale: _number(high=1e5, above=0.0)
+    width_scale: _number(high=1e5, above=0.0) | None = None
     depth_input: Literal["range", "height"] | None = None
 
 

@@ -44,6 +44,45 @@ def load_sklearn_model(path, trusted: list[str]):
     if untrusted:
         raise DataFormatError(path, f"refused: the file names types that are not trusted: {untrusted}")
     try:
-        return sio.load(path, trusted=list(trusted))
+        model = sio.load(path, trusted=list(trusted))
     except Exception as e:
         raise DataFormatError(path, f"could not load the model ({type(e).__name__}: {e})") from None
+    check_fitted_numbers(model, path)
+    return model
+
+
+def check_fitted_numbers(model, path) -> None:
+    """Every fitted array of ``model`` and the estimators inside it (``coef_``, ``support_vectors_``,
+    a scaler's ``scale_``, ...) finite: a NaN-poisoned model is refused on load, naming the array,
+    instead of failing, or predicting NaN, later."""
+    import numpy as np
+    seen = set()
+
+    def visit(obj, where, depth):
+        if id(obj) in seen or depth > 8:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, (list, tuple)):
+            for i, v in enumerate(obj):
+                visit(v, f"{where}[{i}]", depth + 1)
+            return
+        if isinstance(obj, dict):
+            for k, v in obj.items():
+                visit(v, f"{where}[{k!r}]", depth + 1)
+            return
+        if not hasattr(obj, "get_params"):            # only estimators carry fitted arrays here
+            return
+        for name, value in vars(obj).items():
+            if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
+                raise DataFormatError(path, f"{where}.{name} holds NaN or infinite values: the model cannot predict")
+            if isinstance(value, (list, tuple, dict)) or hasattr(value, "get_params"):
+                visit(value, f"{where}.{name}", depth + 1)
+    visit(model, type(model).__name__, 0)
+
+
+def check_feature_width(model, features: int, path) -> None:
+    """The model takes ``features`` columns, the width its pipeline gives it (one line, at load)."""
+    n = getattr(model, "n_features_in_", None)
+    if n is not None and int(n) != int(features):
+        raise DataFormatError(path, f"the model takes {n} features, but this pipeline gives it {features} "
+                                    "(a model fitted on another sensor or feature set)")

@@ -221,8 +221,16 @@ class OnnxPredictor:
         row = np.ascontiguousarray(np.reshape(features, (1, -1)), dtype=np.float64)
         return float(self.session.run([self._output], {self._input: row})[0][0, self.column])
 
+    @property
+    def features(self) -> int | None:
+        """The feature width the graph takes (None where it leaves it open)."""
+        shape = self.session.get_inputs()[0].shape
+        return shape[1] if len(shape) == 2 and isinstance(shape[1], int) else None
+
     @classmethod
-    def load(cls, path, classes=(0, 1)) -> "OnnxPredictor":
+    def load(cls, path, classes=(0, 1), features: int | None = None) -> "OnnxPredictor":
+        """A graph written by ``write_onnx``; with ``features``, one that takes another width is
+        refused here, in one line, not inside onnxruntime at the first prediction."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such ONNX model")
@@ -231,6 +239,9 @@ class OnnxPredictor:
         except Exception as e:              # onnxruntime's own (InvalidProtobuf, Fail, ...), raw otherwise
             raise DataFormatError(path, f"not a stability model onnxruntime can run ({first_line(e, 160)}); "
                                         "write it again with the stability experiment") from None
+        if features is not None and predictor.features not in (None, features):
+            raise DataFormatError(path, f"the graph takes {predictor.features} features, but this pipeline gives it "
+                                        f"{features} (a model fitted on another sensor or feature set)")
         return predictor
 
 

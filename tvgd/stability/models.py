@@ -39,7 +39,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
 from ..cv import inner_cv
-from ..io.sklearn_models import COMMON_TRUSTED_TYPES, load_sklearn_model, save_sklearn_model
+from ..io.sklearn_models import COMMON_TRUSTED_TYPES, check_feature_width, load_sklearn_model, save_sklearn_model
 from ..errors import SettingsError
 
 MEMBERS = ("svc", "knn", "lr")
@@ -159,7 +159,11 @@ def save_model(model, path) -> Path:
     return save_sklearn_model(model, path)
 
 
-def load_model(path, trusted: list[str] | None = None):
+def load_model(path, trusted: list[str] | None = None, features: int | None = None):
     """Load a model saved by ``save_model``; a file that names any type outside ``trusted``
-    (default ``TRUSTED_TYPES``; a tampered or foreign file) is refused before anything in it is built."""
-    return load_sklearn_model(path, TRUSTED_TYPES if trusted is None else trusted)
+    (default ``TRUSTED_TYPES``; a tampered or foreign file) is refused before anything in it is built,
+    one with NaN in its fitted arrays on load, and, with ``features``, one fitted on another width."""
+    model = load_sklearn_model(path, TRUSTED_TYPES if trusted is None else trusted)
+    if features is not None:
+        check_feature_width(model, features, path)
+    return model
