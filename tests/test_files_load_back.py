@@ -594,3 +594,37 @@ def test_a_grasp_file_with_an_impossible_image_index_is_refused_before_allocatin
                        (dict(seed=-1), "seed must be a whole number, 0 or more")):
         with pytest.raises(SettingsError, match=match):
             GraspDataModule(str(h5), **bad)
+
+
+def test_a_grasp_file_whose_arrays_disagree_or_hold_nan_depth_is_refused_when_opened(tmp_path):
+    import shutil
+    from tvgd.datasets import BuildSettings, GraspDataModule, build_grasp_dataset, write_synthetic_cornell
+    from tvgd.datasets.hdf5 import open_grasp_file
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=4, seed=2)
+    good = build_grasp_dataset(root, tmp_path / "g.h5", BuildSettings(output_size=32, crop_size=64), progress=False,
+                               workers=1)
+
+    def damaged(name, edit):
+        path = tmp_path / name
+        shutil.copy(good, path)
+        with h5py.File(path, "a") as f:
+            edit(f)
+        return path
+    settings = lambda f: f.attrs.__setitem__("settings", json.dumps({**json.loads(f.attrs["settings"]),
+                                                                      "output_size": 64}))
+    with pytest.raises(DataFormatError, match=r"size.h5: rgb has shape \(\d+, 32, 32, 3\), expected \d+ rows of 64 x 64"):
+        open_grasp_file(damaged("size.h5", settings)).close()
+    def short(f):
+        data = f["q"][:-1]
+        del f["q"]
+        f["q"] = data
+    with pytest.raises(DataFormatError, match=r"rows.h5: q has shape"):
+        open_grasp_file(damaged("rows.h5", short)).close()
+    def offsets(f):
+        f["rect_offsets"][-1] = 10 ** 9
+    with pytest.raises(DataFormatError, match="offsets.h5: rect_offsets must rise from 0"):
+        open_grasp_file(damaged("offsets.h5", offsets)).close()
+    def nan(f):
+        f["depth"][1, 3, 4] = np.nan
+    with pytest.raises(DataFormatError, match=r"nan.h5: depth of row 1 \(.*\) holds 1 NaN or infinite pixels"):
+        GraspDataModule(str(damaged("nan.h5", nan))).setup("fit")

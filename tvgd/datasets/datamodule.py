@@ -10,7 +10,7 @@ import torch
 from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
 from torch.utils.data import DataLoader
 
-from .hdf5 import GraspH5Dataset, collate_grasps, normalise_batch, open_grasp_file
+from .hdf5 import GraspH5Dataset, check_finite_depth, collate_grasps, normalise_batch, open_grasp_file
 from .splits import Split, split_images
 from ..errors import DataFormatError, SettingsError
 
@@ -82,6 +82,7 @@ class GraspDataModule(L.LightningDataModule):
         if self.datasets:
             return
         hp = self.hparams
+        check_finite_depth(hp.path)                 # before a NaN depth trains (or tests) silently
         image_index, copy, objects = self._rows()
         self.split_info = split_images(objects, hp.split, hp.test_fraction, hp.val_fraction, hp.folds, hp.fold, hp.seed)
         log.info("%s: %d train / %d val / %d test images", self.split_info.note,

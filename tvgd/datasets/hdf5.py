@@ -37,7 +37,67 @@ def open_grasp_file(path) -> h5py.File:
     if int(f.attrs.get("version", -1)) != FORMAT_VERSION:
         f.close()
         raise DataFormatError(path, f"dataset format version {f.attrs.get('version')} != {FORMAT_VERSION}; rebuild it")
+    try:
+        check_grasp_arrays(f, path)
+    except DataFormatError:
+        f.close()
+        raise
     return f
+
+
+# every per-sample dataset of the format: its rank, and whether its axes 1-2 are the image
+_ROWS = {"rgb": (4, True), "depth": (3, True), "q": (3, True), "cos2": (3, True), "sin2": (3, True),
+         "width": (3, True), "force_mask": (3, True), "force": (4, False), "affine": (3, False),
+         "image_index": (1, False), "copy": (1, False), "object_id": (1, False), "name": (1, False)}
+
+
+def check_grasp_arrays(f: h5py.File, path) -> None:
+    """The arrays agree with each other and with the stored settings, from their shapes alone
+    (nothing is read but the rectangle offsets): one row per sample in every per-sample dataset,
+    maps of ``output_size`` x ``output_size``, offsets that partition the rectangles."""
+    try:
+        size = json.loads(f.attrs["settings"])["output_size"]
+    except (KeyError, TypeError, ValueError):
+        raise DataFormatError(path, "attrs['settings'] holds no output_size: a damaged grasp dataset") from None
+    if isinstance(size, bool) or not isinstance(size, int) or not 16 <= size <= 2048:
+        raise DataFormatError(path, f"settings.output_size is {size!r}, expected a whole number of pixels in 16-2048")
+    missing = [k for k in (*_ROWS, "rect_offsets", "rects", "rect_volts") if k not in f]
+    if missing:
+        raise DataFormatError(path, f"no {missing} dataset(s): a damaged or foreign grasp dataset")
+    n = f["rgb"].shape[0]
+    for name, (rank, image) in _ROWS.items():
+        shape = f[name].shape
+        if len(shape) != rank or shape[0] != n or (image and shape[1:3] != (size, size)):
+            raise DataFormatError(path, f"{name} has shape {shape}, expected {n} rows" +
+                                  (f" of {size} x {size} maps (settings.output_size)" if image else f" of rank {rank}"))
+    if f["rgb"].shape[3] != 3 or f["force"].shape[1:] != (2, size, size):
+        raise DataFormatError(path, f"rgb {f['rgb'].shape} / force {f['force'].shape}: expected 3 colour channels and "
+                                    f"2 force maps of {size} x {size}")
+    offsets = f["rect_offsets"]
+    if offsets.shape != (n + 1,):
+        raise DataFormatError(path, f"rect_offsets has shape {offsets.shape}, expected ({n + 1},)")
+    off = offsets[:]
+    rects = f["rects"].shape
+    if off[0] != 0 or off[-1] != rects[0] or (np.diff(off) < 0).any() or rects[1:] != (4, 2) \
+            or f["rect_volts"].shape != (rects[0], 2):
+        raise DataFormatError(path, f"rect_offsets must rise from 0 to the {rects[0]} rectangles of rects (R, 4, 2), "
+                                    "with rect_volts (R, 2)")
+
+
+def check_finite_depth(path, chunk: int = 256) -> None:
+    """Every depth pixel of the file finite (a NaN trains silently: the loss ignores nothing, the
+    network learns NaN), read ``chunk`` rows at a time."""
+    with open_grasp_file(path) as f:
+        depth = f["depth"]
+        for a in range(0, depth.shape[0], chunk):
+            block = depth[a:a + chunk]
+            bad = ~np.isfinite(block)
+            if bad.any():
+                row = a + int(np.argmax(bad.reshape(len(block), -1).any(axis=1)))
+                name = f["name"][row]
+                name = name.decode() if isinstance(name, bytes) else str(name)
+                raise DataFormatError(path, f"depth of row {row} ({name}) holds {int(bad[row - a].sum())} NaN or "
+                                            "infinite pixels; rebuild the dataset")
 
 
 def label_forces(path, images, fsr) -> np.ndarray:
