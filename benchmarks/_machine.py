@@ -121,3 +121,17 @@ class recorded:
             if tables:
                 print("results:", record_results(self.name, tables))
         return False
+
+
+def run_main(main) -> None:
+    """Run a benchmark's ``main``: a bad file or setting the user named (the project's
+    ``DataFormatError`` or ``SettingsError``, or a missing file) ends it with one line and exit
+    status 2, as the project's commands do, not with a traceback."""
+    import sys
+    from pathlib import Path
+    from tvgd.errors import DataFormatError, SettingsError
+    try:
+        main()
+    except (DataFormatError, SettingsError, FileNotFoundError) as e:
+        print(f"{Path(sys.argv[0]).name}: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _machine import machine, record_results  # noqa: E402
+from _machine import machine, record_results, run_main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 ORDINARY = "carton,brick,can,bottle_lying,fruit,egg,part"
@@ -164,4 +164,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from _machine import machine, record_results
+from _machine import machine, record_results, run_main
 from sklearn.pipeline import Pipeline
 from threadpoolctl import threadpool_limits
 
@@ -147,4 +147,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _machine import machine, recorded
+from _machine import machine, recorded, run_main
 
 from tvgd.tactile import ContactArea
 from tvgd.tactile.optical import background_image
@@ -251,4 +251,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     with recorded("tactile"):
-        main()
+        run_main(main)

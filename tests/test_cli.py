@@ -170,3 +170,10 @@ def test_settings_that_failed_after_work_started_are_refused_at_the_door(overrid
     bad = OmegaConf.merge(OmegaConf.create(good), OmegaConf.create(override))
     with pytest.raises(SettingsError, match=match):
         check_at_the_door(bad)
+
+
+def test_a_benchmark_given_a_bad_user_folder_says_so_in_one_line(tmp_path):
+    (tmp_path / "labels.csv").write_text("x\n")
+    r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "tactile.py"), "--digit", str(tmp_path),
+                        "--images", "1"], capture_output=True, text=True, cwd=REPO / "benchmarks", timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and f"tactile.py: {tmp_path}" in r.stderr
