@@ -362,3 +362,18 @@ def test_an_inverted_or_impossible_platt_fit_warns_and_keeps_the_svcs_sign(tmp_p
     np.testing.assert_allclose([compile_predictor(tiny)(x) for x in X[:5]], p, atol=1e-9)
     np.testing.assert_allclose(load_model(save_model(tiny, tmp_path / "m.skops")).predict_proba(X)[:, 1],
                                tiny.predict_proba(X)[:, 1])
+
+
+def test_dead_taxels_and_repeated_grasps_are_reported_not_refused(tmp_path, caplog):
+    import logging
+    rows = ["cup,0,a,1.0,0,3.0", "cup,1,b,1.5,0,3.5", "box,0,c,1.0,0,3.0", "box,1,d,7,0,9"]
+    with caplog.at_level(logging.WARNING, logger="tvgd.stability.table"):
+        t = read_tactile_table(write_csv(tmp_path / "g.csv", rows), label_column="slipped", group_column="object")
+    assert len(t) == 4
+    said = caplog.text
+    assert "g.csv: 1 taxel column(s) are zero in every grasp (t2)" in said
+    assert "g.csv: 1 grasp(s) repeat another grasp's readings exactly" in said
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="tvgd.stability.table"):
+        read_tactile_table(write_csv(tmp_path / "ok.csv", GOOD_ROWS), label_column="slipped", group_column="object")
+    assert "taxel column" not in caplog.text and "repeat" not in caplog.text

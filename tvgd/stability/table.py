@@ -26,6 +26,7 @@ import csv
 import fnmatch
 import io
 import math
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from ..io._text import FLOAT32_MAX, parse_number, read_utf8
 from ..io.atomic import atomic_path
 from ..io.errors import DataFormatError, SettingsError
 from ..io.limits import check_hdf5_declared
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -127,8 +130,29 @@ def read_tactile_table(path, label_column: str = "stable", group_column: str | N
     if feature_columns is not None and not isinstance(feature_columns, str):
         feature_columns = [str(c) for c in feature_columns]
     if path.suffix.lower() in (".h5", ".hdf5"):
-        return _read_hdf5(path, label_column, group_column, feature_columns, positive_label)
-    return _read_csv(path, label_column, group_column, feature_columns, positive_label)
+        table = _read_hdf5(path, label_column, group_column, feature_columns, positive_label)
+    else:
+        table = _read_csv(path, label_column, group_column, feature_columns, positive_label)
+    for line in table_oddities(table):
+        log.warning("%s: %s", path, line)
+    return table
+
+
+def table_oddities(table: TactileTable) -> list[str]:
+    """What a table may hold by mistake, said but not refused (a real array has dead taxels, and a
+    grasp can repeat another's readings): taxel columns that are zero in every grasp, and grasps
+    whose readings repeat another's exactly."""
+    out = []
+    zero = [table.feature_names[j] for j in np.flatnonzero(~table.features.any(axis=0))]
+    if zero:
+        out.append(f"{len(zero)} taxel column(s) are zero in every grasp ({', '.join(zero[:5])}"
+                   f"{', ...' if len(zero) > 5 else ''}): dead taxels, or columns that are not taxels")
+    if len(table):
+        _, counts = np.unique(table.features, axis=0, return_counts=True)
+        repeated = int((counts - 1).sum())
+        if repeated:
+            out.append(f"{repeated} grasp(s) repeat another grasp's readings exactly (duplicated rows?)")
+    return out
 
 
 def _read_csv(path: Path, label_column, group_column, feature_columns, positive_label) -> TactileTable:
