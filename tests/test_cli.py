@@ -177,3 +177,14 @@ def test_a_benchmark_given_a_bad_user_folder_says_so_in_one_line(tmp_path):
     r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "tactile.py"), "--digit", str(tmp_path),
                         "--images", "1"], capture_output=True, text=True, cwd=REPO / "benchmarks", timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr and f"tactile.py: {tmp_path}" in r.stderr
+
+
+def test_a_component_refusing_its_setting_inside_hydra_instantiate_is_one_line(tmp_path):
+    from tvgd.datasets import BuildSettings, build_grasp_dataset, write_synthetic_cornell
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=3, seed=1)
+    h5 = build_grasp_dataset(root, tmp_path / "g.h5", BuildSettings(output_size=32, crop_size=64), progress=False,
+                             workers=1)
+    r = run("train.py", "+experiment=ggcnn_force", f"data.path={h5}", "input_size=32", "data.test_fraction=1.5",
+            f"hydra.run.dir={tmp_path / 'run'}")
+    assert r.returncode == 2 and "data.test_fraction must be a fraction in [0, 1], got 1.5" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr and "bug in tvgd" not in r.stderr + r.stdout

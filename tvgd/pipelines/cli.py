@@ -38,7 +38,15 @@ def clear_errors(fn):
         except SettingsError as e:
             log.error("bad setting: %s", e)
             sys.exit(2)
-        except Exception:
+        except Exception as e:
+            # hydra.utils.instantiate wraps what a component's constructor raised (a DataModule
+            # refusing data.test_fraction=1.5) in an InstantiationException: the user's mistake still
+            cause = e.__cause__
+            while cause is not None and not isinstance(cause, (DataFormatError, SettingsError)):
+                cause = cause.__cause__
+            if cause is not None:
+                log.error("%s%s", "bad setting: " if isinstance(cause, SettingsError) else "", cause)
+                sys.exit(2)
             log.error("an unexpected error, which is a bug in tvgd: please report it with the traceback below")
             raise
     return wrapper
