@@ -2,7 +2,7 @@
 
     python docs/figures.py                                   # all it can make, into docs/figures/
     python docs/figures.py --sim-folder data/sim300f --presses PATH/digit_presses \\
-                           --force-run outputs/force_control/RUN
+                           --force-trials benchmarks/results/force_control_ggcnn_trials.csv
 
 - ``sim_dataset.png``: four images of a simulated force-labelled dataset with their rectangles
   (the folder given, or ``--scenes`` scenes simulated into a temporary folder);
@@ -10,13 +10,14 @@
 - ``contact_area.png``: real DIGIT presses with the labelled circle and the contact ellipses
   (``--presses``, the labelled-press folder; left out without it);
 - ``force_tradeoff.png``: drops against force for the predicted force, the median constant and
-  the oracle (``--force-run``, a force-control run directory; left out without it).
+  the oracle on the test split, the mean of the training seeds, from a trials file
+  (``--force-trials``: a run's ``trials.csv`` or the merged ``benchmarks/results/*_trials.csv``;
+  left out without it).
 """
 
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -56,12 +57,10 @@ def contact_area(out: Path, presses: Path) -> Path:
     return figure(load_labelled_presses(presses), out)
 
 
-def force_tradeoff(out: Path, run: Path) -> Path:
-    made = run / "force_tradeoff.png"
-    if not made.is_file():
-        raise FileNotFoundError(f"{made}: not found; is {run} a force-control run directory?")
-    shutil.copyfile(made, out)
-    return out
+def force_tradeoff(out: Path, trials: Path) -> Path:
+    from tvgd.force_control.figures import tradeoff_figure
+    from tvgd.force_control.trials import analyse, read_trials_csv
+    return tradeoff_figure(analyse(read_trials_csv(trials)), out)
 
 
 def main(argv=None) -> int:
@@ -70,7 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sim-folder", type=Path, help="a simulated dataset folder (default: simulate --scenes)")
     ap.add_argument("--scenes", type=int, default=4, help="scenes to simulate without --sim-folder")
     ap.add_argument("--presses", type=Path, help="a labelled DIGIT press folder (qt_images/, csv/, base image)")
-    ap.add_argument("--force-run", type=Path, help="a force-control run directory (evaluate.py +experiment=force_control)")
+    ap.add_argument("--force-trials", type=Path, help="a force-control trials CSV (a run's trials.csv, or a merged "
+                                                      "benchmarks/results/*_trials.csv)")
     a = ap.parse_args(argv)
     if a.scenes < 1:
         ap.error(f"--scenes must be at least 1, got {a.scenes}")
@@ -78,8 +78,8 @@ def main(argv=None) -> int:
     made = [sim_dataset(a.out / "sim_dataset.png", a.sim_folder, a.scenes), episode(a.out / "episode.png")]
     if a.presses:
         made.append(contact_area(a.out / "contact_area.png", a.presses))
-    if a.force_run:
-        made.append(force_tradeoff(a.out / "force_tradeoff.png", a.force_run))
+    if a.force_trials:
+        made.append(force_tradeoff(a.out / "force_tradeoff.png", a.force_trials))
     for path in made:
         print(path)
     return 0

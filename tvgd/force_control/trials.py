@@ -310,8 +310,9 @@ def _statistics(a: SeedArrays, w: np.ndarray, objects: np.ndarray) -> dict:
         out[f"mean_measured_{p}"] = _ratio(total @ (lifted * np.nan_to_num(a.measured[p])), total @ lifted)
     out["dropped_rate_difference"] = out["dropped_rate_predicted"] - out["dropped_rate_median"]
     # the paper's FRR against the constant: per object (per draw), 1 - mean measured force with the
-    # prediction / with the constant, over the trials where both lifted the object; then over objects
-    pair = inc * np.isfinite(a.measured["predicted"]) * np.isfinite(a.measured["median"])
+    # prediction / with the constant, over the paired trials (both kept the object: the force that
+    # held it, as the paper measures FQ on the hold); then over objects
+    pair = inc * ~a.dropped["predicted"] * ~a.dropped["median"]
     m_p, m_c = np.nan_to_num(a.measured["predicted"]), np.nan_to_num(a.measured["median"])
     per_draw = 1 - _ratio(w @ (pair * m_p), w @ (pair * m_c))     # (resamples, draws); nan: no paired trial
     defined = np.isfinite(per_draw)
@@ -386,7 +387,7 @@ def analyse(rows, n_bootstrap: int = BOOTSTRAP) -> dict:
 
 def _per_object(arrays: dict, objects: np.ndarray) -> dict:
     """Per object, pooled over the seeds: trials in the curves, the mean measured force with the
-    prediction and with the constant on the trials where both lifted it, their FRR (the mean of the
+    prediction and with the constant on the paired trials (both kept it), their FRR (the mean of the
     seeds'), and the drops."""
     out = {}
     for o in sorted(set(objects)):
@@ -394,7 +395,7 @@ def _per_object(arrays: dict, objects: np.ndarray) -> dict:
         frrs, mp, mc, n_pair = [], [], [], 0
         inc = drops_p = drops_c = 0
         for a in arrays.values():
-            pair = m & a.included & np.isfinite(a.measured["predicted"]) & np.isfinite(a.measured["median"])
+            pair = m & a.included & ~a.dropped["predicted"] & ~a.dropped["median"]
             inc += int((m & a.included).sum())
             drops_p += int((m & a.included & a.dropped["predicted"]).sum())
             drops_c += int((m & a.included & a.dropped["median"]).sum())
@@ -485,7 +486,7 @@ def tables(summary: dict) -> str:
     lines += ["", "The test split at each policy's calibrated alpha (the oracle at alpha 1), per training seed and the "
               "mean of the seeds, with 95% intervals from a cluster bootstrap over objects, then trials in them "
               f"({BOOTSTRAP} resamples; for the mean, the same resample for every seed). FRR = 1 − measured force with "
-              "the prediction / with the constant, per object over the trials where both lifted it, then averaged over "
+              "the prediction / with the constant, per object over the paired trials (both kept it), then averaged over "
               "objects (the paper's Table 3): positive means the prediction held with less force. The geometric-mean "
               "ratio is the same comparison per trial. Drops are percent of the trials in the curves; McNemar's p "
               "is on the paired drops (discordant pairs b: only the prediction dropped, c: only the constant; the "
@@ -510,8 +511,8 @@ def tables(summary: dict) -> str:
         lines.append(f"| {p} | {_ci(mean[f'mean_setpoint_{p}'])} | {_ci(mean[f'mean_measured_{p}'])} | "
                      f"{_pct(mean[f'dropped_rate_{p}'])} | {_ci(mean[f'held_given_held_fixed95_{p}'])} |")
     lines += ["", f"Per object on the test split, pooled over {_seeds(n_seeds)} at the calibrated alphas: trials in the "
-              "curves, the mean measured force with the prediction and with the constant over the trials where both "
-              "lifted the object, FRR (the mean of the seeds'), and the drops.", "",
+              "curves, the mean measured force with the prediction and with the constant over the paired trials (both "
+              "kept the object), FRR (the mean of the seeds'), and the drops.", "",
               "| object | trials in the curves | paired | measured predicted (N) | measured median (N) | FRR | "
               "drops predicted / median |", "|---|---|---|---|---|---|---|"]
     for o, r in summary["objects"].items():
