@@ -140,19 +140,32 @@ def test_the_environment_rewards_the_across_grasp_and_not_the_uncorrected_one():
 
 @pytest.mark.slow
 def test_a_short_experiment_writes_metrics_for_every_method(tmp_path):
-    r = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=1",
+    r = subprocess.run([sys.executable, "train.py", "+experiment=contact_learner", "attempts=12", "runs=2",
                         "td3.long_attempts=0", "td3.learning_starts=4", f"hydra.run.dir={tmp_path / 'run'}",
                         "progress=false"], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())["methods"]
-    assert set(metrics) == {"contact", "vision", "random", "td3"}
+    assert set(metrics) == {"contact", "vision", "contact_paper", "vision_paper", "random", "uncorrected", "td3"}
     for m in metrics.values():
         assert "final_window_lifted_rate" in m and "first_above_0_8" in m and m["attempts"] == 12
+        assert {"stationary_lifted_rate", "stationary_lifted_rate_interval", "early_lifted_rate",
+                "early_lifted_rate_interval"} <= set(m)
+        assert m["stationary_lifted_rate"] is None          # 12 attempts: no attempt after the first 100
+        lo, hi = m["early_lifted_rate_interval"]
+        assert lo <= m["early_lifted_rate"] <= hi
+    for learner in ("contact", "vision", "contact_paper", "vision_paper"):
+        m = metrics[learner]
+        assert {"reuse_success_rate", "random_success_rate", "reuse_attempts", "random_attempts"} <= set(m)
+        assert m["reuse_attempts"] + m["random_attempts"] == 24
     assert set(metrics["contact"]["minus_random"]["lifted_rate"]) == {"per_run", "mean"}
+    assert "stationary lifted rate" in (tmp_path / "run" / "results.md").read_text()
+    assert InstanceLearner.load(tmp_path / "run" / "memory_contact_paper_run1.h5").policy == "paper"
+    assert InstanceLearner.load(tmp_path / "run" / "memory_contact_run1.h5").policy == "recover"
     # the saved memory holds every attempt, and its rewards are the lifted the metrics count
-    memory = InstanceLearner.load(tmp_path / "run" / "memory_contact_run0.h5")
-    assert memory.n == 12 and memory.rewards.mean() == pytest.approx(metrics["contact"]["lifted_rate"])
-    assert metrics["contact"]["final_window_lifted_rate"] == pytest.approx(memory.rewards[-10:].mean())
+    memories = [InstanceLearner.load(tmp_path / "run" / f"memory_contact_run{k}.h5") for k in (0, 1)]
+    assert [m.n for m in memories] == [12, 12]
+    assert np.mean([m.rewards for m in memories]) == pytest.approx(metrics["contact"]["lifted_rate"])
+    assert metrics["contact"]["final_window_lifted_rate"] == pytest.approx(np.mean([m.rewards[-10:] for m in memories]))
     for f in ("learning_curves.csv", "learning_curves.png", "block_poses.png", "memory_contact_run0.h5",
               "memory_vision_run0.h5"):
         assert (tmp_path / "run" / f).is_file(), f
@@ -214,3 +227,74 @@ def test_no_public_function_hides_a_fixed_seed():
         ContactTask()
     with pytest.raises(SettingsError, match="rng"):
         StabilityController(lambda x: 0.5, noise=0.1)
+
+
+def _toy_run(policy: str, seed: int, attempts: int = 300) -> np.ndarray:
+    """A toy task with a known best correction per observation cluster: four clusters of touches,
+    each lifted by corrections whose x and y lie within 0.4 of the limits of its own best one. After a lift a new
+    cluster is drawn; after a failure the same one is touched again (the block stays)."""
+    rng, limits = np.random.default_rng([seed, 1]), np.asarray(LIMITS)
+    centres = rng.normal(size=(4, 3)) * 4
+    best = rng.uniform(-0.6, 0.6, (4, 4)) * limits
+    learner = InstanceLearner(3, LIMITS, rng=np.random.default_rng([seed, 2]), policy=policy)
+    lifted, c = [], int(rng.integers(4))
+    for _ in range(attempts):
+        feature = centres[c] + rng.normal(size=3) * 0.3
+        d = learner.decide(feature)
+        ok = bool((np.abs(d.action - best[c])[:2] <= 0.4 * limits[:2]).all())     # x, y decide; 16% by chance
+        learner.record(feature, d.action, float(ok), d.parent)
+        lifted.append(ok)
+        if ok:
+            c = int(rng.integers(4))
+    return np.array(lifted, float)
+
+
+def test_the_recovery_rule_beats_the_papers_in_the_long_run_on_a_toy_task_and_both_repeat():
+    recover = [_toy_run("recover", seed)[100:].mean() for seed in range(3)]
+    paper = [_toy_run("paper", seed)[100:].mean() for seed in range(3)]
+    assert np.mean(recover) > np.mean(paper) + 0.1, (recover, paper)
+    for policy in ("recover", "paper"):
+        np.testing.assert_array_equal(_toy_run(policy, 5, 60), _toy_run(policy, 5, 60))
+
+
+def test_the_paper_rule_is_random_after_a_failure_or_before_two_attempts_else_the_best_of_the_4_nearest():
+    for policy in ("paper", "recover"):
+        L = InstanceLearner(2, LIMITS, rng=np.random.default_rng(0), policy=policy)
+        assert L.decide([0.0, 0.0]).parent == -1                    # nothing stored yet
+        works, fails = np.array([0.01, 0, 0, 0.3]), np.array([-0.01, 0, 0, -0.3])
+        L.record([0.0, 0.0], works, 1.0)
+        assert L.decide([0.0, 0.0]).parent == -1                    # one attempt: still random
+        for f in ([0.1, 0.0], [0.2, 0.0], [0.3, 0.0]):
+            L.record(f, fails, 0.0 if f != [0.3, 0.0] else 1.0)
+        L.record([5.0, 5.0], fails, 0.0)                             # a failure: the next decision
+        d = L.decide([0.0, 0.0])
+        if policy == "paper":
+            assert d.parent == -1 and not np.allclose(d.action, works)      # random, exactly as the paper
+        else:
+            np.testing.assert_array_equal(d.action, works)          # what worked for this touch, not tried here
+            assert d.parent == 0
+        L.record([0.0, 0.0], works, 1.0, d.parent if d.parent >= 0 else -1)
+        d = L.decide([0.05, 0.0])                                    # after a success: the best of the 4 nearest
+        np.testing.assert_array_equal(d.action, works)
+        assert d.parent in (0, 5) and len(d.neighbours) == 4
+
+
+def test_a_restored_memory_of_either_rule_makes_the_same_next_decision(tmp_path):
+    for policy in ("paper", "recover"):
+        rng = np.random.default_rng(3)
+        L = InstanceLearner(3, LIMITS, rng=np.random.default_rng(7), policy=policy)
+        for _ in range(30):
+            f = rng.normal(size=3)
+            d = L.decide(f)
+            L.record(f, d.action, float(rng.random() < 0.5), d.parent)
+        L.record(rng.normal(size=3), L.random_action(), 0.0)         # a failure: the rule's own branch
+        path = L.save(tmp_path / f"{policy}.h5")
+        back = InstanceLearner.load(path, 3, LIMITS, 4, policy)
+        assert back.policy == policy
+        query = rng.normal(size=3)
+        a, b = L.decide(query), back.decide(query)
+        np.testing.assert_array_equal(a.action, b.action)
+        assert a.parent == b.parent
+    from tvgd.errors import DataFormatError
+    with pytest.raises(DataFormatError, match="made with policy = 'recover', the settings ask for 'paper'"):
+        InstanceLearner.load(tmp_path / "recover.h5", policy="paper")

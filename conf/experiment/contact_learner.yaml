@@ -1,7 +1,7 @@
 # @package _global_
 # Contact-rich online grasp learning: instance-based pose correction from e-skin maps.
-#   python train.py +experiment=contact_learner                   (both variants, random and TD3)
-#   python train.py +experiment=contact_learner variant=vision runs=5 attempts=200
+#   python train.py +experiment=contact_learner                   (both variants, both rules, the baselines)
+#   python train.py +experiment=contact_learner variant=vision runs=5 attempts=200 policy=paper
 defaults:
   - override /data: null
   - override /model: null
@@ -12,9 +12,12 @@ defaults:
 task_name: contact_learning
 pipeline: contact_learning
 variant: both            # the learner's features: contact (touch first) | vision (depth moments) | both
-baselines: [random, td3] # run on the same task and figure; [] for none
+policy: recover          # the learner's rule: recover (after a failure, what worked for similar touches and was
+                         # not yet tried on this pose) | paper (a random correction after every failure, exactly)
+paper_rule_beside: true  # also run each variant with the paper's rule on the same poses (methods <variant>_paper)
+baselines: [random, uncorrected, td3]   # run on the same task and figure ([] for none); uncorrected: the plain grasp
 runs: 3                  # independent runs per method (in parallel processes)
-attempts: 100            # attempts per run
+attempts: 300            # attempts per run; rates are reported over 1-100 (early) and 101 on (stationary)
 window: 10               # the success rate is taken over this many recent attempts
 k: 4                     # nearest stored observations a decision looks at
 resume_from: null        # an earlier run directory: each learner run continues its saved memory

@@ -17,20 +17,33 @@ from pathlib import Path
 import numpy as np
 
 from .features import contact_feature_names
-from .learner import InstanceLearner
+from .learner import POLICIES, InstanceLearner
 from .task import ContactTask, ContactTaskSettings
 from ..errors import SettingsError
 
-METHODS = ("contact", "vision", "random", "td3")
-LEARNERS = ("contact", "vision")
+# the learners with the experiment's policy, the same with the paper's rule (``_paper``), and the baselines
+METHODS = ("contact", "vision", "contact_paper", "vision_paper", "random", "uncorrected", "td3")
+LEARNERS = ("contact", "vision", "contact_paper", "vision_paper")
 N_FEATURES = {"contact": len(contact_feature_names()), "vision": 7}
+EARLY = 100                            # attempts 1-100 are the start; 101 on, the stationary rate
+BOOTSTRAP = 2000
+
+
+def variant_of(method: str) -> str:
+    """The features a learner method uses (``contact_paper`` -> ``contact``)."""
+    return method.removesuffix("_paper")
+
+
+def policy_of(method: str, s: "ExperimentSettings") -> str:
+    return "paper" if method.endswith("_paper") else s.policy
 
 
 @dataclass(frozen=True)
 class ExperimentSettings:
-    methods: tuple = METHODS
+    methods: tuple = ("contact", "vision", "random", "td3")
     runs: int = 3
-    attempts: int = 100
+    attempts: int = 300
+    policy: str = "recover"            # the learners' rule: recover (tvgd's) or paper (the paper's, exactly)
     window: int = 10
     k: int = 4
     td3_long_attempts: int = 1000      # one more TD3 run with this budget (0: none)
@@ -44,6 +57,8 @@ class ExperimentSettings:
             raise SettingsError(f"methods must be among {list(METHODS)}, got {list(self.methods)}")
         if self.runs < 1 or self.attempts < 1 or self.window < 1 or self.k < 1:
             raise SettingsError("runs, attempts, window and k must be at least 1")
+        if self.policy not in POLICIES:
+            raise SettingsError(f"policy must be one of {list(POLICIES)}, got {self.policy!r}")
 
 
 def _task_seed(s: ExperimentSettings, method: str, run: int, prior: int = 0) -> list[int]:
@@ -59,15 +74,19 @@ def pose_seed(s: ExperimentSettings, run: int, prior: int = 0) -> list[int]:
     return [s.seed, POSE_STREAM, run, prior]
 
 
-def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
+def run_learner(method: str, task_settings: ContactTaskSettings, s: ExperimentSettings, run: int,
                 learner: InstanceLearner | None = None, progress=None) -> tuple[dict, InstanceLearner]:
-    """``s.attempts`` attempts of the learner; ``learner`` continues a restored memory."""
+    """``s.attempts`` attempts of the learner (``method``: its features, and ``_paper`` for the
+    paper's rule); ``learner`` continues a restored memory."""
+    variant = variant_of(method)
     prior = 0 if learner is None else learner.n
+    # the task's own noise is the variant's, whatever the rule: both rules touch the same skin
     task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, variant, run, prior)),
                        np.random.default_rng(pose_seed(s, run, prior)))
     if learner is None:
         learner = InstanceLearner(N_FEATURES[variant], task_settings.correction_limits, s.k,
-                                  rng=np.random.default_rng(_task_seed(s, variant, run) + [1]))
+                                  rng=np.random.default_rng(_task_seed(s, variant, run) + [1]),
+                                  policy=policy_of(method, s))
     lifted, outcomes, reused = [], [], []
     for t in range(s.attempts):
         if t > 0 and lifted[-1]:
@@ -82,7 +101,7 @@ def run_learner(variant: str, task_settings: ContactTaskSettings, s: ExperimentS
         if progress is not None:
             progress()
     task.close()
-    return {"method": variant, "run": run, "lifted": lifted, "outcomes": outcomes, "reused": reused,
+    return {"method": method, "run": run, "lifted": lifted, "outcomes": outcomes, "reused": reused,
             "poses": task.poses}, learner
 
 
@@ -98,6 +117,22 @@ def run_random(task_settings: ContactTaskSettings, s: ExperimentSettings, run: i
         outcomes.append(result.outcome)
     task.close()
     return {"method": "random", "run": run, "lifted": lifted, "outcomes": outcomes, "poses": task.poses}
+
+
+def run_uncorrected(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int) -> dict:
+    """The grasp as planned, without a correction, at each pose of run ``run``'s stream (a new
+    pose every attempt): the task's own success rate, the share of poses the plain grasp lifts."""
+    task = ContactTask(task_settings, np.random.default_rng(_task_seed(s, "uncorrected", run)),
+                       np.random.default_rng(pose_seed(s, run)))
+    lifted, outcomes = [], []
+    for t in range(s.attempts):
+        if t > 0:
+            task.drop()
+        result = task.attempt(np.zeros(len(task_settings.correction_limits)))
+        lifted.append(result.lifted)
+        outcomes.append(result.outcome)
+    task.close()
+    return {"method": "uncorrected", "run": run, "lifted": lifted, "outcomes": outcomes, "poses": task.poses}
 
 
 def run_td3(task_settings: ContactTaskSettings, s: ExperimentSettings, run: int, attempts: int) -> dict:
@@ -166,13 +201,16 @@ def run_task(task) -> dict:
     method, run, attempts, task_settings, settings, memory_in, memory_out = task
     ts, s = ContactTaskSettings(**task_settings), ExperimentSettings(**settings)
     if method in LEARNERS:
-        learner = InstanceLearner.load(memory_in, N_FEATURES[method], ts.correction_limits, s.k) if memory_in else None
+        learner = InstanceLearner.load(memory_in, N_FEATURES[variant_of(method)], ts.correction_limits, s.k,
+                                       policy_of(method, s)) if memory_in else None
         out, learner = run_learner(method, ts, s, run, learner)
         if memory_out:
-            learner.save(memory_out, variant=method, run=run)
+            learner.save(memory_out, variant=variant_of(method), run=run)
         return out
     if method == "random":
         return run_random(ts, s, run)
+    if method == "uncorrected":
+        return run_uncorrected(ts, s, run)
     return run_td3(ts, s, run, attempts)
 
 
@@ -204,17 +242,40 @@ def summarise(results: list[dict], window: int) -> tuple[dict, dict]:
             "lifted_rate": float(np.mean([s for r in results if r["method"] == method for s in r["lifted"]])),
             "runs": len(runs), "attempts": n,
             "outcomes": {o: all_outcomes.count(o) for o in sorted(set(all_outcomes))}}
+        lifted_runs = [np.asarray(r["lifted"], float) for r in results if r["method"] == method]
+        for name, part in (("stationary_lifted_rate", slice(EARLY, None)), ("early_lifted_rate", slice(0, EARLY))):
+            point, lo, hi = pooled_rate_interval([x[part] for x in lifted_runs])
+            metrics[method][name] = point
+            metrics[method][f"{name}_interval"] = None if point is None else [lo, hi]
         mine = [r for r in results if r["method"] == method and "reused" in r]
         if mine:
-            # how often a reused correction worked, and a random one (what bounds the learner)
+            # how often a reused correction worked (p_k), and one drawn otherwise (p_r): what bounds the learner
             succ = np.concatenate([r["lifted"] for r in mine]).astype(bool)
             reused = np.concatenate([r["reused"] for r in mine]).astype(bool)
-            metrics[method]["reused_lifted_rate"] = float(succ[reused].mean()) if reused.any() else None
-            metrics[method]["random_lifted_rate"] = float(succ[~reused].mean()) if (~reused).any() else None
+            metrics[method]["reuse_success_rate"] = float(succ[reused].mean()) if reused.any() else None
+            metrics[method]["random_success_rate"] = float(succ[~reused].mean()) if (~reused).any() else None
+            metrics[method]["reuse_attempts"], metrics[method]["random_attempts"] = int(reused.sum()), int((~reused).sum())
             metrics[method]["reused_fraction"] = float(reused.mean())
     for method, paired in paired_differences(results, window).items():
         metrics[method]["minus_random"] = paired
     return curves, metrics
+
+
+def pooled_rate_interval(runs: list, n: int = BOOTSTRAP, seed: int = 0) -> tuple:
+    """The share of successes pooled over ``runs`` (arrays of 0 / 1 per attempt) and its 95%
+    interval from a two-stage bootstrap: the runs drawn with replacement, then the attempts within
+    each drawn run. (None, None, None) where no run has an attempt."""
+    runs = [np.asarray(x, float) for x in runs if len(x)]
+    if not runs:
+        return (None, None, None)
+    rng = np.random.default_rng(seed)
+    point = float(np.concatenate(runs).mean())
+    draws = np.empty(n)
+    for b in range(n):
+        picked = [runs[i] for i in rng.integers(len(runs), size=len(runs))]
+        draws[b] = np.concatenate([x[rng.integers(len(x), size=len(x))] for x in picked]).mean()
+    lo, hi = np.percentile(draws, [2.5, 97.5])
+    return (point, float(lo), float(hi))
 
 
 def paired_differences(results: list[dict], window: int) -> dict:
@@ -227,15 +288,19 @@ def paired_differences(results: list[dict], window: int) -> dict:
         mine = [r for r in results if r["method"] == method and r["run"] in random_runs]
         if method == "random" or not mine:
             continue
-        rate, final = [], []
+        rate, final, stationary = [], [], []
         for r in mine:
             n = min(len(r["lifted"]), len(random_runs[r["run"]]))
             a, b = np.asarray(r["lifted"][:n], float), np.asarray(random_runs[r["run"]][:n], float)
             rate.append(float(a.mean() - b.mean()))
             final.append(float(windowed_rate(a, window)[-1] - windowed_rate(b, window)[-1]))
+            if n > EARLY:
+                stationary.append(float(a[EARLY:].mean() - b[EARLY:].mean()))
         out[method] = {"runs": [r["run"] for r in mine],
                        "lifted_rate": {"per_run": rate, "mean": float(np.mean(rate))},
-                       "final_window_lifted_rate": {"per_run": final, "mean": float(np.mean(final))}}
+                       "final_window_lifted_rate": {"per_run": final, "mean": float(np.mean(final))},
+                       "stationary_lifted_rate": {"per_run": stationary,
+                                                  "mean": float(np.mean(stationary)) if stationary else None}}
     return out
 
 
@@ -252,7 +317,8 @@ def experiment_tasks(task_settings: ContactTaskSettings, s: ExperimentSettings, 
                 if resume_from is not None:
                     memory_in = str(Path(resume_from) / name)
                     if Path(memory_in).is_file():
-                        InstanceLearner.load(memory_in, N_FEATURES[method], task_settings.correction_limits, s.k)
+                        InstanceLearner.load(memory_in, N_FEATURES[variant_of(method)], task_settings.correction_limits,
+                                             s.k, policy_of(method, s))
                     else:
                         missing.append(name)
                 memory_out = None if out_dir is None else str(Path(out_dir) / name)

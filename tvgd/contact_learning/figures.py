@@ -13,13 +13,15 @@ from matplotlib.patches import Polygon  # noqa: E402
 
 from ..io.figures import save_figure  # noqa: E402
 
-COLOURS = {"contact": "tab:blue", "vision": "tab:green", "random": "tab:gray", "td3": "tab:red",
-           "td3_long": "tab:orange"}
+COLOURS = {"contact": "tab:blue", "vision": "tab:green", "contact_paper": "tab:cyan", "vision_paper": "tab:olive",
+           "random": "tab:gray", "uncorrected": "tab:brown", "td3": "tab:red", "td3_long": "tab:orange"}
 
-
-def learning_curves(curves: dict, window: int, out_png, budget: int | None = None) -> Path:
-    """Windowed lifted rate per attempt: the mean over runs (thick) and each run (thin). Runs longer
-    than ``budget`` (a longer TD3 run) get a second panel over their whole length."""
+def learning_curves(curves: dict, window: int, out_png, budget: int | None = None, early: int = 100,
+                    rates: dict | None = None) -> Path:
+    """Windowed lifted rate per attempt: the mean over runs (thick) and each run (thin), attempt
+    ``early`` marked (the stationary rate is taken after it; ``rates``: method -> that rate and its
+    interval, shown in the legend). Runs longer than ``budget`` (a longer TD3 run) get a second
+    panel over their whole length."""
     budget = budget or min(len(c["mean"]) for c in curves.values())
     longer = {m: c for m, c in curves.items() if len(c["mean"]) > budget}
     fig, axes = plt.subplots(1, 2 if longer else 1, figsize=(12 if longer else 7, 4), squeeze=False,
@@ -32,8 +34,11 @@ def learning_curves(curves: dict, window: int, out_png, budget: int | None = Non
             x = np.arange(1, len(mean) + 1)
             for run in c["runs"]:
                 ax.plot(x, run[:limit], color=colour, alpha=0.2, linewidth=0.7)
-            ax.plot(x, mean, color=colour, linewidth=2, label=f"{method} ({len(c['runs'])} runs)")
+            r = (rates or {}).get(method)
+            stationary = f"; after {early}: {r[0]:.2f} [{r[1]:.2f}, {r[2]:.2f}]" if r and r[0] is not None else ""
+            ax.plot(x, mean, color=colour, linewidth=2, label=f"{method} ({len(c['runs'])} runs{stationary})")
         ax.axhline(0.8, color="k", linestyle=":", linewidth=1)
+        ax.axvline(early, color="grey", linestyle="--", linewidth=0.8)    # the start ends, the stationary rate begins
         ax.set_xlabel("attempt")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)

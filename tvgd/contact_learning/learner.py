@@ -11,8 +11,21 @@ mean of its own reward and its children's (the attempts that reused it). A decis
   0 (none of their corrections ever worked), a random correction is sampled instead: the paper's
   rule is silent there, and reusing a known failure only repeats it.
 
+That is ``policy="paper"``. Its long-run success rate is set by how it recovers from a failure:
+with p_k the share of reused corrections that work and p_r the share of random ones, a run
+settles at about p_r / (1 - p_k + p_r) (0.79 at the measured p_k = 0.91, p_r = 0.3), however good
+its memory. ``policy="recover"`` (the experiment's default) keeps the paper's rule after a
+success and changes only what follows a failure, where the block is left in place and touched
+again: it looks at the ``recovery_neighbours`` nearest stored observations and reuses the
+correction with the highest expected reward among those that worked before and are not within
+``retry_distance`` (a share of each correction limit) of a correction that already failed on this
+pose (the attempts since the last success); only when none is left does it draw a random one.
+Where a neighbour's correction worked but every such one was tried, it tries near the best of
+them (Gaussian, ``local_spread`` of the limits) for the first ``local_tries`` failures.
+
 Learning is online: there is no training phase. The memory is saved to HDF5 and restored with
-its random state, so a restored learner makes the same next decision.
+its random state and its policy, so a restored learner makes the same next decision (the
+failures since the last success, which the recovery avoids, are the memory's own last entries).
 
 The nearest neighbours are found by a brute-force scan with scipy's standardised Euclidean
 distance: the scaling changes at every decision, so a tree would have to be rebuilt each time
@@ -22,7 +35,7 @@ distance: the scaling changes at every decision, so a tree would have to be rebu
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,11 +52,33 @@ class Decision:
     neighbours: np.ndarray             # indices of the k nearest entries (empty for a random action)
 
 
+POLICIES = ("paper", "recover")
+
+
+@dataclass(frozen=True)
+class RecoverySettings:
+    """How ``policy="recover"`` decides after a failure (chosen on validation seeds, see
+    benchmarks/README.md)."""
+
+    recovery_neighbours: int = 16      # stored observations looked at after a failure
+    retry_distance: float = 0.15       # of each correction limit: closer than this to a failed correction is that correction
+    local_tries: int = 3               # failures on one pose after which it stops trying near what worked
+    local_spread: float = 0.15         # std of a try near a working correction, of each limit
+
+    def __post_init__(self):
+        if self.recovery_neighbours < 1 or not 0 <= self.retry_distance <= 1 or self.local_tries < 0 \
+                or not 0 < self.local_spread <= 1:
+            raise SettingsError(f"recovery settings out of range: {self}")
+
+
 class InstanceLearner:
     def __init__(self, n_features: int, limits, k: int = 4, rng: np.random.Generator | None = None,
-                 capacity: int = 256):
+                 capacity: int = 256, policy: str = "paper", recovery: RecoverySettings = RecoverySettings()):
         self.limits = np.asarray(limits, dtype=float)
         self.k = int(k)
+        if policy not in POLICIES:
+            raise SettingsError(f"policy must be one of {list(POLICIES)}, got {policy!r}")
+        self.policy, self.recovery = policy, recovery
         if rng is None:     # the random actions' generator: required, so no run hides a fixed seed
             raise SettingsError("InstanceLearner needs rng, a seeded numpy Generator")
         self.rng = rng
@@ -118,16 +153,44 @@ class InstanceLearner:
         var = np.maximum((self._sum_sq + feature * feature) / n - mean * mean, 0.0)
         return np.where(var > 1e-24, var, 1.0)
 
-    def nearest(self, feature) -> np.ndarray:
+    def nearest(self, feature, k: int | None = None) -> np.ndarray:
         """Indices of the k stored entries nearest to ``feature`` (each component over its std), nearest first."""
         f = np.asarray(feature, dtype=float)
         d = cdist(f[None], self.features, "seuclidean", V=self._variance(f))[0]
-        k = min(self.k, self.n)
+        k = min(self.k if k is None else k, self.n)
         idx = np.argpartition(d, k - 1)[:k] if k < self.n else np.arange(self.n)
         return idx[np.argsort(d[idx], kind="stable")]
 
+    def failed_here(self) -> np.ndarray:
+        """The corrections tried since the last success (after a failure the block stays where it
+        was, so these all failed on the pose now touched)."""
+        ok = np.flatnonzero(self.rewards > 0)
+        return self.actions[(ok[-1] + 1 if len(ok) else 0):]
+
+    def _recover(self, feature) -> Decision:
+        r = self.recovery
+        near = self.nearest(feature, r.recovery_neighbours)
+        expected = self.expected_rewards()[near]
+        failed = self.failed_here()
+        apart = np.array([np.abs((failed - self.actions[i]) / self.limits).max(axis=1).min() > r.retry_distance
+                          for i in near]) if len(failed) else np.ones(len(near), bool)
+        fresh = np.flatnonzero((expected > 0) & apart)
+        if len(fresh):
+            best = int(near[fresh[int(np.argmax(expected[fresh]))]])     # the nearest of ties
+            return Decision(self.actions[best].copy(), best, near)
+        if expected.max() > 0 and len(failed) <= r.local_tries:
+            # every working correction nearby was tried here: try near the best of them
+            centre = self.actions[int(near[int(np.argmax(expected))])]
+            step = self.rng.normal(0.0, r.local_spread, len(self.limits)) * self.limits
+            return Decision(np.clip(centre + step, -self.limits, self.limits), -1, near)
+        return Decision(self.random_action(), -1, near)
+
     def decide(self, feature) -> Decision:
-        if self.n < 2 or self.last_failed:
+        if self.n < 2:
+            return Decision(self.random_action(), -1, np.zeros(0, dtype=int))
+        if self.last_failed:
+            if self.policy == "recover":
+                return self._recover(feature)
             return Decision(self.random_action(), -1, np.zeros(0, dtype=int))
         near = self.nearest(feature)
         expected = self.expected_rewards()[near]
@@ -146,6 +209,8 @@ class InstanceLearner:
                 f.create_dataset(name, data=getattr(self, name))
             f.attrs["limits"] = self.limits
             f.attrs["k"] = self.k
+            f.attrs["policy"] = self.policy
+            f.attrs["recovery"] = json.dumps(asdict(self.recovery))
             f.attrs["last_failed"] = self.last_failed
             f.attrs["rng_state"] = json.dumps(self.rng.bit_generator.state)
             for key, value in attrs.items():
@@ -153,12 +218,14 @@ class InstanceLearner:
         return path
 
     @classmethod
-    def load(cls, path, n_features: int | None = None, limits=None, k: int | None = None) -> "InstanceLearner":
+    def load(cls, path, n_features: int | None = None, limits=None, k: int | None = None,
+             policy: str | None = None) -> "InstanceLearner":
         """Restore a memory saved by ``save``. Every array is checked before it is used (finite
         features of one width, actions within the file's correction limits, rewards 0 or 1,
-        parents pointing to earlier entries). ``n_features``, ``limits`` and ``k``, when given,
-        are what the caller's settings expect: a file that disagrees is refused, naming both
-        values, instead of overriding the settings."""
+        parents pointing to earlier entries). ``n_features``, ``limits``, ``k`` and ``policy``,
+        when given, are what the caller's settings expect: a file that disagrees is refused,
+        naming both values, instead of overriding the settings. A memory saved before policies
+        existed is the paper's."""
         import h5py
 
         from ..io.limits import check_hdf5_declared
@@ -180,6 +247,8 @@ class InstanceLearner:
             # not numbers: refused by the layout check below, naming the attribute
             file_limits = raw_limits.astype(float) if raw_limits.dtype.kind in "fiu" else np.array([np.nan])
             file_k, last_failed, state_text = f.attrs["k"], f.attrs["last_failed"], f.attrs["rng_state"]
+            file_policy = f.attrs.get("policy", "paper")
+            recovery_text = f.attrs.get("recovery", json.dumps(asdict(RecoverySettings())))
             shapes = {name: f[name].shape for name in ("features", "actions", "rewards", "parents")}
             _check_memory_layout(path, shapes, file_limits, file_k)
             features, actions = f["features"][()], f["actions"][()]
@@ -189,6 +258,18 @@ class InstanceLearner:
             shown = last_failed.tolist() if isinstance(last_failed, np.generic) else last_failed
             raise DataFormatError(path, f"attribute 'last_failed' must be a boolean (true or false), got {shown!r}")
         file_k = int(file_k)
+        if isinstance(file_policy, bytes):
+            file_policy = file_policy.decode(errors="replace")
+        if file_policy not in POLICIES:
+            raise DataFormatError(path, f"attribute 'policy' must be one of {list(POLICIES)}, got {file_policy!r}")
+        if policy is not None and policy != file_policy:
+            raise DataFormatError(path, f"the memory was made with policy = {file_policy!r}, the settings ask for "
+                                        f"{policy!r}: resume with the settings of the run that wrote it, or start a "
+                                        "new memory")
+        try:
+            recovery = RecoverySettings(**json.loads(recovery_text))
+        except (TypeError, ValueError) as e:
+            raise DataFormatError(path, f"attribute 'recovery' is not the recovery settings ({e})") from None
         expected = {"n_features": (n_features, features.shape[1]), "k": (k, file_k),
                     "limits": (None if limits is None else np.asarray(limits, float), file_limits)}
         for name, (want, have) in expected.items():
@@ -204,7 +285,8 @@ class InstanceLearner:
         except (TypeError, ValueError, KeyError) as e:
             raise DataFormatError(path, f"attribute 'rng_state' is not a saved PCG64 random state ({e})") from None
         n = len(features)
-        learner = cls(features.shape[1], file_limits, file_k, rng=rng, capacity=max(256, n))
+        learner = cls(features.shape[1], file_limits, file_k, rng=rng, capacity=max(256, n), policy=file_policy,
+                      recovery=recovery)
         for feat, act, rew, par in zip(features, actions, rewards, parents):
             learner.record(feat, act, float(rew), int(par))
         learner.last_failed = bool(last_failed)

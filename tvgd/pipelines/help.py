@@ -38,7 +38,7 @@ READS: dict[str, Reads] = {
                             _TRAINING_GROUPS),
     "stability": Reads(("task_name", "seed", "final_model", "workers", "progress", "paths.cache_dir", "data",
                         "study", "closed_loop"), {"data": ("stability_bench", "tactile_table")}),
-    "contact_learning": Reads(("task_name", "seed", "variant", "baselines", "runs", "attempts", "window", "k",
+    "contact_learning": Reads(("task_name", "seed", "variant", "policy", "paper_rule_beside", "baselines", "runs", "attempts", "window", "k",
                                "resume_from", "workers", "progress", "td3", "task")),
     "height_vae": Reads(("task_name", "seed", "workers", "progress", "val_fraction", "batch_size", "vae", "lr",
                          "beta", "log_images", "paths.cache_dir", "data", "trainer", "logger", "callbacks"),
