@@ -62,7 +62,7 @@ class RecoverySettings:
 
     recovery_neighbours: int = 16      # stored observations looked at after a failure
     retry_distance: float = 0.15       # of each correction limit: closer than this to a failed correction is that correction
-    local_tries: int = 3               # failures on one pose after which it stops trying near what worked
+    local_tries: int = 2               # failures on one pose up to which it tries near what worked
     local_spread: float = 0.15         # std of a try near a working correction, of each limit
 
     def __post_init__(self):
