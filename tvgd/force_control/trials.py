@@ -499,7 +499,7 @@ def tables(summary: dict) -> str:
         alpha = " / ".join(f"{summary['alpha'][seed][p]:g}" for p in CALIBRATED) if seed != "mean" else ""
         lines.append(f"| {_seed_name(seed, n_seeds)} | {alpha} | {_pct(s['dropped_rate_predicted'])} | "
                      f"{_pct(s['dropped_rate_median'])} | {_pct(s['dropped_rate_difference'])} | {mc['b']} / {mc['c']}, "
-                     f"{mc['p']:.3f} | {_ci(s['frr'])} | {_ci(s['geometric_mean_force_ratio'])} | "
+                     f"{mc['p']:.3f} | {_ci(s['frr'], '{:.3f}')} | {_ci(s['geometric_mean_force_ratio'], '{:.3f}')} | "
                      f"{_pct(s['dropped_rate_oracle'])} | {_ci(s['held_given_held_fixed95_predicted'])} |")
     mean = summary["test"]["mean"]
     lines += ["", f"Forces per policy on the test split, mean of {_seeds(n_seeds)}: the set-point asked for (the force "
