@@ -210,7 +210,7 @@ def test_a_memory_with_bad_attributes_or_other_settings_is_refused(tmp_path):
 
 
 def test_resume_refuses_a_folder_without_memories_and_a_memory_of_other_settings(tmp_path):
-    task, s = ContactTaskSettings(), ExperimentSettings(methods=("contact",), runs=1, attempts=2)
+    task, s = ContactTaskSettings(), ExperimentSettings(methods=("contact",), runs=1, attempts=2, policy="paper")
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(FileNotFoundError, match="has no learner memory memory_contact_run0.h5"):
@@ -222,7 +222,10 @@ def test_resume_refuses_a_folder_without_memories_and_a_memory_of_other_settings
     tasks = experiment_tasks(task, s, tmp_path / "out", resume_from=earlier)
     assert tasks[0][5] == str(earlier / "memory_contact_run0.h5")
     with pytest.raises(DataFormatError, match="made with k = 4, the settings ask for 8"):
-        experiment_tasks(task, ExperimentSettings(methods=("contact",), runs=1, attempts=2, k=8),
+        experiment_tasks(task, ExperimentSettings(methods=("contact",), runs=1, attempts=2, k=8, policy="paper"),
+                         tmp_path / "out", resume_from=earlier)
+    with pytest.raises(DataFormatError, match="made with policy = 'paper', the settings ask for 'recover'"):
+        experiment_tasks(task, ExperimentSettings(methods=("contact",), runs=1, attempts=2),
                          tmp_path / "out", resume_from=earlier)
 
 

@@ -20,8 +20,10 @@ from ..grasp.transforms import crop_matrix, warp_rgbd
 MAP_KEYS = ("q", "cos2", "sin2", "width")
 
 
-def open_grasp_file(path) -> h5py.File:
-    """Open a dataset file and check that it is one (and of a version this code reads)."""
+def open_grasp_file(path, arrays: bool = True) -> h5py.File:
+    """Open a dataset file and check that it is one (and of a version this code reads), and with
+    ``arrays`` that its arrays agree with each other (``check_grasp_arrays``; a reader of its
+    attributes alone passes False)."""
     path = Path(path)
     if not path.is_file():
         hint = " (an interrupted build left its finished chunks in .parts: run the build again to resume)" \
@@ -38,7 +40,8 @@ def open_grasp_file(path) -> h5py.File:
         f.close()
         raise DataFormatError(path, f"dataset format version {f.attrs.get('version')} != {FORMAT_VERSION}; rebuild it")
     try:
-        check_grasp_arrays(f, path)
+        if arrays:
+            check_grasp_arrays(f, path)
     except DataFormatError:
         f.close()
         raise

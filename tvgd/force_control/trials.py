@@ -314,9 +314,14 @@ def _statistics(a: SeedArrays, w: np.ndarray, objects: np.ndarray) -> dict:
     # held it, as the paper measures FQ on the hold); then over objects
     pair = inc * ~a.dropped["predicted"] * ~a.dropped["median"]
     m_p, m_c = np.nan_to_num(a.measured["predicted"]), np.nan_to_num(a.measured["median"])
-    per_draw = 1 - _ratio(w @ (pair * m_p), w @ (pair * m_c))     # (resamples, draws); nan: no paired trial
-    defined = np.isfinite(per_draw)
-    out["frr"] = _ratio(np.where(defined, per_draw, 0).sum(axis=1), defined.sum(axis=1).astype(float))
+
+    def frr(paired):
+        per_draw = 1 - _ratio(w @ (paired * m_p), w @ (paired * m_c))   # (resamples, draws); nan: no paired trial
+        defined = np.isfinite(per_draw)
+        return _ratio(np.where(defined, per_draw, 0).sum(axis=1), defined.sum(axis=1).astype(float))
+    out["frr"] = frr(pair)
+    # the same over every trial both lifted, kept or not: how much the choice of pairs weighs
+    out["frr_lifted"] = frr(inc * np.isfinite(a.measured["predicted"]) * np.isfinite(a.measured["median"]))
     with np.errstate(divide="ignore", invalid="ignore"):
         log_ratio = np.where(pair > 0, np.log(np.where(pair > 0, m_p, 1) / np.where(pair > 0, m_c, 1)), 0.0)
     out["geometric_mean_force_ratio"] = np.exp(_ratio(total @ (pair * log_ratio), total @ pair))
@@ -325,6 +330,9 @@ def _statistics(a: SeedArrays, w: np.ndarray, objects: np.ndarray) -> dict:
         out[f"log_error_{name}"] = _ratio(total @ (both * np.nan_to_num(e)), total @ both)
     out["log_error_difference"] = out["log_error_predicted"] - out["log_error_family"]
     return out
+
+
+RATIOS = ("geometric_mean_force_ratio",)     # averaged over seeds geometrically
 
 
 def _mcnemar(a: SeedArrays) -> dict:
@@ -373,12 +381,16 @@ def analyse(rows, n_bootstrap: int = BOOTSTRAP) -> dict:
         summary["mcnemar"][seed] = r["mcnemar"]
     if per_seed:
         names = per_seed[next(iter(per_seed))]["stats"].keys()
-        summary["test"]["mean"] = {k: interval(np.mean([r["stats"][k] for r in per_seed.values()], axis=0))
-                                   for k in names}
-        pooled = {x: sum(r["mcnemar"][x] for r in per_seed.values()) for x in ("b", "c")}
-        from scipy.stats import binomtest
-        n = pooled["b"] + pooled["c"]
-        summary["mcnemar"]["mean"] = {**pooled, "p": float(binomtest(pooled["b"], n, 0.5).pvalue) if n else 1.0}
+        # the seeds' mean; a ratio's is geometric (the mean of its logs)
+        summary["test"]["mean"] = {
+            k: interval(np.exp(np.mean(np.log([r["stats"][k] for r in per_seed.values()]), axis=0))
+                        if k in RATIOS else np.mean([r["stats"][k] for r in per_seed.values()], axis=0))
+            for k in names}
+        # the seeds' discordant pairs, counted; no p: they are the same test instances three times over
+        # (the median arm nearly the same grasps), so a McNemar test on the pooled pairs would overstate
+        # the evidence. The cluster-bootstrap interval of the drop difference is the comparison.
+        summary["mcnemar"]["mean"] = {**{x: sum(r["mcnemar"][x] for r in per_seed.values()) for x in ("b", "c")},
+                                      "p": None}
         summary["alpha"] = {seed: r["alpha"] for seed, r in per_seed.items()}
         summary["objects"] = _per_object(arrays, objects)
         summary["tradeoff"] = _tradeoff(by, seeds, alphas)
@@ -487,19 +499,24 @@ def tables(summary: dict) -> str:
               "mean of the seeds, with 95% intervals from a cluster bootstrap over objects, then trials in them "
               f"({BOOTSTRAP} resamples; for the mean, the same resample for every seed). FRR = 1 − measured force with "
               "the prediction / with the constant, per object over the paired trials (both kept it), then averaged over "
-              "objects (the paper's Table 3): positive means the prediction held with less force. The geometric-mean "
-              "ratio is the same comparison per trial. Drops are percent of the trials in the curves; McNemar's p "
-              "is on the paired drops (discordant pairs b: only the prediction dropped, c: only the constant; the "
-              "mean row pools the seeds' pairs).", "",
+              "objects (the paper's Table 3): positive means the prediction held with less force; beside it the same "
+              "over every trial both lifted, kept or dropped later. The geometric-mean "
+              "ratio is the same comparison per trial (its mean over seeds geometric). Drops are percent of the trials "
+              "in the curves; McNemar's p is on one seed's paired drops (discordant pairs b: only the prediction "
+              "dropped, c: only the constant), and the mean row only counts the seeds' pairs: they are the same "
+              "test instances three times, so a pooled test would overstate the evidence.", "",
               "| seed | alpha predicted / median | drops predicted (%) | drops median (%) | drops predicted − median "
-              "(points) | McNemar b / c, p | FRR against the median | geometric-mean force ratio | drops oracle, "
-              "alpha 1 (%) | held given held at fixed95, predicted |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "(points) | McNemar b / c, p | FRR against the median | FRR, every trial both lifted | "
+              "geometric-mean force ratio | drops oracle, alpha 1 (%) | held given held at fixed95, predicted |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for seed in [*summary["alpha"], "mean"]:
         s, mc = summary["test"][seed], summary["mcnemar"][seed]
+        p_text = "–" if mc["p"] is None else f"{mc['p']:.3f}"
         alpha = " / ".join(f"{summary['alpha'][seed][p]:g}" for p in CALIBRATED) if seed != "mean" else ""
         lines.append(f"| {_seed_name(seed, n_seeds)} | {alpha} | {_pct(s['dropped_rate_predicted'])} | "
                      f"{_pct(s['dropped_rate_median'])} | {_pct(s['dropped_rate_difference'])} | {mc['b']} / {mc['c']}, "
-                     f"{mc['p']:.3f} | {_ci(s['frr'], '{:.3f}')} | {_ci(s['geometric_mean_force_ratio'], '{:.3f}')} | "
+                     f"{p_text} | {_ci(s['frr'], '{:.3f}')} | {_ci(s['frr_lifted'], '{:.3f}')} | "
+                     f"{_ci(s['geometric_mean_force_ratio'], '{:.3f}')} | "
                      f"{_pct(s['dropped_rate_oracle'])} | {_ci(s['held_given_held_fixed95_predicted'])} |")
     mean = summary["test"]["mean"]
     lines += ["", f"Forces per policy on the test split, mean of {_seeds(n_seeds)}: the set-point asked for (the force "

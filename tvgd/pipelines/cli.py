@@ -166,7 +166,8 @@ def check_at_the_door(cfg: DictConfig) -> None:
     """The settings that, wrong, failed only after work had started (in a build's workers, after
     a dataset was written, inside numpy or torch), refused before anything runs, in one line:
     seeds are whole numbers 0 or more; ``workers`` a positive number or null; ``preview`` 0 or
-    more; counts of things at least 1; learning rates above 0; and every number finite."""
+    more (a count of images for the grasp builder; a yes / no elsewhere passes); counts of things
+    at least 1; learning rates above 0; and every number finite."""
     import math
     try:
         tree = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
@@ -183,7 +184,7 @@ def check_at_the_door(cfg: DictConfig) -> None:
             raise SettingsError(f"{path} must be a whole number, 0 or more, got {value!r}")
         if key == "workers" and not (number and isinstance(value, int) and value >= 1):
             raise SettingsError(f"{path} must be a positive number of processes, or null for all cores; got {value!r}")
-        if key == "preview" and not (number and isinstance(value, int) and value >= 0):
+        if key == "preview" and not isinstance(value, bool) and not (number and isinstance(value, int) and value >= 0):
             raise SettingsError(f"{path} must be a whole number of images, 0 or more, got {value!r}")
         if key in COUNT_KEYS and number and not (isinstance(value, int) and value >= 1):
             raise SettingsError(f"{path} must be a whole number, at least 1, got {value!r}")

@@ -33,7 +33,7 @@ def fixed_force(labels, share: float = FIXED_FORCE_SHARE) -> float | None:
 
 def simulation_record(path) -> dict | None:
     """The simulated source's settings that matter downstream, or None for a dataset of real images."""
-    with open_grasp_file(path) as f:
+    with open_grasp_file(path, arrays=False) as f:
         text = f.attrs.get("simulation")
     if text is None:
         return None
