@@ -39,6 +39,15 @@ def main() -> None:
                        int(rng.integers(-1, i)) if i else -1)
     learner.last_failed = False
     queries = rng.normal(size=(a.decisions, n_features)) * scales
+    # the recovery rule's decision after a failure: the same memory, its 16 nearest and this pose's failures
+    recovering = InstanceLearner(n_features, LIMITS, k=4, rng=np.random.default_rng(1), policy="recover")
+    for f, act, rew, par in zip(learner.features, learner.actions, learner.rewards, learner.parents):
+        recovering.record(f, act, float(rew), int(par))
+    recovering.record(queries[0], recovering.random_action(), 0.0)          # the last attempt failed
+
+    def recover_decision(f):
+        recovering.last_failed = True
+        return recovering.decide(f)
 
     def sklearn_neighbours(f):
         X = np.vstack([learner.features, f])
@@ -54,6 +63,7 @@ def main() -> None:
     rows = []
     with threadpool_limits(1):
         for name, decide in (("learner (scipy cdist, running std)", learner.decide),
+                             ("learner, policy=recover after a failure (16 nearest)", recover_decision),
                              ("scikit-learn NearestNeighbors, refitted per decision", sklearn_decision)):
             times = []
             for q in queries:
