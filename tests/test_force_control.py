@@ -210,6 +210,17 @@ def test_an_oracle_predictor_beats_the_constant_with_an_interval_and_the_paired_
     assert "| **mean of 1 seed** |" in text and "FRR against the median" in text
 
 
+def test_a_file_where_no_trial_entered_the_curves_still_reports_its_counts():
+    from tvgd.force_control.trials import analyse, tables
+    m = minimal_forces(objects=("tennis_ball",), n=3)
+    lost = set(m)
+    rows = synthetic_rows(m, {k: 1.0 for k in m}, split="calibration", placement_lost=lost) + \
+        synthetic_rows(m, {k: 1.0 for k in m}, placement_lost=lost)
+    s = analyse(rows, 20)
+    assert s["counts"][(0, "test")]["placement"] == 3 and s["calibration"][0]["predicted"]["alpha"] == 1.0
+    assert "| test | 0 | 3 |" in tables(s)
+
+
 def test_a_trial_without_a_minimal_force_or_placement_leaves_every_curve_and_is_counted_by_reason():
     from tvgd.force_control.trials import analyse
     m = minimal_forces(n=10)
@@ -291,7 +302,8 @@ def test_the_cli_runs_a_tiny_checkpoint_and_refuses_one_without_a_force_head(tmp
     from tvgd.force_control.trials import read_trials_csv
     rows = read_trials_csv(run_dir / "trials.csv")
     assert {x.split for x in rows} == {"calibration", "test"} and {x.object for x in rows} == {"tennis_ball", "lego_brick"}
-    assert {"calibration", "counts", "alphas"} <= set(metrics) and metrics["alphas"] == [0.7, 1.0, 1.4]
+    assert {"calibration", "counts", "alphas"} <= set(metrics) and metrics["alpha_grid"] == [0.7, 1.0, 1.4]
+    assert set(metrics["alphas"]) <= {0.7, 1.0, 1.4}          # the grid of the trials that entered the curves
     assert "Calibration:" in (run_dir / "force_control.md").read_text()
     assert (run_dir / "force_tradeoff.png").is_file()
     bad = run(ckpts["ggcnn"], tmp_path / "bad")

@@ -292,6 +292,7 @@ def run_force_experiment(ckpt_path, out_dir, settings: ForceExperimentSettings =
     facts_on_record = {"fixed95_force_n": facts.fixed95, "median_label_n": facts.median_label,
                        "oracle_safety_factor": facts.safety_factor, "label_learnability_r2": facts.learnability_r2,
                        "novel_materials": settings.novel_materials, "training_seed": facts.training_seed,
+                       "alpha_grid": list(settings.alphas),
                        "training_families": list(facts.families) if facts.families is not None else None}
     if settings.novel_materials:
         text = "**Unseen materials (the checkpoint never saw these families; no targets)**\n\n" + text

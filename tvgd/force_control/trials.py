@@ -216,7 +216,8 @@ def calibrate(trials: list[Trial], policy: str, alphas) -> dict:
     curves = [t for t in trials if t.status == "curves"]
     rates = {a: _share(sum(not kept(t.grasp(policy, a).outcome) for t in curves), len(curves)) for a in alphas}
     meets = [a for a in alphas if rates[a] is not None and rates[a] <= DROP_TARGET]
-    return {"alpha": meets[0] if meets else max(alphas), "reached": bool(meets), "dropped_rates": rates,
+    # no grid at all: no trial of the file entered the curves, so no policy ran scaled (alpha 1, not reached)
+    return {"alpha": meets[0] if meets else max(alphas, default=1.0), "reached": bool(meets), "dropped_rates": rates,
             "trials": len(curves)}
 
 
