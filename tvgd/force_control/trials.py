@@ -30,22 +30,20 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataFormatError
-from ..io._text import read_utf8
+from ..io._text import parse_number, read_utf8
 from ..io.atomic import write_text_atomic
+from ..sim.episodes import OUTCOMES, kept
 
-COLUMNS = ("seed", "split", "object", "trial", "planned", "predicted_n", "minimal_n", "family_median_n",
-           "policy", "alpha", "setpoint_n", "measured_n", "outcome")
 SPLITS = ("calibration", "test")
 POLICIES = ("predicted", "median", "oracle", "fixed95", "limit")
 REGULATED = ("predicted", "median", "oracle")       # the policies run to a force-loop set-point, on the alpha grid
 CALIBRATED = ("predicted", "median")                # each gets its own alpha from the calibration split
-OUTCOMES = ("held", "slipped", "dropped", "collided")
 DROP_TARGET = 0.05                                  # the calibration's largest drop rate
 BOOTSTRAP = 2000                                    # resamples of the cluster bootstrap
 REASONS = {"not_planned": "no grasp planned", "placement": "placement lost at fixed95",
@@ -53,7 +51,9 @@ REASONS = {"not_planned": "no grasp planned", "placement": "placement lost at fi
 
 
 @dataclass(frozen=True)
-class TrialRow:
+class TrialFacts:
+    """What every row of one trial shares."""
+
     seed: int
     split: str
     object: str
@@ -62,6 +62,12 @@ class TrialRow:
     predicted_n: float | None
     minimal_n: float | None
     family_median_n: float | None
+
+
+@dataclass(frozen=True)
+class TrialRow(TrialFacts):
+    """One grasp of a trial: a row of the trials CSV (its columns are these fields, in order)."""
+
     policy: str
     alpha: float
     setpoint_n: float | None
@@ -69,8 +75,18 @@ class TrialRow:
     outcome: str | None
 
 
-def _number(x) -> str:
-    return "" if x is None else repr(float(x))        # repr: the shortest text that reads back to the same float
+COLUMNS = tuple(f.name for f in fields(TrialRow))
+FACTS = tuple(f.name for f in fields(TrialFacts))
+
+
+def _cell(x) -> str:
+    if x is None:
+        return ""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x))                         # the shortest text that reads back to the same float
+    return str(int(x)) if isinstance(x, (int, np.integer)) else str(x)
 
 
 def trials_csv_text(rows) -> str:
@@ -78,9 +94,7 @@ def trials_csv_text(rows) -> str:
     w = csv.writer(out, lineterminator="\n")
     w.writerow(COLUMNS)
     for r in rows:
-        w.writerow([r.seed, r.split, r.object, r.trial, "true" if r.planned else "false", _number(r.predicted_n),
-                    _number(r.minimal_n), _number(r.family_median_n), r.policy, _number(r.alpha),
-                    _number(r.setpoint_n), _number(r.measured_n), r.outcome or ""])
+        w.writerow([_cell(getattr(r, c)) for c in COLUMNS])
     return out.getvalue()
 
 
@@ -119,10 +133,10 @@ def _parse_row(path, line, v: dict) -> TrialRow:
         if not text:
             return None if optional else bad(column, "a number")
         try:
-            x = float(text)
+            x = parse_number(text, allow_nan=False)
         except ValueError:
             bad(column, "a number")
-        if not math.isfinite(x) or x < 0 or (positive and x == 0) or "_" in text:
+        if x < 0 or (positive and x == 0):
             bad(column, "a finite number" + (" above 0" if positive else ", 0 or more"))
         return x
 
@@ -153,22 +167,10 @@ def _parse_row(path, line, v: dict) -> TrialRow:
 
 
 # ---- trials, from rows ------------------------------------------------------------------------------
-def kept(outcome) -> bool:
-    return outcome in ("held", "slipped")
-
-
-@dataclass
-class Trial:
+@dataclass(frozen=True)
+class Trial(TrialFacts):
     """One trial's grasps: ``grasps[policy][alpha]`` is its row."""
 
-    seed: int
-    split: str
-    object: str
-    trial: int
-    planned: bool
-    predicted_n: float | None
-    minimal_n: float | None
-    family_median_n: float | None
     grasps: dict
 
     @property
@@ -192,15 +194,15 @@ class Trial:
 def group_trials(rows) -> list[Trial]:
     """The rows grouped by trial, in the order they came; the trial-level columns must agree."""
     trials: dict = {}
-    shared = ("planned", "predicted_n", "minimal_n", "family_median_n")
     for r in rows:
+        facts = {k: getattr(r, k) for k in FACTS}
         key = (r.seed, r.split, r.object, r.trial)
         t = trials.get(key)
         if t is None:
-            t = trials[key] = Trial(*key, *(getattr(r, f) for f in shared), grasps={})
-        elif any(getattr(t, f) != getattr(r, f) for f in shared):
+            t = trials[key] = Trial(**facts, grasps={})
+        elif any(getattr(t, k) != v for k, v in facts.items()):
             raise ValueError(f"seed {r.seed}, {r.split} trial {r.object}/{r.trial}: its rows disagree on "
-                             f"{[f for f in shared if getattr(t, f) != getattr(r, f)]}")
+                             f"{[k for k, v in facts.items() if getattr(t, k) != v]}")
         if r.alpha in t.grasps.setdefault(r.policy, {}):
             raise ValueError(f"seed {r.seed}, {r.split} trial {r.object}/{r.trial}: two {r.policy} rows at alpha {r.alpha:g}")
         t.grasps[r.policy][r.alpha] = r
