@@ -6,7 +6,8 @@ everything that does not decide whether a grasp holds (domain randomisation, Tob
 makes it learn shape instead. Nothing here changes the physics: textures and lights are drawn,
 the room and the distractors (flat things lying on the table: paper, tape, a coaster) are
 visual-only geoms that nothing collides with, so every grasp outcome is the same with or without
-them.
+them. Tables, floors, walls and raised clutter at the view's edge can also wear the wood, paper,
+cloth and cardboard images of ``tvgd.sim.textures`` (``procedural_textures``, ``border_distractors``).
 
 Everything is drawn from the scene's generator and written to the dataset's ``meta/`` files.
 """
@@ -19,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import mjcf_numbers as _fmt
+from .textures import PATTERNS, png_bytes, texture_image
 from ..errors import SettingsError
 
 BUILTINS = ("flat", "checker", "gradient")
@@ -28,7 +30,10 @@ MARKS = ("none", "random", "edge", "cross")
 @dataclass(frozen=True)
 class Texture:
     """A MuJoCo procedural texture: ``builtin`` pattern of two colours, optional marks (``random``
-    speckles a fraction ``random`` of the texels), repeated ``repeat`` times per metre on planes."""
+    speckles a fraction ``random`` of the texels), repeated ``repeat`` times per metre on planes.
+    A ``pattern`` (one of ``textures.PATTERNS``) replaces the builtin by that image of ``rgb1`` and
+    ``rgb2`` made from ``seed`` at feature size ``scale`` (the marks then do not apply); the image
+    is made again whenever it is needed, never stored."""
 
     builtin: str = "flat"
     rgb1: tuple = (0.5, 0.5, 0.5)
@@ -39,18 +44,33 @@ class Texture:
     repeat: float = 4.0
     specular: float = 0.2             # MuJoCo material: strength and sharpness of highlights
     shininess: float = 0.5
+    pattern: str = ""                 # "" = the builtin
+    seed: int = 0
+    scale: float = 1.0
 
     def __post_init__(self):
         if self.builtin not in BUILTINS or self.mark not in MARKS:
             raise SettingsError(f"texture builtin must be one of {BUILTINS} and mark one of {MARKS}, got "
                                 f"{self.builtin!r} and {self.mark!r}")
+        if self.pattern not in ("", *PATTERNS) or not self.scale > 0:
+            raise SettingsError(f"texture pattern must be '' (the builtin) or one of {PATTERNS} and scale positive, "
+                                f"got {self.pattern!r} and {self.scale}")
+
+    def image(self) -> np.ndarray:
+        """The pattern's RGB image (256 x 256 uint8)."""
+        return texture_image(self.pattern, self.seed, self.rgb1, self.rgb2, self.scale)
 
     def mjcf(self, name: str, kind: str, size: float = 1.0) -> str:
         """``<texture>`` and ``<material>`` named ``name``; ``kind`` is ``2d`` (planes, tables) or
         ``cube`` (objects). ``size``: the geom's extent in metres, for the repeat count."""
-        texture = (f'<texture name="{name}_tex" type="{kind}" builtin="{self.builtin}" rgb1="{_fmt(self.rgb1)}" '
-                   f'rgb2="{_fmt(self.rgb2)}" mark="{self.mark}" random="{self.random:.3g}" '
-                   f'markrgb="{_fmt(self.markrgb)}" width="128" height="128"/>')
+        if self.pattern:
+            # the PNG comes with the model's assets (Appearance.texture_files); a cube texture of one
+            # image shows it on each of the six faces
+            texture = f'<texture name="{name}_tex" type="{kind}" file="{name}_tex.png"/>'
+        else:
+            texture = (f'<texture name="{name}_tex" type="{kind}" builtin="{self.builtin}" rgb1="{_fmt(self.rgb1)}" '
+                       f'rgb2="{_fmt(self.rgb2)}" mark="{self.mark}" random="{self.random:.3g}" '
+                       f'markrgb="{_fmt(self.markrgb)}" width="128" height="128"/>')
         reps = max(1.0, self.repeat * size)
         repeat = f' texrepeat="{reps:.3g} {reps:.3g}"' if kind == "2d" else ""
         return texture + (f'<material name="{name}" texture="{name}_tex"{repeat} rgba="1 1 1 1" '
@@ -67,13 +87,16 @@ class Light:
 
 @dataclass(frozen=True)
 class Distractor:
-    """A flat visual-only thing on the table (half-sizes x, y and thickness, m)."""
+    """A visual-only thing on the table (half-sizes x, y and thickness, m; a cylinder's radius is
+    x): flat ones among the objects, raised ones (border clutter) at the view's edge. ``texture``:
+    a patterned ``Texture`` to wear instead of ``rgba``, or None."""
 
     shape: str
     size: tuple
     xy: tuple
     yaw: float
     rgba: tuple
+    texture: object = None
 
 
 @dataclass(frozen=True)
@@ -89,17 +112,31 @@ class Appearance:
     lights: tuple = ()
     distractors: tuple = ()
     shadows: bool = True
+    border: tuple = ()                # raised visual-only clutter (Distractors) near the edge of the view
 
     def __post_init__(self):
         if self.table_half < 0.3:
             raise SettingsError(f"table_half must be at least the bench table's 0.3 m, got {self.table_half}")
 
+    def _materials(self):
+        """(material name, Texture, texture type, extent in m) of every textured surface."""
+        out = [("table_mat", self.table, "2d", 2 * self.table_half), ("floor_mat", self.floor, "2d", 6.0),
+               ("backdrop_mat", self.backdrop, "2d", 6.0)]
+        out += [(f"obj{i}_mat", t, "cube", 1.0) for i, t in enumerate(self.objects) if t is not None]
+        out += [(f"border{k}_mat", d.texture, "2d", 2 * max(d.size[:2])) for k, d in enumerate(self.border)
+                if d.texture is not None]
+        return out
+
+    def texture_files(self) -> dict[str, bytes]:
+        """The PNG files of the patterned textures, by the file names ``mjcf`` gives them (for
+        ``mujoco.MjSpec.from_string(..., assets=...)``)."""
+        return {f"{name}_tex.png": png_bytes(t.image()) for name, t, _, _ in self._materials() if t.pattern}
+
     def mjcf(self, backdrop_yaw: float) -> tuple[str, str]:
         """(assets, world geoms and lights). The table's material is ``table_mat``; an object's is
-        ``obj{i}_mat``. ``backdrop_yaw``: the direction (radians, from +y) the camera looks in."""
-        assets = [self.table.mjcf("table_mat", "2d", 2 * self.table_half), self.floor.mjcf("floor_mat", "2d", 6.0),
-                  self.backdrop.mjcf("backdrop_mat", "2d", 6.0)]
-        assets += [t.mjcf(f"obj{i}_mat", "cube") for i, t in enumerate(self.objects) if t is not None]
+        ``obj{i}_mat``. ``backdrop_yaw``: the direction (radians, from +y) the camera looks in.
+        Patterned textures name PNG files: compile with ``texture_files()`` as the assets."""
+        assets = [t.mjcf(name, kind, size) for name, t, kind, size in self._materials()]
         visual = 'contype="0" conaffinity="0" group="1"'
         d = self.backdrop_distance
         wall_pos = (-np.sin(backdrop_yaw) * d, np.cos(backdrop_yaw) * d, 0.0)
@@ -108,11 +145,14 @@ class Appearance:
         body = [f'<geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" material="floor_mat" {visual}/>',
                 f'<geom name="backdrop" type="plane" pos="{_fmt(wall_pos)}" euler="{_fmt(wall_euler)}" size="3 3 0.1" '
                 f'material="backdrop_mat" {visual}/>']
-        for k, dis in enumerate(self.distractors):
+        things = [(f"distractor{k}", d) for k, d in enumerate(self.distractors)]
+        things += [(f"border{k}", d) for k, d in enumerate(self.border)]
+        for name, dis in things:
             hx, hy, ht = dis.size
             size = f"{hx:.4g} {ht:.4g}" if dis.shape == "cylinder" else _fmt(dis.size)
-            body.append(f'<geom name="distractor{k}" type="{dis.shape}" pos="{_fmt((*dis.xy, ht))}" '
-                        f'euler="0 0 {dis.yaw:.4g}" size="{size}" rgba="{_fmt(dis.rgba)}" {visual}/>')
+            look = f'material="{name}_mat"' if dis.texture is not None else f'rgba="{_fmt(dis.rgba)}"'
+            body.append(f'<geom name="{name}" type="{dis.shape}" pos="{_fmt((*dis.xy, ht))}" '
+                        f'euler="0 0 {dis.yaw:.4g}" size="{size}" {look} {visual}/>')
         for k, light in enumerate(self.lights):
             direction = np.asarray(light.direction, dtype=float)
             body.append(f'<light name="extra{k}" pos="{_fmt(-direction * 1.2)}" dir="{_fmt(direction)}" directional="true" '
@@ -135,17 +175,23 @@ class AppearanceRandomisation:
     target_jitter: float = 0.02
     exposure: tuple = (0.75, 1.25)    # per-image gain; each channel is also scaled by 0.9-1.1 (white balance)
     rgb_noise: float = 0.015          # std of the sensor's pixel noise, as a share of full scale
+    procedural_textures: float = 0.0  # share of tables, floors and walls wearing wood, paper, cloth or cardboard
+    border_distractors: tuple = (0, 0)  # [lo, hi] raised clutter (2-8 cm, 1-6 cm tall) near the view's edge,
+    border_ring: tuple = (0.2, 0.35)  # in this ring (m from the table centre): see random_appearance
 
     def __post_init__(self):
         lo, hi = self.exposure
         checks = [0 <= self.textured_objects <= 1, 0 <= self.extra_lights[0] <= self.extra_lights[1] <= 4,
                   0 <= self.distractors[0] <= self.distractors[1] <= 8, 0 < lo <= hi, self.rgb_noise >= 0,
                   min(self.tilt_jitter, self.azimuth_jitter, self.roll_jitter, self.height_jitter,
-                      self.target_jitter) >= 0]
+                      self.target_jitter) >= 0, 0 <= self.procedural_textures <= 1,
+                  0 <= self.border_distractors[0] <= self.border_distractors[1] <= 12,
+                  0 < self.border_ring[0] <= self.border_ring[1] <= 1.3]
         if not all(checks):
-            raise SettingsError("appearance: textured_objects must be in [0, 1], extra_lights [lo, hi] within 0-4, "
-                                "distractors [lo, hi] within 0-8, exposure 0 < lo <= hi, rgb_noise and the jitters "
-                                f"0 or more; got {dataclasses.asdict(self)}")
+            raise SettingsError("appearance: textured_objects and procedural_textures must be in [0, 1], extra_lights "
+                                "[lo, hi] within 0-4, distractors [lo, hi] within 0-8, border_distractors [lo, hi] "
+                                "within 0-12, border_ring 0 < lo <= hi <= 1.3 m (on the table), exposure "
+                                f"0 < lo <= hi, rgb_noise and the jitters 0 or more; got {dataclasses.asdict(self)}")
 
 
 def _colour(rng) -> tuple:
@@ -174,10 +220,43 @@ def random_table(rng: np.random.Generator) -> Texture:
     return random_texture(rng)
 
 
+# the natural colours of each pattern (light, dark): wood from pale birch to walnut, paper white to
+# light grey, cardboard's browns; cloth is dyed any colour
+_WOODS = ((0.85, 0.72, 0.55), (0.76, 0.58, 0.40), (0.62, 0.42, 0.26), (0.45, 0.30, 0.19))
+
+
+def random_pattern(rng: np.random.Generator, pattern: str | None = None, repeat=(2.0, 7.0)) -> Texture:
+    """A random wood, paper, cloth or cardboard ``Texture`` (``pattern`` when given) in its natural
+    colours; ``repeat``: the range of tiles per metre (a 256 px tile then spans 0.14-0.5 m; the
+    images tile without seams)."""
+    pattern = str(rng.choice(PATTERNS)) if pattern is None else pattern
+    if pattern == "wood":
+        rgb1 = _near(rng, _WOODS[int(rng.integers(len(_WOODS)))], 0.04)
+        rgb2 = tuple(float(v) for v in np.asarray(rgb1) * rng.uniform(0.55, 0.8))     # the late wood, darker
+    elif pattern == "paper":
+        # no whiter: the key, head and extra lights add up to 1.1-1.6, and a whiter sheet renders blank 255
+        rgb1 = _near(rng, (float(rng.uniform(0.5, 0.8)),) * 3, 0.02)
+        rgb2 = tuple(float(v) for v in np.asarray(rgb1) * rng.uniform(0.88, 0.97))
+    elif pattern == "cloth":                      # warp and weft: mostly one dye, sometimes two
+        rgb1 = _colour(rng)
+        rgb2 = _near(rng, rgb1, 0.1) if rng.random() < 0.6 else _colour(rng)
+    else:
+        rgb1 = _near(rng, (0.68, 0.52, 0.34), 0.05)
+        rgb2 = tuple(float(v) for v in np.asarray(rgb1) * rng.uniform(0.7, 0.85))
+    specular = float(rng.uniform(0.1, 0.4) if pattern == "wood" else rng.uniform(0.0, 0.1))   # varnish; matte fibres
+    return Texture(rgb1=rgb1, rgb2=rgb2, repeat=float(rng.uniform(*repeat)), specular=specular, pattern=pattern,
+                   seed=int(rng.integers(2 ** 31)), scale=float(rng.uniform(0.6, 1.8)))
+
+
 def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRandomisation,
                       view: float = 0.25) -> Appearance:
     """A look for the scene of ``placed_objects`` (``PlacedObject``s); distractors lie within
-    ``view`` m of the table centre, clear of the objects."""
+    ``view`` m of the table centre, clear of the objects.
+
+    Border clutter stands in ``r.border_ring``. The default ring, 0.2-0.35 m from the centre,
+    is the border of a 300 px crop around the objects under the Cornell camera (whose full
+    640 x 480 image sees +-0.6 m across, so the ring is its middle third) and the edge of the
+    Jacquard camera's +-0.35 m view; the bench camera sees only +-0.2 m."""
     objects = tuple(_object_texture(rng, p.obj, r) for p in placed_objects)
     lights = tuple(Light(direction=tuple(float(v) for v in _light_direction(rng)),
                          diffuse=tuple(float(v) for v in rng.uniform(0.1, 0.4) * rng.uniform(0.7, 1.0, 3)))
@@ -198,10 +277,37 @@ def random_appearance(rng: np.random.Generator, placed_objects, r: AppearanceRan
     # crop under the Cornell camera, every jitter at its extreme and the object 0.11 m off centre,
     # meets the table at most 1.33 m from its centre; the far edge and the wall may show in the whole image
     table_half = float(rng.uniform(1.35, 1.8))
-    return Appearance(table=random_table(rng), table_half=table_half, floor=random_texture(rng),
-                      backdrop=random_texture(rng), backdrop_distance=table_half + float(rng.uniform(0.0, 0.6)),
-                      objects=objects,
-                      lights=lights, distractors=tuple(distractors), shadows=bool(rng.random() < 0.7))
+    table, floor, backdrop = random_table(rng), random_texture(rng), random_texture(rng)
+    backdrop_distance = table_half + float(rng.uniform(0.0, 0.6))
+    shadows = bool(rng.random() < 0.7)
+    # the later settings draw after all of the above and only when set, so that with their defaults
+    # every scene's look (and every existing dataset) stays what it was
+    if r.procedural_textures > 0:
+        table, floor, backdrop = (random_pattern(rng) if rng.random() < r.procedural_textures else t
+                                  for t in (table, floor, backdrop))
+    border = _border_clutter(rng, r, circles[:len(placed_objects)]) if r.border_distractors[1] > 0 else ()
+    return Appearance(table=table, table_half=table_half, floor=floor, backdrop=backdrop,
+                      backdrop_distance=backdrop_distance, objects=objects, lights=lights,
+                      distractors=tuple(distractors), shadows=shadows, border=border)
+
+
+def _border_clutter(rng, r: AppearanceRandomisation, circles) -> tuple:
+    """Raised visual-only boxes and cylinders (2-8 cm across, 1-6 cm tall) in ``r.border_ring``,
+    clear of the objects' ``circles`` (centre, radius) by their height as well: seen from 40-50
+    degrees above the table, a thing hides about its height of what stands behind it."""
+    out = []
+    for _ in range(int(rng.integers(r.border_distractors[0], r.border_distractors[1] + 1))):
+        size = (*(float(v) for v in rng.uniform(0.01, 0.04, 2)), float(rng.uniform(0.005, 0.03)))
+        reach = float(np.hypot(*size[:2])) + 2 * size[2]
+        for _ in range(50):
+            radius, angle = rng.uniform(*r.border_ring), rng.uniform(-np.pi, np.pi)
+            xy = radius * np.array([np.cos(angle), np.sin(angle)])
+            if all(np.linalg.norm(xy - c) > rc + reach for c, rc in circles):
+                texture = random_pattern(rng, repeat=(5.0, 15.0)) if rng.random() < 0.5 else None
+                out.append(Distractor(str(rng.choice(["box", "cylinder"])), size, tuple(float(v) for v in xy),
+                                      float(rng.uniform(-np.pi, np.pi)), (*_colour(rng), 1.0), texture))
+                break
+    return tuple(out)
 
 
 def _object_texture(rng, obj, r: AppearanceRandomisation):

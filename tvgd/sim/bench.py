@@ -73,7 +73,8 @@ class Bench:
     def __init__(self, scene: Scene, config: BenchConfig | None = None):
         self.scene = scene
         self.config = config or BenchConfig()
-        spec = mujoco.MjSpec.from_string(bench_xml(scene, self.config))
+        spec = mujoco.MjSpec.from_string(bench_xml(scene, self.config),   # patterned textures: their PNGs
+                                         assets=None if scene.appearance is None else scene.appearance.texture_files())
         for mesh in spec.meshes:
             if mesh.name.startswith("obj"):
                 mesh.needsdf = self.config.mesh_sdf
