@@ -22,6 +22,7 @@ from tvgd.pipelines.cli import check_command_line, clear_errors, flag, setting
 from tvgd.sim.appearance import AppearanceRandomisation
 from tvgd.sim.bench import CameraConfig
 from tvgd.sim.depth_noise import DepthNoise
+from tvgd.sim.stereo import StereoDepth
 from tvgd.sim.assets import load_mesh_library
 from tvgd.sim.grasp_dataset import SimDatasetSettings, build_sim_grasp_dataset, dataset_summary
 
@@ -32,11 +33,19 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
     camera = CameraConfig(**{k: setting(cam, k, float) for k in ("height", "fovy", "tilt", "azimuth", "roll")},
                           image_size=setting(cam, "image_size", (tuple, int)), target=setting(cam, "target", (tuple, float)),
                           depth_output=str(cam.depth_output))
+    stereo = cfg.stereo
+    stereo = StereoDepth(**{k: setting(stereo, k, float) for k in ("baseline", "disparity_step", "dot_density", "ambient",
+                                                                   "ir_noise", "smoothing")},
+                         **{k: setting(stereo, k, int) for k in ("block_size", "uniqueness", "speckle_window",
+                                                                 "pattern_seed")},
+                         depth_range=setting(stereo, "depth_range", (tuple, float)), inpaint=flag(stereo, "inpaint"))
     depth_noise = DepthNoise(**{k: setting(noise, k, float) for k in noise if k != "inpaint"}, inpaint=flag(noise, "inpaint"))
     appearance = AppearanceRandomisation(
-        enabled=flag(look, "enabled"), **{k: setting(look, k, (tuple, int)) for k in ("extra_lights", "distractors")},
-        exposure=setting(look, "exposure", (tuple, float)),
-        **{k: setting(look, k, float) for k in look if k not in ("enabled", "extra_lights", "distractors", "exposure")})
+        enabled=flag(look, "enabled"),
+        **{k: setting(look, k, (tuple, int)) for k in ("extra_lights", "distractors", "border_distractors")},
+        **{k: setting(look, k, (tuple, float)) for k in ("exposure", "border_ring")},
+        **{k: setting(look, k, float) for k in look if k not in ("enabled", "extra_lights", "distractors", "exposure",
+                                                                 "border_distractors", "border_ring")})
     return SimDatasetSettings(
         **{k: setting(cfg, k, int) for k in ints}, **{k: setting(cfg, k, float) for k in floats},
         objects_per_scene=setting(cfg, "objects_per_scene", (tuple, int)), camera=camera, depth_noise=depth_noise,
@@ -45,7 +54,9 @@ def settings_from_config(cfg: DictConfig) -> SimDatasetSettings:
         fsr_k=setting(cfg, "fsr.k", float), fsr_b=setting(cfg, "fsr.b", float),
         safety_factor=setting(cfg, "label.safety_factor", float), stream=str(cfg.stream),
         exclude_families=tuple(cfg.exclude_families or ()), mesh_objects=setting(cfg, "mesh_objects", float),
-        long_objects=setting(cfg, "long_objects", float),
+        long_objects=setting(cfg, "long_objects", float), procedural_objects=setting(cfg, "procedural_objects", float),
+        depth_camera=str(cam.depth), stereo=stereo, label_rule=str(cfg.label.rule),
+        verify_share=setting(cfg, "label.verify_share", float),
         label_jaw=None if cfg.label.jaw is None else setting(cfg, "label.jaw", float),
         label_positives=str(cfg.label.positives),
         mesh_library=None if cfg.mesh_library is None else str(Path(cfg.mesh_library).resolve()))

@@ -144,10 +144,11 @@ def _unpacked_into(pipeline: str, composed) -> dict[str, set[str]]:
     from tvgd.models import NETWORKS
     from tvgd.sim.appearance import AppearanceRandomisation
     from tvgd.sim.depth_noise import DepthNoise
+    from tvgd.sim.stereo import StereoDepth
     from tvgd.tactile import ContactArea, FSRModel
     found = {"data.contact_area": _parameters(ContactArea), "contact_area": _parameters(ContactArea),
              "depth_noise": _parameters(DepthNoise), "fsr": _parameters(FSRModel),
-             "appearance": _parameters(AppearanceRandomisation)}
+             "appearance": _parameters(AppearanceRandomisation), "stereo": _parameters(StereoDepth)}
     net = composed.cfg.get("model", {}) or {}
     if net.get("net", {}).get("name") in NETWORKS:
         found["model.net"] = _parameters(NETWORKS[net["net"]["name"]]) | {"name"}

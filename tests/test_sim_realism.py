@@ -42,8 +42,9 @@ def test_camera_presets_have_their_intrinsics_and_the_configs_say_the_same():
     assert jacquard.image_size == (1024, 1024) and jacquard.top_down and jacquard.intrinsics[0, 2] == 511.5
     for name in ("bench", "cornell", "jacquard"):
         cfg = OmegaConf.to_container(OmegaConf.load(CONF / "camera" / f"{name}.yaml"))
-        camera = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg["camera"].items()}
-        assert CameraConfig(**camera) == CAMERA_PRESETS[name]
+        # camera.depth chooses the depth model (the builder's depth_camera), not the pose or optics
+        camera = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg["camera"].items() if k != "depth"}
+        assert CameraConfig(**camera) == CAMERA_PRESETS[name] and cfg["camera"]["depth"] == "noise"
         expected = {"bench": DepthNoise(), "cornell": STRUCTURED_LIGHT, "jacquard": DepthNoise(sigma=0.0005)}[name]
         assert DepthNoise(**cfg["depth_noise"]) == expected
     with pytest.raises(ValueError, match="unknown camera preset 'kinect'"):

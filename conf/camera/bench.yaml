@@ -9,6 +9,8 @@ camera:
   roll: 0.0              # degrees about the optical axis
   target: [0.0, 0.0]     # x, y (m) on the table where the optical axis meets it
   depth_output: z        # z: distance along the optical axis; range: distance from the camera centre
+  depth: noise           # noise: the rendered depth with depth_noise's errors; stereo: measured by the simulated
+                         # structured-light stereo camera (stereo: in build_sim_grasp_dataset.yaml)
 depth_noise:
   sigma: 0.0008          # m, constant std of the depth noise
   sigma_quadratic: 0.0   # 1/m, std grows by this times z^2

@@ -10,6 +10,8 @@ camera:
   roll: 0.0
   target: [0.0, 0.0]
   depth_output: z
+  depth: noise           # noise: the rendered depth with depth_noise's errors; stereo: measured by the simulated
+                         # structured-light stereo camera (stereo: in build_sim_grasp_dataset.yaml)
 depth_noise:
   sigma: 0.0005
   sigma_quadratic: 0.0

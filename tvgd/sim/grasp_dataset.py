@@ -49,12 +49,15 @@ from ..tactile import FSRModel
 from .assets import describe_skipped, load_mesh_library, random_family_mesh_object
 from .appearance import AppearanceRandomisation, draw_exposure, expose, jitter_camera, random_appearance
 from .bench import PHYSICS_VERSION, Bench, BenchConfig, CameraConfig, GripperConfig, quat_to_matrix
+from .antipodal import antipodal_check
 from .depth_noise import DepthNoise
 from .episodes import OUTCOMES, EpisodeSettings, WorldGrasp, holding_force_bracket, run_grasp
 from .grasp_sampling import narrowest_side, support_width
 from .families import FAMILIES, SEED_STREAMS, family_object, long_family_object, object_volume
+from .procedural import procedural_family_object
 from .render import process_renderer
 from .scenes import random_scene
+from .stereo import StereoDepth
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +66,8 @@ log = logging.getLogger(__name__)
 SIM_DATASET_VERSION = 3
 NEGATIVE_OUTCOMES = ("dropped", "collided")      # a grasp that failed: a negative rectangle
 LABEL_POSITIVES = ("held", "narrow_side")
+LABEL_RULES = ("force", "antipodal")
+DEPTH_CAMERAS = ("noise", "stereo")
 LABELLER_ANGLE = np.deg2rad(30)    # how far from across the narrow side a drawn grasp may point (the IoU test's tolerance)
 
 
@@ -83,6 +88,10 @@ class SimDatasetSettings:
     voltage_noise: float = 0.01        # std of the FSR read-out noise, V
     camera: CameraConfig = field(default_factory=CameraConfig)        # or a preset: camera_preset("cornell")
     depth_noise: DepthNoise = field(default_factory=DepthNoise)       # or STRUCTURED_LIGHT
+    # how the depth image is made: "noise" = the rendered depth with depth_noise's errors added;
+    # "stereo" = measured by the simulated structured-light camera (tvgd.sim.stereo), with ``stereo``
+    depth_camera: str = "noise"
+    stereo: StereoDepth = field(default_factory=StereoDepth)
     appearance: AppearanceRandomisation = field(default_factory=AppearanceRandomisation)
     pad_grid: tuple = (8, 8)
     fsr_k: float = -0.126
@@ -92,6 +101,14 @@ class SimDatasetSettings:
     mesh_objects: float = 0.0          # share of the objects that are library meshes (with a family's physics)
     # share of the objects made long and low (tvgd.sim.families.long_family_object), as most of Cornell's are
     long_objects: float = 0.0
+    # share of the objects made by tvgd.sim.procedural (extrusions, tori, bent, hollow and composed
+    # shapes), among those neither library meshes nor long ones (the shares apply in that order)
+    procedural_objects: float = 0.0
+    # how grasps are labelled: "force" = each executed with the force loop and its minimal holding force
+    # searched (positives carry force labels); "antipodal" = the ray-cast rule of tvgd.sim.antipodal, a
+    # share ``verify_share`` of the candidates executed on the bench instead (grasp-only labels, far cheaper)
+    label_rule: str = "force"
+    verify_share: float = 0.1
     # the labelled rectangles' size across the opening, m: None = the pads' width (the footprint the
     # gripper covers); Cornell's labellers draw rectangles about 5 cm across, whatever the gripper
     label_jaw: float | None = None
@@ -103,7 +120,8 @@ class SimDatasetSettings:
 
     def __post_init__(self):
         # the nested settings come back from JSON (the task of a worker, sim_settings.json) as dicts
-        for name, kind in (("camera", CameraConfig), ("depth_noise", DepthNoise), ("appearance", AppearanceRandomisation)):
+        for name, kind in (("camera", CameraConfig), ("depth_noise", DepthNoise), ("stereo", StereoDepth),
+                           ("appearance", AppearanceRandomisation)):
             value = getattr(self, name)
             if isinstance(value, dict):
                 object.__setattr__(self, name, kind(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}))
@@ -132,6 +150,10 @@ class SimDatasetSettings:
                   (0 <= self.mesh_objects <= 1 and (self.mesh_objects == 0 or bool(self.mesh_library)), "mesh_objects",
                    "in [0, 1], and above 0 only with a mesh_library"),
                   (0 <= self.long_objects <= 1, "long_objects", "in [0, 1]"),
+                  (0 <= self.procedural_objects <= 1, "procedural_objects", "in [0, 1]"),
+                  (self.depth_camera in DEPTH_CAMERAS, "camera.depth", f"one of {list(DEPTH_CAMERAS)}", self.depth_camera),
+                  (self.label_rule in LABEL_RULES, "label.rule", f"one of {list(LABEL_RULES)}", self.label_rule),
+                  (0 <= self.verify_share <= 1, "label.verify_share", "in [0, 1]", self.verify_share),
                   (self.label_jaw is None or 0.005 <= self.label_jaw <= 0.1, "label.jaw", "null or in [0.005, 0.1] m",
                    self.label_jaw),
                   (self.label_positives in LABEL_POSITIVES, "label.positives", f"one of {list(LABEL_POSITIVES)}",
@@ -245,6 +267,31 @@ def label_scene(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings, f
     return records
 
 
+def label_scene_antipodal(bench: Bench, rng: np.random.Generator, s: SimDatasetSettings) -> list[dict]:
+    """Label candidate grasps by the ray-cast rule (``tvgd.sim.antipodal``); one record per
+    candidate with the rule's ``verdict``. A random share ``verify_share`` of them is executed on
+    the bench as well (a force-limited close at ``test_force``, lift and shake): their ``outcome``
+    is the physics', and it, not the rule, decides their label. Grasp-only labels: no forces."""
+    settings = EpisodeSettings()
+    records = []
+    for i in range(bench.n_objects):
+        for grasp in sample_candidates(rng, bench, i, s.candidates_per_object, s.grasp_depth, s.opening_beyond_object):
+            bench.reset()
+            verdict = antipodal_check(bench, grasp, i)
+            rec = {"object": i, "grasp": asdict(grasp), "verdict": verdict, "positive": verdict == "antipodal"}
+            if s.verify_share > 0 and rng.random() < s.verify_share:
+                episode = run_grasp(bench, grasp, force=s.test_force, object_index=i, settings=settings, record=False)
+                rec.update(outcome=episode.outcome, positive=episode.kept)
+            records.append(rec)
+    return records
+
+
+def is_positive(record: dict) -> bool:
+    """Whether a grasp record is a positive: the antipodal rule's records say so; the force
+    rule's are positive when the executed grasp kept the object."""
+    return record["positive"] if "positive" in record else record["outcome"] not in NEGATIVE_OUTCOMES
+
+
 def mark_labeller_positives(bench: Bench, records: list[dict]) -> None:
     """Mark the held grasps a Cornell labeller would not draw (``drawn: false``). Cornell's labels
     point one way per object (the doubled angles' resultant length is 0.98 in the median real
@@ -254,7 +301,7 @@ def mark_labeller_positives(bench: Bench, records: list[dict]) -> None:
     bench.reset()                      # the settled scene, where the grasps were sampled
     sides = [narrowest_side(bench, i) for i in range(bench.n_objects)]
     for r in records:
-        if r["outcome"] not in NEGATIVE_OUTCOMES and \
+        if is_positive(r) and \
                 float(angle_difference(r["grasp"]["yaw"], sides[r["object"]].yaw)) > LABELLER_ANGLE:
             r["drawn"] = False
 
@@ -277,6 +324,8 @@ def make_scene(s: SimDatasetSettings, index: int):
             objects.append(random_family_mesh_object(set_rng, s.mesh_library, family))
         elif s.long_objects > 0 and set_rng.random() < s.long_objects:
             objects.append(long_family_object(set_rng, family))
+        elif s.procedural_objects > 0 and set_rng.random() < s.procedural_objects:
+            objects.append(procedural_family_object(set_rng, family))
         else:
             objects.append(family_object(set_rng, family))
     return random_scene(scene_rng, objects=objects), scene_rng
@@ -310,27 +359,31 @@ def build_scene(task) -> tuple[int, int, int]:
     bench = Bench(scene, s.bench_config(camera))
     renderer = process_renderer(camera.image_size)
     rgb, depth, clear = renderer.render(bench, transparent_mask=True)
-    depth = camera.to_output_depth(s.depth_noise.apply(depth, camera.intrinsics[0, 0], rng, rgb, clear))
+    sensor = s.stereo if s.depth_camera == "stereo" else s.depth_noise
+    depth = camera.to_output_depth(sensor.apply(depth, camera.intrinsics[0, 0], rng, rgb, clear))
     if look:
         rgb = expose(rgb, look["exposure"])
-    fsr = FSRModel(k=s.fsr_k, b=s.fsr_b)
-    records = label_scene(bench, rng, s, fsr)
+    if s.label_rule == "antipodal":
+        records = label_scene_antipodal(bench, rng, s)
+    else:
+        records = label_scene(bench, rng, s, FSRModel(k=s.fsr_k, b=s.fsr_b))
     if s.label_positives == "narrow_side":
         mark_labeller_positives(bench, records)
     pos, neg, pos_volts = [], [], []
     for r in records:
         rect = grasp_rectangle(bench, WorldGrasp(**r["grasp"]), s.label_jaw)
-        if r["outcome"] in NEGATIVE_OUTCOMES:
+        if not is_positive(r):
             neg.append(rect)
         elif r.get("drawn", True):
             pos.append(rect)
-            pos_volts.append(r["volts"])
+            pos_volts.append(r.get("volts"))
 
     def rectangles(rects, volts=None):
         if not rects:
             return GraspRectangles()
         c, a, o, j = (np.array(v) for v in zip(*rects))
-        return GraspRectangles.from_params(c, a, o, j, volts=None if volts is None else np.array(volts))
+        with_force = volts is not None and all(v is not None for v in volts)
+        return GraspRectangles.from_params(c, a, o, j, volts=np.array(volts) if with_force else None)
 
     meta = {"image": stem, "set": index // s.views_per_set, "renderer": renderer.name,
             "camera": {**asdict(camera), "intrinsics": camera.intrinsics.tolist(),
@@ -341,6 +394,7 @@ def build_scene(task) -> tuple[int, int, int]:
                          "position": bench.object_pose(k)[0].tolist(), "quat": bench.object_pose(k)[1].tolist()}
                         for k, p in enumerate(scene.objects)],
             "force_tolerance": s.force_tolerance, "safety_factor": s.safety_factor, "stream": s.stream,
+            "label_rule": s.label_rule, "depth_camera": s.depth_camera,
             "grasps": records, "skipped": not pos}
     if pos:
         write_cornell_sample(folder, stem, rgb, depth, rectangles(pos, pos_volts), rectangles(neg))
@@ -375,7 +429,10 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
                                                      "or write it again with the settings the folder was built with") from None
             if not isinstance(held, dict):
                 raise DataFormatError(settings_file, f"must be a JSON object of settings, got {type(held).__name__}")
-            before = {**defaults, **held}
+            # nested settings too (a field added to the camera or the looks): the default fills it in
+            before = {k: {**v, **held[k]} if isinstance(v, dict) and isinstance(held.get(k), dict) else held.get(k, v)
+                      for k, v in defaults.items()}
+            before.update({k: v for k, v in held.items() if k not in defaults})
             if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
                 raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
                                                      "or the same settings (any n_scenes) to resume or grow it")
@@ -411,13 +468,13 @@ def dataset_summary(out) -> dict:
     the negatives of each object of each scene, by family) and how
     learnable the force labels are (``label_learnability``)."""
     metas = [json.loads(p.read_text()) for p in sorted(Path(out, "meta").glob("pcd*.json"))]
-    outcomes = [g["outcome"] for m in metas for g in m["grasps"]]
+    outcomes = [g["outcome"] for m in metas for g in m["grasps"] if "outcome" in g]
     forces = [g["label_force"] for m in metas for g in m["grasps"] if "label_force" in g]
     per_object = {}             # family -> list of (positives, negatives), one per object and scene
     for m in metas:
         for k, obj in enumerate(m["objects"]):
             mine = [g for g in m["grasps"] if g["object"] == k]
-            negatives = sum(g["outcome"] in NEGATIVE_OUTCOMES for g in mine)
+            negatives = sum(not is_positive(g) for g in mine)
             undrawn = sum(not g.get("drawn", True) for g in mine)
             per_object.setdefault(obj["family"], []).append((len(mine) - negatives - undrawn, negatives))
     counts = np.array([c for v in per_object.values() for c in v]).reshape(-1, 2)
@@ -433,7 +490,23 @@ def dataset_summary(out) -> dict:
             "labels_per_object": {fam: {"objects": len(v), "positives_mean": round(float(np.mean([p for p, _ in v])), 2),
                                         "negatives_mean": round(float(np.mean([n for _, n in v])), 2)}
                                   for fam, v in sorted(per_object.items())},
-            "label_learnability": label_learnability(metas)}
+            "label_learnability": label_learnability(metas), **rule_agreement(metas)}
+
+
+def rule_agreement(metas: list[dict]) -> dict:
+    """For grasps labelled by the antipodal rule: the verdicts counted, and over the candidates
+    executed on the bench too (a random share), how often the rule and the physics agree (the
+    rule's precision and recall against the physics lift). Empty for force-labelled datasets."""
+    ruled = [g for m in metas for g in m["grasps"] if "verdict" in g]
+    if not ruled:
+        return {}
+    checked = [(g["verdict"] == "antipodal", g["outcome"] not in NEGATIVE_OUTCOMES) for g in ruled if "outcome" in g]
+    rule, lift = (np.array(v, dtype=bool).reshape(-1) for v in zip(*checked)) if checked else (np.zeros(0, bool),) * 2
+    verdicts = [g["verdict"] for g in ruled]
+    return {"rule_verdicts": {v: verdicts.count(v) for v in sorted(set(verdicts))},
+            "rule_vs_lift": {"executed": int(len(rule)), "agreement": float(np.mean(rule == lift)) if len(rule) else None,
+                             "precision": float(lift[rule].mean()) if rule.any() else None,
+                             "recall": float(rule[lift].mean()) if lift.any() else None}}
 
 
 def label_learnability(metas: list[dict], folds: int = 5) -> dict:
