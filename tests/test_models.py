@@ -113,6 +113,29 @@ def test_auto_precision_on_gpus_and_explicit_choices():
     assert resolve("auto", "cpu", "training") in ("bf16-mixed", "32-true")
 
 
+@pytest.mark.parametrize("unit, network, kind, expected", [
+    ("AVX-512 bf16", "ggcnn", "inference", "32"),          # measured slower in bf16 on an AMD EPYC
+    ("AVX-512 bf16", "ggcnn", "training", "32-true"),      # and less accurate after the same steps
+    ("AVX-512 bf16", "grconvnet", "inference", "bf16"),    # measured faster there
+    ("AVX-512 bf16", None, "inference", "bf16"),           # an unknown network: the hardware rule
+    ("AMX", "ggcnn", "inference", "bf16"), ("AMX", "ugnet", "training", "bf16-mixed"),
+])
+def test_auto_precision_is_chosen_per_network_where_it_was_measured(monkeypatch, unit, network, kind, expected):
+    from tvgd.models import precision
+    monkeypatch.setattr(precision, "choose_precision",
+                        lambda device: precision.PrecisionChoice("bf16-mixed", "bf16", unit))
+    assert precision.resolve("auto", "cpu", kind, network) == expected
+
+
+def test_the_planner_resolves_auto_for_its_own_network(monkeypatch):
+    from tvgd.models import GGCNN, GRConvNet, precision
+    from tvgd.planning import GraspPlanner
+    monkeypatch.setattr(precision, "choose_precision",
+                        lambda device: precision.PrecisionChoice("bf16-mixed", "bf16", "AVX-512 bf16"))
+    assert GraspPlanner(GGCNN(), 64, device="cpu").precision == "32"
+    assert GraspPlanner(GRConvNet(), 64, device="cpu").precision == "bf16"
+
+
 class PeakNet(torch.nn.Module):
     """A tiny network with a clear answer: quality is a blurred copy of the depth bump."""
 

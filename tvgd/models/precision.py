@@ -7,6 +7,12 @@ where it is emulated (an AVX2-only CPU). So ``auto`` means:
 - training: ``bf16-mixed`` on such hardware, else ``32-true``;
 - inference: ``bf16`` (autocast) with channels_last on such hardware, else fp32 with channels_last.
 
+Having bf16 units is not enough on its own: for a known network, ``auto`` takes bf16 only on
+the units where it was measured to win for that network (``BF16_WINS``: faster, and in training
+as accurate). On an AMD EPYC with AVX-512 bf16 and no AMX, GG-CNN plans slower in bf16 than in
+fp32 and trains to lower real accuracy, while GR-ConvNet plans faster; on an AMX Xeon bf16 wins
+for all three networks.
+
 The CPU's units come from its flags (``/proc/cpuinfo``), checked against what torch reports
 (``torch.backends.cpu.get_cpu_capability()`` must be at least AVX512); a GPU's from
 ``torch.cuda.is_bf16_supported()``. The choice is logged once, in one line; any explicit
@@ -68,17 +74,37 @@ def device_type(accelerator) -> str:
     return "cpu"
 
 
+# (network, kind) -> the CPU bf16 units (``PrecisionChoice.reason``) where bf16 was measured to win
+# for that network: ``benchmarks/networks.py --sections precision`` (speed, side by side) and, for
+# training, real accuracy after the same steps (``benchmarks/sim_only.py``, ``sim_to_real.py``).
+# - AMX (Intel Xeon, 2 cores): bf16 1.7-2.7x faster training and 2.2-3.9x faster inference for
+#   all three networks, their IoU and force accuracy unchanged (benchmarks/precision_accuracy.py);
+# - AVX-512 bf16 without AMX (AMD EPYC, 2 cores): GG-CNN + F plans in 60.8 ms in bf16 against 33.8
+#   in fp32 and trains slower and to lower real accuracy (48.7% against 61.3% after 750 steps on
+#   20 real images); GR-ConvNet + F plans faster in bf16 (73.9 against 87.5 ms), its training in
+#   bf16 not measured against fp32 there; UG-Net not measured there.
+# A GPU with bf16 keeps bf16 (not measured here per network); a network not listed, the hardware rule.
+BF16_WINS = {("ggcnn", "training"): {"AMX"}, ("ggcnn", "inference"): {"AMX"},
+             ("grconvnet", "training"): {"AMX"}, ("grconvnet", "inference"): {"AMX", "AVX-512 bf16"},
+             ("ugnet", "training"): {"AMX"}, ("ugnet", "inference"): {"AMX"}}
+FP32 = {"training": "32-true", "inference": "32"}
+
 _logged: set = set()
 
 
-def resolve(precision: str, device_type: str, kind: str) -> str:
+def resolve(precision: str, device_type: str, kind: str, network: str | None = None) -> str:
     """``precision`` itself, or for ``"auto"`` the choice for ``device_type`` (``kind``:
-    "training" or "inference"), logged once per process."""
+    "training" or "inference") and ``network`` (its registry name, e.g. "ggcnn": bf16 only
+    where ``BF16_WINS`` measured it to win), logged once per process."""
     if str(precision) != "auto":
         return str(precision)
     choice = choose_precision(device_type)
     value = getattr(choice, kind)
-    line = f"precision auto -> {value} ({choice.reason})"
+    reason = choice.reason
+    wins = BF16_WINS.get((network, kind))
+    if device_type == "cpu" and value != FP32[kind] and wins is not None and choice.reason not in wins:
+        value, reason = FP32[kind], f"{choice.reason}, but bf16 was measured slower or less accurate for {network} there"
+    line = f"precision auto -> {value} ({reason})"
     if line not in _logged:
         _logged.add(line)
         log.info(line)

@@ -26,6 +26,11 @@ DISPLAY_NAMES = {"ugnet": "UGNet", "ggcnn": "GGCNN", "grconvnet": "GRConvNet"}
 PAPER_INPUT_SIZES = {"ugnet": 336, "ggcnn": 300, "grconvnet": 224}
 
 
+def network_name(net: nn.Module) -> str | None:
+    """The registry key of a network built from it (``"ggcnn"``), or None for another module."""
+    return next((name for name, kind in NETWORKS.items() if type(net) is kind), None)
+
+
 def _plain(value) -> bool:
     if value is None or isinstance(value, (bool, int, float, str)):
         return True

@@ -150,8 +150,8 @@ def evaluate_checkpoint(ckpt_path, out_dir, data_path: str | None = None, split:
                                       or not 0 < test_fraction <= 1):
         raise SettingsError(f"test_fraction must be in (0, 1] (1: every image of the file) or null, got {test_fraction!r}")
     device = device_type(accelerator)
-    precision = resolve(precision, device, "inference")
     ckpt = load_checkpoint(ckpt_path)
+    precision = resolve(precision, device, "inference", ckpt["hyper_parameters"]["net_config"].get("name"))
     dm_hp = dict(ckpt.get("datamodule_hyper_parameters") or {})
     if data_path:
         dm_hp["path"] = str(data_path)

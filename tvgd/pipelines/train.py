@@ -166,7 +166,8 @@ def check_trainer(cfg: DictConfig) -> None:
     precision = str(t.get("precision"))
     if precision == "auto":
         with open_dict(cfg):
-            cfg.trainer.precision = precision = resolve("auto", device_type(t.get("accelerator")), "training")
+            cfg.trainer.precision = precision = resolve("auto", device_type(t.get("accelerator")), "training",
+                                                        (cfg.get("model") or {}).get("net", {}).get("name"))
     if precision in ("16", "16-mixed") and device_type(t.get("accelerator")) == "cpu":
         raise SettingsError(f"trainer.precision={precision} on a CPU: Lightning would silently train in bf16-mixed "
                             "instead; choose trainer.precision=bf16-mixed or 32-true")

@@ -21,6 +21,7 @@ from ..io.images import depth_unit_problem
 from ..models.checkpoints import load_checkpoint, load_safetensors, network_from_checkpoint
 from ..inputs import DEPTH_INPUTS, depth_input_image, normalise_inputs, recorded_depth_input
 from ..models.precision import resolve
+from ..models.registry import network_name
 from ..models.rotations import check_test_time_rotations, rotation_averaged
 from ..tactile import FSRModel
 from ..errors import SettingsError
@@ -40,7 +41,7 @@ class GraspPlanner:
                  device: str | None = None, precision: str = "auto", channels_last: bool = True,
                  depth_scale: float = 1.0, depth_input: str = "range", test_time_rotations: int = 1):
         # measured in benchmarks/README.md: channels_last always; bf16 only where the hardware has
-        # bf16 units ("auto"), since emulated bf16 is many times slower than fp32
+        # bf16 units and bf16 was measured faster for this network ("auto": tvgd.models.precision)
         precision = str(precision)
         if precision not in ("auto", "32", "bf16"):
             raise SettingsError(f"precision must be 'auto', '32' or 'bf16', got {precision!r}")
@@ -51,7 +52,7 @@ class GraspPlanner:
             raise SettingsError(f"depth_input must be one of {DEPTH_INPUTS}, got {depth_input!r}")
         self.depth_input = depth_input           # from the checkpoint: what the network was trained on
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        precision = resolve(precision, self.device.type, "inference")
+        precision = resolve(precision, self.device.type, "inference", network_name(net))
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.net = net.eval().to(self.device, memory_format=self.memory_format)
         self.output_size, self.crop_size = int(output_size), float(crop_size or output_size)
