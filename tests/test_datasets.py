@@ -380,3 +380,23 @@ def test_training_items_carry_exactly_one_draw_of_the_augmentation(cornell_root,
         else:                      # a stored copy is served as stored: the zoom does not compound
             np.testing.assert_array_equal(item["q"][0].numpy(), stored)
             np.testing.assert_array_equal(item["rgb"].numpy().transpose(1, 2, 0), ds.file["rgb"][row])
+
+
+def test_cornells_own_image_to_object_list_gives_the_object_ids(tmp_path, caplog):
+    """Cornell's z.txt (one line per rectangle: image id, object id, description, background)
+    gives the object ids when no object_ids.txt is there; without either, the builder says that
+    object-wise splits fall back to blocks."""
+    from tvgd.datasets.build import object_ids_for, read_cornell_object_list
+    from tvgd.io import DataFormatError, find_cornell_samples
+    root = write_synthetic_cornell(tmp_path / "cornell", n_images=4, seed=3)
+    (root / "object_ids.txt").unlink()
+    samples = find_cornell_samples(root)
+    ids, note = object_ids_for(samples, "cornell", root)
+    assert (ids == -1).all() and "contiguous blocks" in note and "z.txt" in note
+    lines = [f"{s.number:04d} {7 + k // 2} mug 3" for k, s in enumerate(samples) for _ in range(2)]
+    (root / "z.txt").write_text("\n".join(lines) + "\n")
+    ids, note = object_ids_for(samples, "cornell", root)
+    assert ids.tolist() == [7, 7, 8, 8] and "z.txt" in note
+    (root / "z.txt").write_text(f"{samples[0].number:04d} 1 mug 3\n{samples[0].number:04d} 2 mug 3\n")
+    with pytest.raises(DataFormatError, match="z.txt:2: image .* is given object 1 and object 2"):
+        read_cornell_object_list(root / "z.txt")

@@ -54,7 +54,7 @@ from ..inputs import DEPTH_INPUTS, PlaneFitWarning, depth_input_image
 from ..grasp.transforms import clamped_center, crop_matrix, warp_rgbd
 from ..io import (DataFormatError, find_cornell_samples, find_jacquard_samples, load_cornell_sample,
                   load_jacquard_sample)
-from ..io.atomic import atomic_path
+from ..io.atomic import atomic_path, write_text_atomic
 from ..io.errors import SettingsError, check_settings
 from ..io.lock import build_lock
 from ..parallel import (check_output_file, check_writable, discard_damaged, is_hdf5_with, ordered_map, resume_parts,
@@ -135,8 +135,48 @@ def read_object_map(path) -> dict[int, int]:
     return mapping
 
 
+# Cornell's own image-to-object list, from its processed-data release: one line per labelled
+# rectangle, "image-id object-id description background-id" (image ids 0000-1034, object ids 0-281)
+CORNELL_OBJECT_LIST = "z.txt"
+
+
+def find_cornell_object_list(root) -> Path | None:
+    """Cornell's ``z.txt`` in ``root`` or a folder under it (the first found), or None."""
+    root = Path(root)
+    direct = root / CORNELL_OBJECT_LIST
+    if direct.is_file():
+        return direct
+    return next(iter(sorted(root.rglob(CORNELL_OBJECT_LIST))), None)
+
+
+def read_cornell_object_list(path) -> dict[int, int]:
+    """Image number -> object id from Cornell's ``z.txt`` (an image's lines all name one object)."""
+    path = Path(path)
+    mapping = {}
+    for lineno, line in enumerate(path.read_text(errors="replace").splitlines(), start=1):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) < 2 or not parts[0].isdigit() or not re.fullmatch(r"-?\d+", parts[1]):
+            raise DataFormatError(path, f"expected Cornell's 'image-id object-id description background', got "
+                                        f"{line.strip()[:60]!r}", lineno)
+        image, obj = int(parts[0]), int(parts[1])
+        if mapping.setdefault(image, obj) != obj:
+            raise DataFormatError(path, f"image {parts[0]} is given object {mapping[image]} and object {obj}", lineno)
+    if not mapping:
+        raise DataFormatError(path, "no image-to-object lines")
+    return mapping
+
+
+def write_object_ids(path, mapping: dict[int, int]) -> Path:
+    """``object_ids.txt``: one ``image-number object-id`` line per image (what ``read_object_map`` reads)."""
+    write_text_atomic(Path(path), "".join(f"{image:04d} {obj}\n" for image, obj in sorted(mapping.items())))
+    return Path(path)
+
+
 def object_ids_for(samples, source: str, root, object_map=None) -> tuple[np.ndarray, str]:
-    """One object id per image and a sentence saying where the ids came from."""
+    """One object id per image and a sentence saying where the ids came from: the Jacquard
+    folders, an ``object_ids.txt`` (given, or in ``root``), or Cornell's own ``z.txt``."""
     if source == "jacquard":
         names = sorted({s.object_id for s in samples})
         lookup = {n: i for i, n in enumerate(names)}
@@ -144,9 +184,12 @@ def object_ids_for(samples, source: str, root, object_map=None) -> tuple[np.ndar
     default_map = Path(root) / "object_ids.txt"
     if object_map is None and default_map.is_file():
         object_map = default_map
-    if object_map is None:
-        return np.full(len(samples), -1), "no object-id mapping: object-wise splits use contiguous blocks"
-    mapping = read_object_map(object_map)
+    listed = find_cornell_object_list(root) if object_map is None and source == "cornell" else None
+    if object_map is None and listed is None:
+        return np.full(len(samples), -1), ("no object-id mapping (object_ids.txt, or Cornell's z.txt): object-wise "
+                                           "splits use contiguous blocks of the sorted images")
+    object_map = object_map or listed
+    mapping = read_cornell_object_list(listed) if object_map is listed else read_object_map(object_map)
     missing = [s.name for s in samples if s.number not in mapping]
     if missing:
         raise DataFormatError(object_map, f"no object id for {len(missing)} image(s), e.g. {missing[0]}")
