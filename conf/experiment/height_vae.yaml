@@ -1,7 +1,8 @@
 # @package _global_
 # The grasp-patch VAE of the grasp-height method.
 #   python train.py +experiment=height_vae                           (bench dataset, built once)
-#   python train.py +experiment=height_vae data.path=data/height.h5 trainer.max_epochs=100
+#   python train.py +experiment=height_vae data.path=data/height_vae.h5 trainer.max_epochs=100   (built with
+#     data_tools/build_height_dataset.py data@_global_=height_vae_bench out=data/height_vae.h5: the patches' own file)
 defaults:
   - override /data: height_vae_bench
   - override /model: null

@@ -202,3 +202,21 @@ def load_safetensors(path) -> tuple[torch.nn.Module, dict]:
         raise DataFormatError(path, f"not a safetensors file ({e})") from None
     check_weights_compute(state, path)
     return _load_weights(net, state, path), meta
+
+
+# what a shipped checkpoint keeps: all that loading, planning and evaluate.py read
+SHIPPED_KEYS = ("state_dict", "hyper_parameters", "datamodule_hyper_parameters", "epoch", "global_step",
+                "pytorch-lightning_version")
+
+
+def slim_checkpoint(src, dst) -> Path:
+    """A training checkpoint made fit to ship: the network's weights, its hyper-parameters and
+    the data module's settings (``SHIPPED_KEYS``), without the optimizer's and the callbacks'
+    state, which only resuming the training needs (about half the file). ``src`` is checked as
+    every checkpoint is; the copy loads the same network."""
+    load_checkpoint(src)                                   # refused here if it is not a tvgd checkpoint
+    raw = torch.load(Path(src), map_location="cpu", weights_only=True)
+    dst = Path(dst)
+    with atomic_path(dst) as tmp:
+        torch.save({k: raw[k] for k in SHIPPED_KEYS if k in raw}, tmp)
+    return dst

@@ -15,7 +15,8 @@ depth = focal x baseline / disparity. So the holes, edges and steps come from th
 - block matching blurs and loses depth at depth edges; small islands are removed (speckle filter);
 - dark surfaces return too little of the pattern to match above the sensor noise: holes;
 - depth comes in disparity steps (``disparity_step`` pixels), so its resolution falls with the
-  square of the distance;
+  square of the distance, and the matcher's sub-pixel estimate leans towards whole pixels (up to
+  a quarter pixel: ``depth_accuracy``), a bias that changes with the distance;
 - nothing is measured outside the working range (``depth_range``).
 
 As Cornell's depth images were, the holes are then inpainted when ``inpaint`` is set. Clear
@@ -37,6 +38,7 @@ from ..io.pcd import inpaint_depth
 from .depth_noise import projector_shadow
 
 SGBM_SUBPIXEL = 16          # StereoSGBM returns disparities in 1/16 pixel
+SUBPIXEL_BIAS = 0.25        # px: the most the matcher's sub-pixel disparity leans towards whole pixels (measured: 0.23)
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,13 @@ class StereoDepth:
     def depth_step(self, z: float, focal: float) -> float:
         """The depth quantisation at distance ``z`` m: one disparity step, z^2 / (f b) x step."""
         return z ** 2 / (focal * self.baseline) * self.disparity_step
+
+    def depth_accuracy(self, z: float, focal: float) -> float:
+        """How far from the truth this camera's depth of a plain surface at ``z`` m may be (the
+        median over the surface): one disparity step and the matcher's sub-pixel bias, z^2 / (f b)
+        x (step + ``SUBPIXEL_BIAS``). Semi-global matching's sub-pixel estimates lean towards
+        whole pixels ("pixel locking"): by up to 0.23 px measured on planes at 0.7-1.6 m."""
+        return z ** 2 / (focal * self.baseline) * (self.disparity_step + SUBPIXEL_BIAS)
 
     def infrared_image(self, z_depth: np.ndarray, focal: float, rng: np.random.Generator,
                        rgb: np.ndarray | None = None) -> np.ndarray:
