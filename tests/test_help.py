@@ -255,3 +255,9 @@ def test_help_from_the_command_line():
     r = subprocess.run([sys.executable, "train.py", "+experiment=no_such", "--help"], cwd=REPO,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("bad setting:") and "Traceback" not in r.stderr
+
+
+def test_help_of_a_sweep_describes_its_first_run():
+    from tvgd.pipelines.help import first_of_each_sweep
+    assert first_of_each_sweep(["+experiment=ggcnn", "seed=3,4", "model.lr=range(1,3)", "split=image"]) == \
+        ["+experiment=ggcnn", "seed=3", "model.lr=1", "split=image"]

@@ -366,13 +366,27 @@ def help_text(config_name: str, overrides: list[str], conf: Path = CONF, width: 
     return "\n".join(out) + "\n"
 
 
+def first_of_each_sweep(overrides: list[str]) -> list[str]:
+    """A multirun's overrides (``seed=0,1,2``, ``lr=range(1,4)``) with each sweep at its first
+    value: ``--help`` describes the settings of the sweep's first run."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    out = []
+    for override in OverridesParser.create().parse_overrides(overrides):
+        if override.is_sweep_override():
+            key = override.input_line.split("=", 1)[0]
+            out.append(f"{key}={next(iter(override.sweep_string_iterator()))}")
+        else:
+            out.append(override.input_line)
+    return out
+
+
 def print_help_if_asked(config_name: str, argv: list[str] | None = None, conf: Path = CONF) -> None:
     """``--help`` / ``-h`` anywhere on the command line: print ``help_text`` and exit."""
     argv = sys.argv[1:] if argv is None else argv
     if "--help" not in argv and "-h" not in argv:
         return
     try:
-        text = help_text(config_name, [a for a in argv if not a.startswith("-")], conf)
+        text = help_text(config_name, first_of_each_sweep([a for a in argv if not a.startswith("-")]), conf)
     except Exception as e:                     # a bad override: Hydra's own one-line message
         print(f"bad setting: {str(e).splitlines()[0]}", file=sys.stderr)
         sys.exit(2)
