@@ -23,8 +23,8 @@ column by its header, and ``--check`` compares the text between the markers with
 
     <!-- cell NAME TABLE | ROW | COLUMN -->0.86<!-- /cell -->
 
-``--check`` reads ``benchmarks/README.md``, the repository's ``README.md`` and ``docs/*.md``
-(``--readme`` names other files instead).
+``--check`` reads ``benchmarks/README.md``, the repository's ``README.md``, ``docs/*.md`` and the
+model cards ``checkpoints/*.md`` (``--readme`` names other files instead).
 
 Experiments measured trial by trial keep their trials beside their results: the force-control
 experiment's ``results/NAME_trials.csv`` (one row per grasp, every training seed), from which
@@ -50,7 +50,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 README = HERE / "README.md"
-DOCUMENTS = [README, HERE.parent / "README.md", *sorted((HERE.parent / "docs").glob("*.md"))]
+DOCUMENTS = [README, HERE.parent / "README.md", *sorted((HERE.parent / "docs").glob("*.md")),
+             *sorted((HERE.parent / "checkpoints").glob("*.md"))]        # the shipped models' cards
 BLOCK = re.compile(r"<!-- results (\S+) (\S+) -->\n(.*?)<!-- end results -->", re.S)
 CELL = re.compile(r"<!-- cell (\S+) (\S+) \| (.+?) \| (.+?) -->(.*?)<!-- /cell -->", re.S)
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")     # a plain file name: no folder, no ".."
@@ -281,7 +282,7 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="fail when a quoted table differs from its results")
     ap.add_argument("--write", action="store_true", help="rewrite the quoted tables from the results files")
     ap.add_argument("--readme", type=Path, action="append",
-                    help="a document to check (repeatable); default: benchmarks/README.md, README.md, docs/*.md")
+                    help="a document to check (repeatable); default: benchmarks/README.md, README.md, docs/*.md, checkpoints/*.md")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--command", help="with record: the command, when the run directory has no Hydra overrides")
     ap.add_argument("action", nargs="*", help="record NAME RUN_DIR, or record-trials NAME RUN_DIR [RUN_DIR ...]")

@@ -43,6 +43,44 @@ def test_the_site_builds_in_strict_mode(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     home = (tmp_path / "site" / "index.html").read_text()
     assert "Quick start" in home and 'src="figures/sim_dataset.png"' in home     # the README, links into docs/
+    bench = (tmp_path / "site" / "benchmarks" / "index.html").read_text()         # benchmarks/README.md
+    assert "Summary by method" in bench and 'id="summary-by-method"' in bench
+    assert 'href="benchmarks/#summary-by-method"' in home                          # rewritten for the site
+
+
+def github_id(heading: str) -> str:
+    """The id GitHub gives a heading (and the site, through mkdocs.yml's toc slugify)."""
+    text = re.sub(r"<[^>]+>", "", heading).replace("`", "").strip().lower()
+    return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+
+
+def headings(path: Path) -> list[tuple[int, str]]:
+    """(level, id) of every Markdown heading of ``path`` outside code blocks."""
+    found, fence = [], False
+    for line in path.read_text().splitlines():
+        if line.startswith("```"):
+            fence = not fence
+        elif not fence and (m := re.match(r"(#{1,6}) (.+)", line)):
+            found.append((len(m.group(1)), github_id(m.group(2))))
+    return found
+
+
+def test_the_benchmarks_contents_and_every_link_into_them_name_their_sections():
+    bench = REPO / "benchmarks" / "README.md"
+    text = bench.read_text()
+    ids = [i for _, i in headings(bench)]
+    assert len(ids) == len(set(ids)), "a repeated heading gets another id on GitHub than on the site"
+    contents = text.split("\n## Contents\n", 1)[1].split("\n## ", 1)[0]
+    listed = set(re.findall(r"\]\(#([^)]+)\)", contents))
+    sections = {i for level, i in headings(bench) if level in (2, 3) and i != "contents"}
+    assert sections <= listed, f"not in the contents: {sorted(sections - listed)}"
+    links = [("benchmarks/README.md", a) for a in re.findall(r"\]\(#([^)]+)\)", text)]
+    readme = (REPO / "README.md").read_text()
+    links += [("README.md", a) for a in re.findall(r"\]\(benchmarks/README\.md#([^)]+)\)", readme)]
+    for page in sorted((REPO / "docs").glob("*.md")):
+        links += [(page.name, a) for a in re.findall(r"\]\(benchmarks\.md#([^)]+)\)", page.read_text())]
+    broken = [link for link in links if link[1] not in ids]
+    assert not broken, f"links to no section of benchmarks/README.md: {broken}"
 
 
 @pytest.mark.slow
