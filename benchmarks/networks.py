@@ -240,12 +240,13 @@ def plain_step_ms(name, batch_size, steps, bf16: bool) -> float:
 
 
 def section_precision(args):
-    from tvgd.models.precision import choose_precision
+    from tvgd.models.precision import choose_precision, resolve
     choice = choose_precision("cpu")
-    print(f"\n### fp32 vs bf16 (precision=auto picks {choice.training} / {choice.inference} here: {choice.reason})\n")
+    print(f"\n### fp32 vs bf16 (this CPU's bf16 units: {choice.reason}; the auto column: what precision=auto "
+          "picks for each network, training / inference, tvgd.models.precision.BF16_WINS)\n")
     print(f"| model | input | train step fp32, batch {args.batch} (ms) | bf16-mixed (ms) | speed-up | "
           "inference fp32 + channels_last, batch 1 (ms) | bf16 + channels_last (ms) | speed-up | "
-          "planning fp32 (ms) | planning bf16 (ms) |\n|---|---|---|---|---|---|---|---|---|---|")
+          "planning fp32 (ms) | planning bf16 (ms) | auto |\n|---|---|---|---|---|---|---|---|---|---|---|")
     rgb, depth = camera_frame()
     for name in args.models:
         make, s = MODELS[name]
@@ -264,8 +265,10 @@ def section_precision(args):
                 planner.plan(rgb, depth)
                 times.append(time.perf_counter() - t0)
             plans.append(float(np.median(times)) * 1000)
+        network = name.split("_")[0]
+        auto = f"{resolve('auto', 'cpu', 'training', network)} / {resolve('auto', 'cpu', 'inference', network)}"
         print(f"| {name} | {s}x{s} | {t32:.0f} | {t16:.0f} | {t32 / t16:.2f}x | {i32:.1f} | {i16:.1f} | "
-              f"{i32 / i16:.2f}x | {plans[0]:.1f} | {plans[1]:.1f} |", flush=True)
+              f"{i32 / i16:.2f}x | {plans[0]:.1f} | {plans[1]:.1f} | {auto} |", flush=True)
 
 
 MEMORY_STEP = ("import sys, time; from tvgd.models import UGNet; from tvgd.lit import GraspDetectionModule; "

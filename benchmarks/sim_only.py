@@ -57,10 +57,11 @@ def sim_only_settings(n_scenes: int, variant: str = "full") -> SimDatasetSetting
     cardboard, clutter at the border; of the objects 40% long and low, 60% of the others
     procedural shapes, the rest primitives; labels by the antipodal rule (10% executed on the
     bench), 12 candidates per object, the rectangles 5.5 cm across as Cornell's labellers draw."""
+    # depth_noise is camera=cornell's (the stereo camera does not use it; the command line's settings say it)
     full = SimDatasetSettings(n_scenes=n_scenes, objects_per_scene=(1, 2), camera=camera_preset("cornell"),
-                              depth_camera="stereo", appearance=FULL_LOOKS, long_objects=0.4, procedural_objects=0.6,
+                              depth_noise=STRUCTURED_LIGHT, depth_camera="stereo", appearance=FULL_LOOKS, long_objects=0.4, procedural_objects=0.6,
                               label_rule="antipodal", verify_share=0.1, candidates_per_object=12, label_jaw=0.055)
-    changes = {"full": {}, "noise_depth": {"depth_camera": "noise", "depth_noise": STRUCTURED_LIGHT},
+    changes = {"full": {}, "noise_depth": {"depth_camera": "noise"},
                "builtin_looks": {"appearance": AppearanceRandomisation(enabled=True)},
                "primitives": {"procedural_objects": 0.0}}
     if variant not in changes:
