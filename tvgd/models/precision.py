@@ -79,10 +79,13 @@ def device_type(accelerator) -> str:
 # training, real accuracy after the same steps (``benchmarks/sim_only.py``, ``sim_to_real.py``).
 # - AMX (Intel Xeon, 2 cores): bf16 1.7-2.7x faster training and 2.2-3.9x faster inference for
 #   all three networks, their IoU and force accuracy unchanged (benchmarks/precision_accuracy.py);
-# - AVX-512 bf16 without AMX (AMD EPYC, 2 cores): GG-CNN + F plans in 60.8 ms in bf16 against 33.8
-#   in fp32 and trains slower and to lower real accuracy (48.7% against 61.3% after 750 steps on
-#   20 real images); GR-ConvNet + F plans faster in bf16 (73.9 against 87.5 ms), its training in
-#   bf16 not measured against fp32 there; UG-Net not measured there.
+# - AVX-512 bf16 without AMX (AMD EPYC, 2 cores, benchmarks/results/networks_precision_epyc.json):
+#   GG-CNN + F plans in 30.1 ms in bf16 against 14.1 in fp32, and GG-CNN trained to lower real
+#   accuracy in bf16-mixed (48.7% against 61.3% after 750 steps on 20 real images) and slower
+#   end to end than fp32 compiled (14 against 10 minutes), although an eager bf16 step is 1.5x
+#   faster; GR-ConvNet + F plans faster in bf16 (51.0 against 59.9 ms) and an eager bf16 step is
+#   1.9x faster, but its accuracy in bf16 is not measured there, so it trains in fp32; UG-Net is
+#   not measured there.
 # A GPU with bf16 keeps bf16 (not measured here per network); a network not listed, the hardware rule.
 BF16_WINS = {("ggcnn", "training"): {"AMX"}, ("ggcnn", "inference"): {"AMX"},
              ("grconvnet", "training"): {"AMX"}, ("grconvnet", "inference"): {"AMX", "AVX-512 bf16"},

@@ -6,12 +6,15 @@ which code runs beyond picking one of these.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Callable
 
 from omegaconf import DictConfig
 
 from ..errors import SettingsError
+
+log = logging.getLogger(__name__)
 
 
 def _lines(result: dict, keys) -> str:
@@ -79,7 +82,26 @@ def plan(cfg: DictConfig) -> dict:
     lines = [json.dumps({"center_px": g.center, "angle_deg": round(float(g.angle) * 57.29578, 2),
                          "opening_px": round(g.opening, 1), "quality": round(g.quality, 3), "force_n": g.force})
              for g in grasps]
-    return {"grasps": grasps, "report": "\n".join(lines + [f"drawing: {out_png}"])}
+    unlike = forces_unlike_training(cfg.ckpt_path, grasps)
+    if unlike:
+        log.warning("%s", unlike)
+    return {"grasps": grasps, "report": "\n".join(lines + ([unlike] if unlike else []) + [f"drawing: {out_png}"])}
+
+
+def forces_unlike_training(ckpt_path, grasps) -> str | None:
+    """A warning when a planned force is far (3x) above every force the network was trained on
+    (the largest per-family median label the checkpoint records): the frame is unlike its
+    training images, and its forces should not be executed as they are."""
+    from ..models.checkpoints import load_checkpoint
+    labels = (load_checkpoint(ckpt_path)["hyper_parameters"].get("training_data") or {}).get("label_force_n") or {}
+    known = [*(labels.get("median_by_family") or {}).values(), labels.get("median")]
+    known = [float(v) for v in known if v is not None]
+    forces = [float(max(g.force)) for g in grasps if g.force is not None]
+    if not known or not forces or max(forces) <= 3 * max(known):
+        return None
+    return (f"warning: a planned force of {max(forces):.1f} N is over 3x every force this network was trained on "
+            f"(label medians up to {max(known):.1f} N): the image is unlike its training images; do not execute "
+            "these forces as they are")
 
 
 def force_control(cfg: DictConfig) -> dict:
