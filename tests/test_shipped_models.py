@@ -69,7 +69,16 @@ def test_a_shipped_grasp_network_scores_on_the_report_images_what_its_card_says(
     assert measured["cornell_report"] == _shipped_figure(path.stem, "cornell_report")
 
 
-@pytest.mark.parametrize("path", [p for p in MODELS if p.suffix == ".skops"], ids=lambda p: p.stem)
+def test_the_shipped_height_corrector_loads_from_its_trusted_types_and_corrects_a_patch():
+    from tvgd.height.corrector import load_height_corrector
+    corrector = load_height_corrector(CHECKPOINTS / "height_corrector.skops")
+    config = corrector.steps[0][1].vae_config                # the grasp patch the VAE encodes
+    patches = np.random.default_rng(0).random((3, config["channels"], config["size"], config["size"]), np.float32)
+    corrections = corrector.predict(patches)
+    assert corrections.shape == (3,) and np.all(np.abs(corrections) < 0.05)   # metres: a few cm at most
+
+
+@pytest.mark.parametrize("path", [p for p in MODELS if p.stem.startswith("stability")], ids=lambda p: p.stem)
 def test_a_shipped_stability_model_loads_from_its_trusted_types_and_predicts(path):
     from tvgd.stability.models import load_model
     model = load_model(path)
