@@ -23,6 +23,8 @@ Sections (each prints a Markdown table; all go to WORK/results.md and benchmarks
   count (same steps).
 - finetune: the recipe's first seed fine-tuned ``--finetune-steps`` steps on the first 0, 5 and
   10 development images, against the same steps from scratch, on the report half.
+- longer: the recipe's first run continued to ``--longer-steps`` (resumed from its last
+  checkpoint: the same run, trained longer), tested the same way; nothing is chosen from it.
 """
 
 from __future__ import annotations
@@ -78,7 +80,7 @@ def main() -> None:
     ap.add_argument("--jacquard", help="a real Jacquard folder, reported too")
     ap.add_argument("--work", default="data/sim_only")
     ap.add_argument("--sections", nargs="+", default=["recipe", "ablation", "finetune"],
-                    choices=["recipe", "ablation", "finetune"])
+                    choices=["recipe", "ablation", "finetune", "longer"])
     ap.add_argument("--scenes", type=int, default=3000)
     ap.add_argument("--steps", type=int, default=2400, help="training steps (batch 8) of the recipe")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -87,6 +89,7 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--finetune-steps", type=int, default=300)
     ap.add_argument("--finetune-images", type=int, nargs="+", default=[0, 5, 10])
+    ap.add_argument("--longer-steps", type=int, default=4000)
     ap.add_argument("--workers", type=int, help="simulation processes (default: all cores)")
     ap.add_argument("--results-name", default="sim_only")
     a = ap.parse_args()
@@ -178,9 +181,23 @@ def main() -> None:
                      f"the simulated recipe ({a.scenes} scenes, {a.steps} steps); IoU accuracy (%) on the "
                      f"{len(report_stems)} report images", rows, "real_images")
 
+    def longer() -> str:
+        recipe_ckpt = checkpoint("full", a.scenes, a.steps, a.seeds[0])[0]
+        rows = [sim_row("full", a.scenes, a.steps, a.seeds[0])]
+
+        def run():
+            ckpt = train_run(work, f"full_{a.scenes}_{a.longer_steps}_resumed_s{a.seeds[0]}", "ggcnn",
+                             sim_data("full", a.scenes)[0], a.longer_steps, seed=a.seeds[0], ema=True,
+                             extra=NET + (f"ckpt_path={recipe_ckpt}",))
+            return {"variant": "full", "scenes": a.scenes, "steps": a.longer_steps, "seed": a.seeds[0],
+                    "train_s": round(float((Path(ckpt).parents[1] / "done").read_text().split()[0])), **tested(ckpt)}
+        rows.append(results.get(f"row/full/{a.scenes}/{a.longer_steps}/resumed/s{a.seeds[0]}", run))
+        return table(f"Training longer: the recipe's run ({a.scenes} scenes) continued from step {a.steps} to "
+                     f"{a.longer_steps} (train_s: the added steps); IoU accuracy (%) on real images", rows, "steps")
+
     made = {}
     for name in a.sections:
-        made[name] = {"recipe": recipe, "ablation": ablation, "finetune": finetune}[name]()
+        made[name] = {"recipe": recipe, "ablation": ablation, "finetune": finetune, "longer": longer}[name]()
         print(made[name], flush=True)
     text = "\n".join([f"machine: {machine()}\n", *made.values()])
     write_text_atomic(work / "results.md", text)

@@ -193,3 +193,16 @@ def test_the_recipe_commands_run_end_to_end_at_a_tiny_size(tmp_path):
         r = subprocess.run([sys.executable] + args[1:], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-2000:]
     assert h5_path.is_file() and list((tmp_path / "run").rglob("last.ckpt"))
+
+
+def test_a_stereo_folder_resumes_whatever_its_unused_depth_noise_says(tmp_path):
+    from tvgd.errors import DataFormatError
+    from tvgd.sim.depth_noise import STRUCTURED_LIGHT
+    settings = SimDatasetSettings(n_scenes=1, objects_per_scene=(1, 1), camera=camera_preset("cornell"),
+                                  depth_camera="stereo", label_rule="antipodal", verify_share=0.0)
+    out = build_sim_grasp_dataset(tmp_path / "sim", settings, workers=1, progress=False)
+    # the stereo camera does not read depth_noise: the same images, so the folder grows
+    build_sim_grasp_dataset(out, replace(settings, n_scenes=2, depth_noise=STRUCTURED_LIGHT), workers=1, progress=False)
+    assert (out / "meta" / "pcd0101.json").is_file()
+    with pytest.raises(DataFormatError, match="built with other settings"):   # what it reads still counts
+        build_sim_grasp_dataset(out, replace(settings, stereo=StereoDepth(block_size=11)), workers=1, progress=False)

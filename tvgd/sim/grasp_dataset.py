@@ -433,7 +433,7 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
             before = {k: {**v, **held[k]} if isinstance(v, dict) and isinstance(held.get(k), dict) else held.get(k, v)
                       for k, v in defaults.items()}
             before.update({k: v for k, v in held.items() if k not in defaults})
-            if {**before, "n_scenes": None} != {**json.loads(wanted), "n_scenes": None}:
+            if _what_shapes_the_images(before) != _what_shapes_the_images(json.loads(wanted)):
                 raise DataFormatError(settings_file, "this folder was built with other settings; use a new folder "
                                                      "or the same settings (any n_scenes) to resume or grow it")
             if before["n_scenes"] > settings.n_scenes:
@@ -451,6 +451,14 @@ def build_sim_grasp_dataset(out, settings: SimDatasetSettings = SimDatasetSettin
         _write_object_ids(out, settings)
         log.info("simulated %d scenes into %s (%d positive, %d negative grasps this run)", len(todo), out, *counts)
         return out
+
+
+def _what_shapes_the_images(settings: dict) -> dict:
+    """The settings a folder's scenes depend on: all but ``n_scenes`` (a larger one grows the
+    folder) and the depth model the camera does not use (``depth_noise`` under
+    ``camera.depth=stereo``, ``stereo`` otherwise)."""
+    unused = "depth_noise" if settings.get("depth_camera") == "stereo" else "stereo"
+    return {k: v for k, v in settings.items() if k not in ("n_scenes", unused)}
 
 
 def _write_object_ids(out: Path, s: SimDatasetSettings) -> None:
