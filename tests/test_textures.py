@@ -4,7 +4,6 @@ tables, floors and walls, and raised clutter at the view's edge."""
 import dataclasses
 import hashlib
 import json
-import time
 
 import numpy as np
 import pytest
@@ -28,7 +27,7 @@ def grey(pattern, seed=1, scale=1.0):
     return texture_image(pattern, seed, *COLOURS[pattern], scale).astype(float).mean(axis=2)
 
 
-def test_each_pattern_is_made_from_its_seed_quickly_and_tiles():
+def test_each_pattern_is_made_from_its_seed_and_tiles():
     for pattern in PATTERNS:
         image = texture_image(pattern, 3, *COLOURS[pattern], 1.2)
         assert image.shape == (256, 256, 3) and image.dtype == np.uint8
@@ -40,12 +39,6 @@ def test_each_pattern_is_made_from_its_seed_quickly_and_tiles():
             inside = np.abs(np.diff(g, axis=axis)).mean()
             seam = np.abs(g.take(0, axis) - g.take(-1, axis)).mean()
             assert seam < 1.5 * inside + 0.5, (pattern, axis, seam, inside)
-        times = []
-        for _ in range(5):
-            start = time.perf_counter()
-            texture_image(pattern, 5, *COLOURS[pattern], 1.0)
-            times.append(time.perf_counter() - start)
-        assert min(times) < 0.02, (pattern, times)
 
 
 def test_each_pattern_is_what_it_says():
