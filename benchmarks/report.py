@@ -23,6 +23,10 @@ column by its header, and ``--check`` compares the text between the markers with
 
     <!-- cell NAME TABLE | ROW | COLUMN -->0.86<!-- /cell -->
 
+Inside a row of a Markdown table the marker's pipes are escaped, ``<!-- cell NAME TABLE \\| ROW
+\\| COLUMN -->``: GitHub and the site split a row on every unescaped ``|``, an HTML comment's
+included, which would cut the figure out of its cell. ``--check`` refuses an unescaped marker there.
+
 ``--check`` reads ``benchmarks/README.md``, the repository's ``README.md``, ``docs/*.md`` and the
 model cards ``checkpoints/*.md`` (``--readme`` names other files instead).
 
@@ -53,7 +57,8 @@ README = HERE / "README.md"
 DOCUMENTS = [README, HERE.parent / "README.md", *sorted((HERE.parent / "docs").glob("*.md")),
              *sorted((HERE.parent / "checkpoints").glob("*.md"))]        # the shipped models' cards
 BLOCK = re.compile(r"<!-- results (\S+) (\S+) -->\n(.*?)<!-- end results -->", re.S)
-CELL = re.compile(r"<!-- cell (\S+) (\S+) \| (.+?) \| (.+?) -->(.*?)<!-- /cell -->", re.S)
+# the separator is "|", or "\|" inside a table row (kept as found when a cell is rewritten)
+CELL = re.compile(r"<!-- cell (\S+) (\S+) (\\?\|) (.+?) \\?\| (.+?) -->(.*?)<!-- /cell -->", re.S)
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")     # a plain file name: no folder, no ".."
 
 
@@ -125,8 +130,12 @@ def table_cell(result: dict, table: str, row: str, column: str) -> str:
 def _check_cells(readme: Path, text: str, results_dir: Path) -> list[str]:
     problems = []
     for m in CELL.finditer(text):
-        name, table, row, column, quoted = m.groups()
+        name, table, separator, row, column, quoted = m.groups()
         line = text[:m.start()].count("\n") + 1
+        in_table_row = text[text.rfind("\n", 0, m.start()) + 1:m.start()].lstrip().startswith("|")
+        if in_table_row and separator == "|":
+            problems.append(f"{readme.name}:{line}: a cell marker inside a Markdown table row must escape its "
+                            f"pipes as \\| (an unescaped | splits the row there): {name}/{table} [{row} | {column}]")
         try:
             expected = table_cell(load_results(results_dir, name), table, row, column)
         except (FileNotFoundError, KeyError) as e:
@@ -234,10 +243,10 @@ def write(readme: Path = README, results_dir: Path = RESULTS) -> int:
 
     def replace_cell(m):
         nonlocal changed
-        name, table, row, column, quoted = m.groups()
+        name, table, separator, row, column, quoted = m.groups()
         new = table_cell(load_results(results_dir, name), table, row, column)
         changed += quoted.strip() != new
-        return f"<!-- cell {name} {table} | {row} | {column} -->{new}<!-- /cell -->"
+        return f"<!-- cell {name} {table} {separator} {row} {separator} {column} -->{new}<!-- /cell -->"
     out = CELL.sub(replace_cell, out)
     if changed:
         tmp = readme.with_suffix(".md.tmp")

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 TABLE = "| model | accuracy (%) |\n|---|---|\n| lr | 74.3 |\n"
 
@@ -100,7 +102,7 @@ def test_a_quoted_cell_is_checked_in_the_readme_and_in_a_docs_page(tmp_path):
     page = tmp_path / "docs" / "stability.md"
     page.parent.mkdir()
     page.write_text("# Stability\n\n| model | ours |\n|---|---|\n"
-                    "| lr | <!-- cell study cv | lr | accuracy (%) -->74.3<!-- /cell --> |\n")
+                    "| lr | <!-- cell study cv \\| lr \\| accuracy (%) -->74.3<!-- /cell --> |\n")
     r = report("--check", "--readme", readme, "--readme", page, "--results", results)
     assert r.returncode == 0 and "2 quoted tables and cells in 2 documents, 0 differ" in r.stdout, r.stderr
     for stale in (readme, page):
@@ -114,6 +116,24 @@ def test_a_quoted_cell_is_checked_in_the_readme_and_in_a_docs_page(tmp_path):
     readme.write_text("<!-- cell study cv | svc | accuracy (%) -->1<!-- /cell -->\n")
     r = report("--check", "--readme", readme, "--results", results)
     assert r.returncode == 1 and "0 rows start with ['svc'] in a table with the column" in r.stderr
+
+
+def test_a_cell_marker_in_a_table_row_escapes_its_pipes_so_the_figure_stays_in_its_cell(tmp_path):
+    markdown = pytest.importorskip("markdown")           # Python-Markdown, the site's renderer (tensorboard's too)
+    readme, results = setup(tmp_path)
+    row = "| lr | <!-- cell study cv {0} lr {0} accuracy (%) -->74.3<!-- /cell --> |\n"
+    readme.write_text("| model | ours |\n|---|---|\n" + row.format("|"))
+    r = report("--check", "--readme", readme, "--results", results)
+    assert r.returncode == 1 and "README.md:3: a cell marker inside a Markdown table row must escape" in r.stderr
+    html = markdown.markdown(readme.read_text(), extensions=["tables"])
+    assert "<td>&lt;!-- cell study cv</td>" in html and "74.3" not in html     # the figure was cut out of its row
+    readme.write_text("| model | ours |\n|---|---|\n" + row.format("\\|"))
+    assert report("--check", "--readme", readme, "--results", results).returncode == 0
+    html = markdown.markdown(readme.read_text(), extensions=["tables"])
+    assert "-->74.3<!-- /cell --></td>" in html and html.count("<td>") == 2
+    readme.write_text(readme.read_text().replace("-->74.3<", "-->70<"))
+    assert report("--write", "--readme", readme, "--results", results).returncode == 0
+    assert readme.read_text() == "| model | ours |\n|---|---|\n" + row.format("\\|")     # rewritten, still escaped
 
 
 def test_record_trials_computes_the_tables_from_the_trials_and_check_fails_on_one_changed_outcome(tmp_path):
