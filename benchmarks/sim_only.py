@@ -23,7 +23,7 @@ Sections (each prints a Markdown table; all go to WORK/results.md and benchmarks
   count (same steps).
 - finetune: the recipe's first seed fine-tuned ``--finetune-steps`` steps on the first 0, 5 and
   10 development images, against the same steps from scratch, on the report half.
-- longer: the recipe's first run continued to ``--longer-steps`` (resumed from its last
+- longer: each seed's recipe run continued to ``--longer-steps`` (resumed from its last
   checkpoint: the same run, trained longer), tested the same way; nothing is chosen from it.
 """
 
@@ -72,6 +72,13 @@ def sim_only_settings(n_scenes: int, variant: str = "full") -> SimDatasetSetting
 
 
 VARIANTS = ("full", "noise_depth", "builtin_looks", "primitives")
+
+
+def mean_row(rows: list[dict], **labels) -> dict:
+    """The seeds' mean ± sample standard deviation of every accuracy column of ``rows``."""
+    keys = [k for k in rows[0] if k.startswith(("cornell", "jacquard"))]
+    return {**labels, "seed": "mean ± std",
+            **{k: f"{np.mean([r[k] for r in rows]):.1f} ± {np.std([r[k] for r in rows], ddof=1):.1f}" for k in keys}}
 
 
 def main() -> None:
@@ -144,9 +151,7 @@ def main() -> None:
     def recipe() -> str:
         rows = [sim_row("full", a.scenes, a.steps, seed) for seed in a.seeds]
         if len(rows) > 1:
-            keys = [k for k in rows[0] if k.startswith(("cornell", "jacquard"))]
-            rows.append({"variant": "full", "seed": "mean ± std",
-                         **{k: f"{np.mean([r[k] for r in rows]):.1f} ± {np.std([r[k] for r in rows]):.1f}" for k in keys}})
+            rows.append(mean_row(rows, variant="full", scenes=a.scenes, steps=a.steps))
         return table(f"Simulated data only: {a.scenes} scenes, GG-CNN {a.steps} steps (fp32, weight averaging, last "
                      "checkpoint); IoU accuracy (%) on real images, once and with quarter turns (_rot4)", rows, "variant")
 
@@ -182,17 +187,23 @@ def main() -> None:
                      f"{len(report_stems)} report images", rows, "real_images")
 
     def longer() -> str:
-        recipe_ckpt = checkpoint("full", a.scenes, a.steps, a.seeds[0])[0]
-        rows = [sim_row("full", a.scenes, a.steps, a.seeds[0])]
+        rows = []
+        for seed in a.seeds:
+            rows.append(sim_row("full", a.scenes, a.steps, seed))
 
-        def run():
-            ckpt = train_run(work, f"full_{a.scenes}_{a.longer_steps}_resumed_s{a.seeds[0]}", "ggcnn",
-                             sim_data("full", a.scenes)[0], a.longer_steps, seed=a.seeds[0], ema=True,
-                             extra=NET + (f"ckpt_path={recipe_ckpt}",))
-            return {"variant": "full", "scenes": a.scenes, "steps": a.longer_steps, "seed": a.seeds[0],
-                    "train_s": round(float((Path(ckpt).parents[1] / "done").read_text().split()[0])), **tested(ckpt)}
-        rows.append(results.get(f"row/full/{a.scenes}/{a.longer_steps}/resumed/s{a.seeds[0]}", run))
-        return table(f"Training longer: the recipe's run ({a.scenes} scenes) continued from step {a.steps} to "
+            def run(seed=seed):
+                recipe_ckpt = checkpoint("full", a.scenes, a.steps, seed)[0]
+                ckpt = train_run(work, f"full_{a.scenes}_{a.longer_steps}_resumed_s{seed}", "ggcnn",
+                                 sim_data("full", a.scenes)[0], a.longer_steps, seed=seed, ema=True,
+                                 extra=NET + (f"ckpt_path={recipe_ckpt}",))
+                return {"variant": "full", "scenes": a.scenes, "steps": a.longer_steps, "seed": seed,
+                        "train_s": round(float((Path(ckpt).parents[1] / "done").read_text().split()[0])), **tested(ckpt)}
+            rows.append(results.get(f"row/full/{a.scenes}/{a.longer_steps}/resumed/s{seed}", run))
+        if len(a.seeds) > 1:
+            for steps in (a.steps, a.longer_steps):
+                rows.append(mean_row([r for r in rows if r["steps"] == steps], variant="full", scenes=a.scenes,
+                                     steps=steps))
+        return table(f"Training longer: each seed's recipe run ({a.scenes} scenes) continued from step {a.steps} to "
                      f"{a.longer_steps} (train_s: the added steps); IoU accuracy (%) on real images", rows, "steps")
 
     made = {}
