@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 
 from _machine import machine, record_results, run_main
-from sim_to_real import h5, iou_accuracy, subset
+from sim_to_real import cornell_halves, h5, iou_accuracy, subset
 
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
 SUMS = CHECKPOINTS / "SHA256SUMS"
@@ -73,8 +73,7 @@ def grasp_figures(ckpt: Path, real: Path, jacquard: Path | None, work: Path,
     hp = load_checkpoint(ckpt)["hyper_parameters"]
     data = hp.get("data_settings") or {}
     size, depth_input = int(data.get("output_size", 300)), recorded_depth_input(data)
-    stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
-    halves = {"cornell_dev": stems[:len(stems) // 2], "cornell_report": stems[len(stems) // 2:]}
+    halves = dict(zip(("cornell_dev", "cornell_report"), cornell_halves(real)))
     tests = {name: h5(subset(real, part, work / name), work / f"{name}_{size}_{depth_input}.h5", size,
                       depth_input=depth_input) for name, part in halves.items() if name in names}
     if jacquard and "jacquard" in names:

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from _machine import machine, record_results
-from sim_to_real import Results, h5, iou_accuracy, sim_images, subset, table, train_run
+from sim_to_real import Results, cornell_halves, h5, iou_accuracy, sim_images, subset, table, train_run
 
 from tvgd.io.atomic import write_text_atomic
 from tvgd.sim.appearance import AppearanceRandomisation
@@ -105,10 +105,7 @@ def main() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     results = Results(work)
     real = Path(a.real)
-    stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
-    if len(stems) < 2:
-        raise SystemExit(f"{real}: fewer than 2 Cornell images (pcdXXXXcpos.txt)")
-    dev_stems, report_stems = stems[:len(stems) // 2], stems[len(stems) // 2:]
+    dev_stems, report_stems = cornell_halves(real)
     dev_root, report_root = subset(real, dev_stems, work / "real_dev"), subset(real, report_stems, work / "real_report")
     tests = {"cornell_dev": h5(dev_root, work / "real_dev.h5", SIZE, depth_input="height"),
              "cornell_report": h5(report_root, work / "real_report.h5", SIZE, depth_input="height")}

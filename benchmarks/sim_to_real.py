@@ -129,6 +129,16 @@ def recipe_settings(n_scenes: int, variant: str = "cornell_like", mesh_library: 
     return dataclasses.replace(cornell_like, **changes)
 
 
+def cornell_halves(real: Path) -> tuple[list[str], list[str]]:
+    """The real Cornell images of ``real`` split by sorted name: the first half for development
+    (every choice is made on it), the second reported only (pcd0100-0109 and pcd0110-0119 of the
+    20 sample images)."""
+    stems = sorted(p.name[:-len("cpos.txt")] for p in Path(real).rglob("pcd*cpos.txt"))
+    if len(stems) < 2:
+        raise SystemExit(f"{real}: fewer than 2 Cornell images (pcdXXXXcpos.txt)")
+    return stems[:len(stems) // 2], stems[len(stems) // 2:]
+
+
 def subset(root: Path, images: list[str], out: Path) -> Path:
     """A Cornell folder of some of ``root``'s images (symbolic links), e.g. the first N scenes."""
     if out.is_dir():
@@ -301,10 +311,8 @@ def main() -> None:
     accuracy = functools.partial(iou_accuracy, rotations=a.test_time_rotations)
     rotations_note = f", maps averaged over {a.test_time_rotations} turns of each crop" if eval_tag else ""
     real = Path(a.real)
-    real_stems = sorted(p.name[:-len("cpos.txt")] for p in real.rglob("pcd*cpos.txt"))
-    half = len(real_stems) // 2
-    dev_stems, report_stems = real_stems[:half], real_stems[half:]
-    print(f"real Cornell images: development {dev_stems[0]}-{dev_stems[-1]} ({half}), "
+    dev_stems, report_stems = cornell_halves(real)
+    print(f"real Cornell images: development {dev_stems[0]}-{dev_stems[-1]} ({len(dev_stems)}), "
           f"report {report_stems[0]}-{report_stems[-1]} ({len(report_stems)})")
     dev_root, report_root = subset(real, dev_stems, work / "real_train"), subset(real, report_stems, work / "real_test")
     tests = {size: {"cornell_dev": h5(dev_root, work / f"real_train_{size}.h5", size),

@@ -43,12 +43,12 @@ def main(cfg: DictConfig) -> None:
         pass
     # object-wise splits need each image's object: from Cornell's own list (z.txt), once
     ids = root / "object_ids.txt"
-    listed = find_cornell_object_list(root)
-    if listed is not None and not ids.exists():
+    listed = None if ids.exists() else find_cornell_object_list(root)
+    if listed is not None:
         mapping = read_cornell_object_list(listed)
         write_object_ids(ids, mapping)
         print(f"{ids}: {len(mapping)} images of {len(set(mapping.values()))} objects, from {listed}")
-    elif listed is None and not ids.exists():
+    elif not ids.exists():
         print(f"no {CORNELL_OBJECT_LIST} (Cornell's image-to-object list) under {root}: object-wise splits "
               "(split=object) will use contiguous blocks of images; put it there and run again for true object ids")
 

@@ -184,12 +184,13 @@ def object_ids_for(samples, source: str, root, object_map=None) -> tuple[np.ndar
     default_map = Path(root) / "object_ids.txt"
     if object_map is None and default_map.is_file():
         object_map = default_map
-    listed = find_cornell_object_list(root) if object_map is None and source == "cornell" else None
-    if object_map is None and listed is None:
+    if object_map is not None:
+        mapping = read_object_map(object_map)
+    elif source == "cornell" and (listed := find_cornell_object_list(root)) is not None:
+        object_map, mapping = listed, read_cornell_object_list(listed)
+    else:
         return np.full(len(samples), -1), ("no object-id mapping (object_ids.txt, or Cornell's z.txt): object-wise "
                                            "splits use contiguous blocks of the sorted images")
-    object_map = object_map or listed
-    mapping = read_cornell_object_list(listed) if object_map is listed else read_object_map(object_map)
     missing = [s.name for s in samples if s.number not in mapping]
     if missing:
         raise DataFormatError(object_map, f"no object id for {len(missing)} image(s), e.g. {missing[0]}")
